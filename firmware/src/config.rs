@@ -1,0 +1,267 @@
+//! All parameters, with the paper's values as defaults (DESIGN.md §5).
+//!
+//! The host reads these from TOML; the firmware only checks them: [`EstimatorConfig::validate`]
+//! names the first field that is out of range, so a bad file never reaches the solver.
+
+use nalgebra::Vector3;
+
+/// Standard gravity, m/s².
+pub const STANDARD_GRAVITY_M_S2: f64 = 9.81;
+
+/// The thrown ball (paper Sec. V).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BallConfig {
+    /// Radius r, m.
+    pub radius_m: f64,
+    /// Mass m, kg.
+    pub mass_kg: f64,
+    /// Drag coefficient c_w.
+    pub drag_coefficient: f64,
+    /// Air density ρ_a, kg/m³.
+    pub air_density_kg_m3: f64,
+}
+
+impl Default for BallConfig {
+    fn default() -> Self {
+        Self { radius_m: 0.035, mass_kg: 0.026, drag_coefficient: 0.45, air_density_kg_m3: 1.293 }
+    }
+}
+
+impl BallConfig {
+    /// k_d = c_w π r² ρ_a / (2 m), 1/m: the drag factor of (10) in the radius form
+    /// (DESIGN.md §4; ≈ 0.043 for the paper's ball).
+    pub fn drag_factor_per_m(&self) -> f64 {
+        self.drag_coefficient * core::f64::consts::PI * self.radius_m * self.radius_m * self.air_density_kg_m3
+            / (2.0 * self.mass_kg)
+    }
+}
+
+/// A robust loss ρ(‖r‖²) on each observation's reprojection error, so that one wrong
+/// blob does not drag the solution (beyond the paper, which uses plain least squares).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RobustLoss {
+    /// ρ(s) = s: the paper's least squares (9).
+    Squared,
+    /// Quadratic up to `scale`, linear beyond (normalized image units).
+    Huber {
+        /// Residual norm where the loss turns linear.
+        scale: f64,
+    },
+    /// ρ(s) = k² ln(1 + s/k²): outliers' influence falls off as 1/‖r‖.
+    Cauchy {
+        /// k, normalized image units.
+        scale: f64,
+    },
+}
+
+/// Linear initialization (paper Sec. IV-A).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LinearInitConfig {
+    /// Weight of the latest observation relative to the first; weights grow linearly in
+    /// between (the paper's recency-weighted pseudo-inverse).
+    pub recency_weight_ratio: f64,
+    /// Largest accepted 2-norm condition number of the (weighted, column-scaled) system.
+    pub max_condition: f64,
+}
+
+impl Default for LinearInitConfig {
+    fn default() -> Self {
+        Self { recency_weight_ratio: 4.0, max_condition: 1e9 }
+    }
+}
+
+/// Levenberg–Marquardt refinement of (9).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LmConfig {
+    /// Iterations (data passes) per refinement run: the work bound.
+    pub max_iterations: u32,
+    /// Stop when ‖D⁻¹ Jᵀr‖∞ falls below this.
+    pub gradient_tolerance: f64,
+    /// Stop when the scaled step ‖D δ‖ is below this times ‖D θ‖.
+    pub step_tolerance: f64,
+    /// Stop when an accepted step reduces the cost by less than this fraction.
+    pub cost_tolerance: f64,
+    /// Initial damping λ₀ (Marquardt: relative to diag JᵀJ).
+    pub initial_damping: f64,
+    /// Loss on each observation's reprojection error.
+    pub robust_loss: RobustLoss,
+    /// Estimate k_d as a 7th parameter instead of taking it from [`BallConfig`].
+    pub estimate_drag: bool,
+}
+
+impl Default for LmConfig {
+    fn default() -> Self {
+        Self {
+            max_iterations: 30,
+            gradient_tolerance: 1e-14,
+            step_tolerance: 1e-12,
+            cost_tolerance: 1e-14,
+            initial_damping: 1e-4,
+            robust_loss: RobustLoss::Squared,
+            estimate_drag: false,
+        }
+    }
+}
+
+/// The trajectory estimator (paper Sec. IV).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EstimatorConfig {
+    /// The ball, for the drag model (10).
+    pub ball: BallConfig,
+    /// Gravity in the world frame (y up), m/s².
+    pub gravity_m_s2: Vector3<f64>,
+    /// Fixed integration step h of the flight model, s.
+    pub integration_step_s: f64,
+    /// Longest time after the first observation the model is integrated to, s.
+    pub max_horizon_s: f64,
+    /// Fewest observations a solve accepts.
+    pub min_observations: usize,
+    /// A predicted ball closer to the camera plane than this is "behind the camera", m.
+    pub min_depth_m: f64,
+    /// A solution faster than this, m/s, or farther than `max_range_m`, has diverged.
+    pub max_speed_m_s: f64,
+    /// See `max_speed_m_s`, m.
+    pub max_range_m: f64,
+    /// Linear initialization.
+    pub linear: LinearInitConfig,
+    /// Nonlinear refinement.
+    pub lm: LmConfig,
+}
+
+impl Default for EstimatorConfig {
+    fn default() -> Self {
+        Self {
+            ball: BallConfig::default(),
+            gravity_m_s2: Vector3::new(0.0, -STANDARD_GRAVITY_M_S2, 0.0),
+            integration_step_s: 0.01,
+            max_horizon_s: 4.0,
+            min_observations: 6,
+            min_depth_m: 0.02,
+            max_speed_m_s: 60.0,
+            max_range_m: 50.0,
+            linear: LinearInitConfig::default(),
+            lm: LmConfig::default(),
+        }
+    }
+}
+
+/// A parameter outside its valid range: names the field and why.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ConfigError {
+    /// Dotted path of the field, as in the TOML file.
+    pub field: &'static str,
+    /// What is required of it.
+    pub requirement: &'static str,
+}
+
+impl core::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "config field `{}`: {}", self.field, self.requirement)
+    }
+}
+
+fn require(ok: bool, field: &'static str, requirement: &'static str) -> Result<(), ConfigError> {
+    if ok { Ok(()) } else { Err(ConfigError { field, requirement }) }
+}
+
+/// `x` is finite and > 0 (false for NaN).
+fn positive(x: f64) -> bool {
+    x.is_finite() && x > 0.0
+}
+
+impl EstimatorConfig {
+    /// Checks every field; the first violation is returned.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        const POS: &str = "must be finite and > 0";
+        let b = &self.ball;
+        require(positive(b.radius_m), "estimator.ball.radius_m", POS)?;
+        require(positive(b.mass_kg), "estimator.ball.mass_kg", POS)?;
+        require(
+            b.drag_coefficient.is_finite() && b.drag_coefficient >= 0.0,
+            "estimator.ball.drag_coefficient",
+            "must be finite and >= 0",
+        )?;
+        require(
+            b.air_density_kg_m3.is_finite() && b.air_density_kg_m3 >= 0.0,
+            "estimator.ball.air_density_kg_m3",
+            "must be finite and >= 0",
+        )?;
+        require(
+            self.gravity_m_s2.iter().all(|g| g.is_finite()) && self.gravity_m_s2.norm() > 0.0,
+            "estimator.gravity_m_s2",
+            "must be finite and non-zero (gravity is what makes a monocular trajectory observable)",
+        )?;
+        require(
+            positive(self.integration_step_s) && self.integration_step_s <= 0.05,
+            "estimator.integration_step_s",
+            "must be in (0, 0.05] s",
+        )?;
+        require(
+            positive(self.max_horizon_s) && self.max_horizon_s / self.integration_step_s <= 100_000.0,
+            "estimator.max_horizon_s",
+            "must be > 0 and at most 100000 integration steps",
+        )?;
+        require(self.min_observations >= 3, "estimator.min_observations", "must be >= 3 (6 unknowns, 2 equations each)")?;
+        require(positive(self.min_depth_m), "estimator.min_depth_m", POS)?;
+        require(positive(self.max_speed_m_s), "estimator.max_speed_m_s", POS)?;
+        require(positive(self.max_range_m), "estimator.max_range_m", POS)?;
+        require(
+            self.linear.recency_weight_ratio.is_finite() && self.linear.recency_weight_ratio >= 1.0,
+            "estimator.linear.recency_weight_ratio",
+            "must be finite and >= 1",
+        )?;
+        require(
+            self.linear.max_condition.is_finite() && self.linear.max_condition > 1.0,
+            "estimator.linear.max_condition",
+            "must be finite and > 1",
+        )?;
+        let lm = &self.lm;
+        require(
+            (1..=1000).contains(&lm.max_iterations),
+            "estimator.lm.max_iterations",
+            "must be in 1..=1000",
+        )?;
+        for (x, field) in [
+            (lm.gradient_tolerance, "estimator.lm.gradient_tolerance"),
+            (lm.step_tolerance, "estimator.lm.step_tolerance"),
+            (lm.cost_tolerance, "estimator.lm.cost_tolerance"),
+        ] {
+            require(x.is_finite() && x >= 0.0, field, "must be finite and >= 0")?;
+        }
+        require(positive(lm.initial_damping), "estimator.lm.initial_damping", POS)?;
+        match lm.robust_loss {
+            RobustLoss::Squared => Ok(()),
+            RobustLoss::Huber { scale } | RobustLoss::Cauchy { scale } => {
+                require(positive(scale), "estimator.lm.robust_loss.scale", POS)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_drag_factor_in_radius_form() {
+        // DESIGN.md §4: k_d ≈ 0.043 1/m, terminal speed sqrt(g/k_d) ≈ 15 m/s.
+        let kd = BallConfig::default().drag_factor_per_m();
+        assert!((kd - 0.0430).abs() < 5e-4, "{kd}");
+        let terminal = libm::sqrt(STANDARD_GRAVITY_M_S2 / kd);
+        assert!((terminal - 15.1).abs() < 0.2, "{terminal}");
+    }
+
+    #[test]
+    fn defaults_are_valid_and_bad_fields_are_named() {
+        assert_eq!(EstimatorConfig::default().validate(), Ok(()));
+        let mut c = EstimatorConfig::default();
+        c.integration_step_s = f64::NAN;
+        assert_eq!(c.validate().unwrap_err().field, "estimator.integration_step_s");
+        let mut c = EstimatorConfig::default();
+        c.lm.robust_loss = RobustLoss::Cauchy { scale: -1.0 };
+        assert_eq!(c.validate().unwrap_err().field, "estimator.lm.robust_loss.scale");
+        let mut c = EstimatorConfig::default();
+        c.gravity_m_s2 = Vector3::zeros();
+        assert_eq!(c.validate().unwrap_err().field, "estimator.gravity_m_s2");
+    }
+}
