@@ -20,7 +20,7 @@ pub use error::{EstimateError, ObservationField};
 pub use linear::{LinearSolution, linear_initialization};
 pub use lm::{BallEstimate, LevenbergMarquardt, SliceOutcome, Termination};
 pub use observation::{Observation, ObservationBuffer};
-pub use predict::Trajectory;
+pub use predict::{Prediction, SpherePassage, Trajectory};
 
 use crate::config::EstimatorConfig;
 
