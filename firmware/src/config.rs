@@ -62,11 +62,14 @@ pub struct LinearInitConfig {
     pub recency_weight_ratio: f64,
     /// Largest accepted 2-norm condition number of the (weighted, column-scaled) system.
     pub max_condition: f64,
+    /// Re-solves after the first, each correcting for drag and weighting rows by 1/depth
+    /// and by the robust loss, all from the previous solution (see `linear_initialization`).
+    pub reweighting_passes: u32,
 }
 
 impl Default for LinearInitConfig {
     fn default() -> Self {
-        Self { recency_weight_ratio: 4.0, max_condition: 1e9 }
+        Self { recency_weight_ratio: 4.0, max_condition: 1e9, reweighting_passes: 2 }
     }
 }
 
@@ -201,7 +204,11 @@ impl EstimatorConfig {
             "estimator.max_horizon_s",
             "must be > 0 and at most 100000 integration steps",
         )?;
-        require(self.min_observations >= 3, "estimator.min_observations", "must be >= 3 (6 unknowns, 2 equations each)")?;
+        require(
+            self.min_observations >= 3,
+            "estimator.min_observations",
+            "must be >= 3 (6 unknowns, 2 equations each)",
+        )?;
         require(positive(self.min_depth_m), "estimator.min_depth_m", POS)?;
         require(positive(self.max_speed_m_s), "estimator.max_speed_m_s", POS)?;
         require(positive(self.max_range_m), "estimator.max_range_m", POS)?;
@@ -214,6 +221,11 @@ impl EstimatorConfig {
             self.linear.max_condition.is_finite() && self.linear.max_condition > 1.0,
             "estimator.linear.max_condition",
             "must be finite and > 1",
+        )?;
+        require(
+            self.linear.reweighting_passes <= 10,
+            "estimator.linear.reweighting_passes",
+            "must be at most 10",
         )?;
         let lm = &self.lm;
         require(
@@ -254,14 +266,12 @@ mod tests {
     #[test]
     fn defaults_are_valid_and_bad_fields_are_named() {
         assert_eq!(EstimatorConfig::default().validate(), Ok(()));
-        let mut c = EstimatorConfig::default();
-        c.integration_step_s = f64::NAN;
+        let c = EstimatorConfig { integration_step_s: f64::NAN, ..Default::default() };
         assert_eq!(c.validate().unwrap_err().field, "estimator.integration_step_s");
         let mut c = EstimatorConfig::default();
         c.lm.robust_loss = RobustLoss::Cauchy { scale: -1.0 };
         assert_eq!(c.validate().unwrap_err().field, "estimator.lm.robust_loss.scale");
-        let mut c = EstimatorConfig::default();
-        c.gravity_m_s2 = Vector3::zeros();
+        let c = EstimatorConfig { gravity_m_s2: Vector3::zeros(), ..Default::default() };
         assert_eq!(c.validate().unwrap_err().field, "estimator.gravity_m_s2");
     }
 }

@@ -14,10 +14,13 @@
 
 use nalgebra::{Matrix6, RowVector6, Vector3, Vector6};
 
-use super::{EstimateError, Params, observation::check_sequence};
+use super::ballistics::Sweep;
+use super::robust::BEHIND_CAMERA_ERROR_SQ;
+use super::{BallModel, EstimateError, Params, observation::check_sequence};
+use crate::camera::project;
 use crate::config::EstimatorConfig;
-use crate::linalg::condition_number;
 use crate::estimate::Observation;
+use crate::linalg::condition_number;
 
 /// Sweeps allowed to the 6×6 Jacobi SVD of the conditioning check (it needs ~6–10).
 const CONDITION_SVD_SWEEPS: u32 = 40;
@@ -46,26 +49,85 @@ impl LinearSolution {
 
 /// The weighted least-squares solution over `observations` (at least
 /// `min_observations`, time-ordered, finite), or why there is none.
+///
+/// The first pass is the paper's: drag-free, rows weighted by recency alone. Each of the
+/// `reweighting_passes` after it re-solves with three corrections taken from the previous
+/// solution: the drag displacement Δ(t) = p_drag(t) − (p0 + v0 t + ½ g t²) moved to the
+/// right-hand side (drag bends a 1 s throw by decimetres, which biases the drag-free fit);
+/// every row divided by the sighting's depth, so its residual is an image-plane error
+/// rather than metres along a far ray; and the robust loss's weight of that error (a
+/// sighting the previous solution puts behind the camera gets weight 0), so that one
+/// wrong blob cannot throw the refinement's start point off. The same pass yields the
+/// previous solution's robust reprojection cost; passes stop as soon as one does not
+/// lower it, and the cheapest solution is returned — never worse than the paper's.
 pub fn linear_initialization(
     config: &EstimatorConfig,
     observations: &[Observation],
 ) -> Result<LinearSolution, EstimateError> {
-    config.validate()?;
+    let model = BallModel::new(config)?;
     let n = observations.len();
     if n < config.min_observations {
         return Err(EstimateError::TooFewObservations { have: n, need: config.min_observations });
     }
     check_sequence(observations)?;
 
+    let ratio = config.linear.recency_weight_ratio;
+    // n ≥ min_observations ≥ 3, so n − 1 > 0.
+    let recency = |k: usize| 1.0 + (ratio - 1.0) * k as f64 / (n - 1) as f64;
+    let mut solution = solve_weighted(config, observations, |k, _| Ok((recency(k), Vector3::zeros())))?;
+    let mut best = (f64::INFINITY, solution);
+    // The last pass only prices the solution before it.
+    for pass in 0..=config.linear.reweighting_passes {
+        let previous = solution;
+        let mut flight = Sweep::new(&model, &previous.params(config));
+        let mut cost = 0.0;
+        let next = solve_weighted(config, observations, |k, o| {
+            let p = flight.state_at(o.t_s)?.p;
+            let p_c = o.r.inverse_transform_vector(&(p - o.c));
+            let (rho, w) = match project(&p_c, config.min_depth_m) {
+                Some(proj) => {
+                    let (rho, w) = config.lm.robust_loss.evaluate((proj.s - o.s).norm_squared());
+                    (rho, w / (p_c.z * p_c.z))
+                }
+                None => (config.lm.robust_loss.evaluate(BEHIND_CAMERA_ERROR_SQ).0, 0.0),
+            };
+            cost += rho;
+            Ok((recency(k) * w, p - previous.parabola(config, o.t_s)))
+        });
+        if !(cost < best.0) {
+            break;
+        }
+        best = (cost, previous);
+        match next {
+            Ok(s) if pass < config.linear.reweighting_passes => solution = s,
+            _ => break,
+        }
+    }
+    Ok(best.1)
+}
+
+impl LinearSolution {
+    /// The drag-free position p0 + v0 t + ½ g t².
+    fn parabola(&self, config: &EstimatorConfig, t_s: f64) -> Vector3<f64> {
+        self.p0 + self.v0 * t_s + config.gravity_m_s2 * (0.5 * t_s * t_s)
+    }
+}
+
+/// One weighted least-squares solve, with its conditioning check. `terms(k, o)` gives
+/// observation k's row weight and the known displacement Δ added to the parabola.
+fn solve_weighted(
+    config: &EstimatorConfig,
+    observations: &[Observation],
+    mut terms: impl FnMut(usize, &Observation) -> Result<(f64, Vector3<f64>), EstimateError>,
+) -> Result<LinearSolution, EstimateError> {
     let mut r = Matrix6::zeros();
     let mut qtb = Vector6::zeros();
-    let ratio = config.linear.recency_weight_ratio;
     let g = config.gravity_m_s2;
     for (k, o) in observations.iter().enumerate() {
-        // n ≥ min_observations ≥ 3, so n − 1 > 0.
-        let sqrt_w = libm::sqrt(1.0 + (ratio - 1.0) * k as f64 / (n - 1) as f64);
+        let (w, displacement) = terms(k, o)?;
+        let sqrt_w = libm::sqrt(w);
         let t = o.t_s;
-        let target = o.c - g * (0.5 * t * t);
+        let target = o.c - g * (0.5 * t * t) - displacement;
         for u in orthonormal_complement(&o.ray().normalize()) {
             let mut row = RowVector6::zeros();
             row.fixed_columns_mut::<3>(0).copy_from(&u.transpose());
@@ -75,17 +137,18 @@ pub fn linear_initialization(
     }
 
     // Condition of R with unit columns (the scaling that a change of units would undo).
+    let limit = config.linear.max_condition;
     let mut scaled = r;
     for j in 0..6 {
         let norm = r.column(j).norm();
         if !(norm > 0.0) {
-            return Err(EstimateError::IllConditioned { condition: f64::INFINITY, limit: config.linear.max_condition });
+            return Err(EstimateError::IllConditioned { condition: f64::INFINITY, limit });
         }
         scaled.column_mut(j).unscale_mut(norm);
     }
     let condition = condition_number(&scaled, CONDITION_SVD_SWEEPS)?;
-    if !(condition <= config.linear.max_condition) {
-        return Err(EstimateError::IllConditioned { condition, limit: config.linear.max_condition });
+    if !(condition <= limit) {
+        return Err(EstimateError::IllConditioned { condition, limit });
     }
 
     // Back substitution R θ = Qᵀb; the diagonal is non-zero since R is well conditioned.
@@ -166,7 +229,13 @@ mod tests {
 
     #[test]
     fn complement_is_orthonormal_for_every_axis() {
-        for d in [Vector3::x(), Vector3::y(), Vector3::z(), Vector3::new(0.0, 0.6, 0.8), Vector3::new(1.0, -2.0, 0.5).normalize()] {
+        for d in [
+            Vector3::x(),
+            Vector3::y(),
+            Vector3::z(),
+            Vector3::new(0.0, 0.6, 0.8),
+            Vector3::new(1.0, -2.0, 0.5).normalize(),
+        ] {
             let [u1, u2] = orthonormal_complement(&d);
             for (a, b) in [(u1, d), (u2, d), (u1, u2)] {
                 assert!(a.dot(&b).abs() < 1e-15);

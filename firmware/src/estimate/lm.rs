@@ -15,6 +15,7 @@ use nalgebra::{Cholesky, SMatrix, SVector, Vector3};
 
 use super::ballistics::Sweep;
 use super::observation::check_sequence;
+use super::robust::BEHIND_CAMERA_ERROR_SQ;
 use super::{BallModel, EstimateError, Observation, Params};
 use crate::camera::project;
 use crate::config::EstimatorConfig;
@@ -32,7 +33,7 @@ pub enum Termination {
     GradientSmall,
     /// The scaled step became negligible against the parameters.
     StepSmall,
-    /// An accepted step reduced the cost by a negligible fraction.
+    /// The cost fell, or the local model predicts it can fall, by a negligible fraction.
     CostReductionSmall,
     /// The iteration bound was reached (the solution is the best so far).
     MaxIterations,
@@ -76,6 +77,8 @@ impl BallEstimate {
 }
 
 /// What one slice did.
+// The estimate is returned by value: no heap, and it is copied once per refinement run.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum SliceOutcome {
     /// More slices are needed.
@@ -97,21 +100,39 @@ struct NormalEquations {
     weighted_sq: f64,
     /// Σ ‖r‖².
     sum_sq: f64,
+    /// The first observation this θ puts behind its camera, if any.
+    first_behind: Option<usize>,
 }
 
 /// One pass: residuals, Jacobians and their sums over time-ordered `observations`.
+/// Sightings that θ puts behind their camera add a fixed penalty and no information; too
+/// few left in front is an error.
 fn accumulate(
     model: &BallModel,
     config: &EstimatorConfig,
     theta: &Params,
     observations: &[Observation],
 ) -> Result<NormalEquations, EstimateError> {
-    let mut ne = NormalEquations { jtj: Matrix7::zeros(), jtr: Vector7::zeros(), cost: 0.0, weighted_sq: 0.0, sum_sq: 0.0 };
+    let mut ne = NormalEquations {
+        jtj: Matrix7::zeros(),
+        jtr: Vector7::zeros(),
+        cost: 0.0,
+        weighted_sq: 0.0,
+        sum_sq: 0.0,
+        first_behind: None,
+    };
+    let mut behind = 0;
     let mut sweep = Sweep::new(model, theta);
     for (index, o) in observations.iter().enumerate() {
         let x = sweep.state_at(o.t_s)?;
         let rt = o.r.to_rotation_matrix().into_inner().transpose();
-        let proj = project(&(rt * (x.p - o.c)), config.min_depth_m).ok_or(EstimateError::BehindCamera { index })?;
+        let Some(proj) = project(&(rt * (x.p - o.c)), config.min_depth_m) else {
+            // No residual exists: price it as a gross miss, so LM steps away from here.
+            ne.cost += 0.5 * config.lm.robust_loss.evaluate(BEHIND_CAMERA_ERROR_SQ).0;
+            ne.first_behind.get_or_insert(index);
+            behind += 1;
+            continue;
+        };
         let r = proj.s - o.s;
         let s = r.norm_squared();
         let (rho, w) = config.lm.robust_loss.evaluate(s);
@@ -126,6 +147,9 @@ fn accumulate(
         ne.cost += 0.5 * rho;
         ne.weighted_sq += w * s;
         ne.sum_sq += s;
+    }
+    if let Some(index) = ne.first_behind.filter(|_| observations.len() - behind < config.min_observations) {
+        return Err(EstimateError::BehindCamera { index });
     }
     if ne.cost.is_finite() && ne.jtj.iter().all(|x| x.is_finite()) {
         Ok(ne)
@@ -207,7 +231,11 @@ impl LevenbergMarquardt {
             self.scale = diagonal_scale(&ne.jtj, &Vector7::zeros(), active);
             self.damping = lm.initial_damping;
             self.iterations = 1;
-            return self.finish_if(config, &ne, gradient_small(&ne, &self.scale, lm.gradient_tolerance).then_some(Termination::GradientSmall));
+            return self.finish_if(
+                config,
+                &ne,
+                gradient_small(&ne, &self.scale, lm.gradient_tolerance).then_some(Termination::GradientSmall),
+            );
         };
         self.iterations += 1;
 
@@ -230,6 +258,8 @@ impl LevenbergMarquardt {
         // Predicted reduction of the local quadratic model: ½ δᵀ (λ D δ − Jᵀr).
         let predicted = 0.5 * delta.dot(&(self.scale.component_mul(&delta) * self.damping - current.jtr));
         let accepted = evaluated.filter(|ne| ne.cost < current.cost && predicted > 0.0);
+        // The local model promises no significant reduction: at the minimum, to rounding.
+        let flat = predicted <= lm.cost_tolerance * current.cost;
         let termination = match accepted {
             Some(ne) => {
                 let gain = (current.cost - ne.cost) / predicted;
@@ -241,7 +271,7 @@ impl LevenbergMarquardt {
                 self.current = Some(ne);
                 if gradient_small(&ne, &self.scale, lm.gradient_tolerance) {
                     Some(Termination::GradientSmall)
-                } else if current.cost - ne.cost <= lm.cost_tolerance * current.cost {
+                } else if flat || current.cost - ne.cost <= lm.cost_tolerance * current.cost {
                     Some(Termination::CostReductionSmall)
                 } else {
                     None
@@ -253,7 +283,7 @@ impl LevenbergMarquardt {
                 if !(self.damping <= MAX_DAMPING) {
                     return Err(EstimateError::Diverged { iteration: self.iterations });
                 }
-                None
+                flat.then_some(Termination::CostReductionSmall)
             }
         };
         let ne = self.current.unwrap_or(current);
@@ -272,12 +302,18 @@ impl LevenbergMarquardt {
             None if self.iterations >= config.lm.max_iterations => Termination::MaxIterations,
             None => return Ok(SliceOutcome::Running),
         };
+        // A solution must explain every sighting.
+        if let Some(index) = ne.first_behind {
+            return Err(EstimateError::BehindCamera { index });
+        }
         let active = if config.lm.estimate_drag { 7 } else { 6 };
         let n = self.snapshot;
         let dof = (2 * n).saturating_sub(active).max(1);
         let sigma2 = ne.weighted_sq / dof as f64;
-        let information = Cholesky::new(restrict(&ne.jtj, active))
-            .ok_or(EstimateError::IllConditioned { condition: f64::INFINITY, limit: config.linear.max_condition })?;
+        let information = Cholesky::new(restrict(&ne.jtj, active)).ok_or(EstimateError::IllConditioned {
+            condition: f64::INFINITY,
+            limit: config.linear.max_condition,
+        })?;
         let mut covariance = information.inverse() * sigma2;
         if active == 6 {
             covariance[(6, 6)] = 0.0;
@@ -346,5 +382,8 @@ fn gradient_small(ne: &NormalEquations, scale: &Vector7, tolerance: f64) -> bool
 fn plausible(config: &EstimatorConfig, theta: &Params) -> bool {
     let p0 = theta.fixed_rows::<3>(0).norm();
     let v0 = theta.fixed_rows::<3>(3).norm();
-    theta.iter().all(|x| x.is_finite()) && p0 <= config.max_range_m && v0 <= config.max_speed_m_s && theta[6] >= 0.0
+    theta.iter().all(|x| x.is_finite())
+        && p0 <= config.max_range_m
+        && v0 <= config.max_speed_m_s
+        && theta[6] >= 0.0
 }

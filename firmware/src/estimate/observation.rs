@@ -81,9 +81,8 @@ impl<const N: usize> ObservationBuffer<N> {
     pub fn push(&mut self, o: Observation) -> Result<(), EstimateError> {
         let index = self.observations.len();
         let previous_s = self.observations.last().map_or(0.0, |p| p.t_s);
-        let stored = check_next(index, &o, previous_s).and_then(|()| {
-            self.observations.push(o).map_err(|_| EstimateError::BufferFull { capacity: N })
-        });
+        let stored = check_next(index, &o, previous_s)
+            .and_then(|()| self.observations.push(o).map_err(|_| EstimateError::BufferFull { capacity: N }));
         if stored.is_err() {
             self.rejected = self.rejected.saturating_add(1);
         }

@@ -142,7 +142,11 @@ impl Trajectory {
         &self,
         t_from: f64,
         t_to: f64,
-        mut visit: impl FnMut(&mut Sweep<'_>, (f64, &FlightState), (f64, &FlightState)) -> Result<bool, EstimateError>,
+        mut visit: impl FnMut(
+            &mut Sweep<'_>,
+            (f64, &FlightState),
+            (f64, &FlightState),
+        ) -> Result<bool, EstimateError>,
     ) -> Result<(), EstimateError> {
         let h = self.model.step_s();
         if !(t_from <= t_to && t_to <= self.model.horizon_s()) {
@@ -233,7 +237,10 @@ mod tests {
         // A big sphere around the start: inside from the start, leaves once.
         let start = traj.sphere_passage(&traj.at(0.0).unwrap().p, 1.0, 0.0, 2.0).unwrap().unwrap();
         assert_eq!(start.enter_s, 0.0);
-        assert!(((traj.at(start.leave_s.unwrap()).unwrap().p - traj.at(0.0).unwrap().p).norm() - 1.0).abs() < 1e-9);
+        assert!(
+            ((traj.at(start.leave_s.unwrap()).unwrap().p - traj.at(0.0).unwrap().p).norm() - 1.0).abs()
+                < 1e-9
+        );
         // Never reached.
         assert_eq!(traj.sphere_passage(&Vector3::new(10.0, 0.0, 0.0), 1.0, 0.0, 2.0).unwrap(), None);
     }

@@ -3,6 +3,10 @@
 
 use crate::config::RobustLoss;
 
+/// The squared image error a sighting predicted behind its camera is priced at: a 45°
+/// miss, far beyond any real measurement error.
+pub(crate) const BEHIND_CAMERA_ERROR_SQ: f64 = 1.0;
+
 impl RobustLoss {
     /// (ρ(s), ρ'(s)) at s = ‖r‖² ≥ 0.
     pub(crate) fn evaluate(&self, s: f64) -> (f64, f64) {
@@ -30,7 +34,8 @@ mod tests {
 
     #[test]
     fn weights_are_the_derivative_of_the_loss() {
-        for loss in [RobustLoss::Squared, RobustLoss::Huber { scale: 0.3 }, RobustLoss::Cauchy { scale: 0.3 }] {
+        for loss in [RobustLoss::Squared, RobustLoss::Huber { scale: 0.3 }, RobustLoss::Cauchy { scale: 0.3 }]
+        {
             for s in [1e-4, 0.05, 0.0899, 0.0901, 0.5, 4.0] {
                 let h = 1e-7 * s;
                 let fd = (loss.evaluate(s + h).0 - loss.evaluate(s - h).0) / (2.0 * h);

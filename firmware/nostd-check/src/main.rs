@@ -1,0 +1,61 @@
+//! A freestanding binary that links the firmware's estimator. It builds only if
+//! `firmware` and everything it pulls in are `no_std` without `alloc`: a crate that
+//! links `std` brings a second `panic_impl` lang item, and one that uses `alloc` needs a
+//! global allocator, which this binary does not have. See README.md.
+//!
+//! It is meant to link, not to run.
+#![no_std]
+#![no_main]
+
+use core::hint::black_box;
+use core::panic::PanicInfo;
+
+use firmware::config::EstimatorConfig;
+use firmware::estimate::{self, Observation};
+use nalgebra::{UnitQuaternion, Vector2, Vector3};
+
+/// Sightings in the buffer below.
+const N: usize = 8;
+
+/// A drag-free throw towards a camera at the origin looking along +z (world y up),
+/// sampled at 130 fps; `black_box` keeps the inputs opaque so nothing is const-folded.
+fn observations() -> [Observation; N] {
+    let p0 = black_box(Vector3::new(0.3, 1.0, 6.0));
+    let v0 = black_box(Vector3::new(-0.1, 2.0, -5.0));
+    let g = Vector3::new(0.0, -9.81, 0.0);
+    core::array::from_fn(|i| {
+        let t_s = i as f64 / 130.0;
+        let p = p0 + v0 * t_s + g * (0.5 * t_s * t_s);
+        Observation {
+            t_s,
+            c: Vector3::zeros(),
+            r: UnitQuaternion::identity(),
+            s: Vector2::new(p.x / p.z, p.y / p.z),
+        }
+    })
+}
+
+/// The entry point in place of the C runtime's (linked with `-nostartfiles`).
+#[unsafe(no_mangle)]
+pub extern "C" fn _start() -> ! {
+    let config = black_box(EstimatorConfig::default());
+    let obs = observations();
+    let result = estimate::solve(&config, black_box(&obs), None);
+    // Use every part of the result so the solve cannot be optimized away.
+    let _ = black_box(result);
+    loop {
+        core::hint::spin_loop();
+    }
+}
+
+#[panic_handler]
+fn panic(_info: &PanicInfo<'_>) -> ! {
+    loop {
+        core::hint::spin_loop();
+    }
+}
+
+/// The host's precompiled `core` refers to this symbol even with `panic = "abort"`;
+/// nothing calls it.
+#[unsafe(no_mangle)]
+extern "C" fn rust_eh_personality() {}
