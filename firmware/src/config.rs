@@ -82,7 +82,7 @@ pub struct LmConfig {
     pub gradient_tolerance: f64,
     /// Stop when the scaled step ‖D δ‖ is below this times ‖D θ‖.
     pub step_tolerance: f64,
-    /// Stop when an accepted step reduces the cost by less than this fraction.
+    /// Stop when the next step's predicted cost reduction is below this fraction.
     pub cost_tolerance: f64,
     /// Initial damping λ₀ (Marquardt: relative to diag JᵀJ).
     pub initial_damping: f64,
@@ -96,10 +96,10 @@ impl Default for LmConfig {
     fn default() -> Self {
         Self {
             max_iterations: 30,
-            gradient_tolerance: 1e-14,
-            step_tolerance: 1e-12,
-            cost_tolerance: 1e-14,
-            initial_damping: 1e-4,
+            gradient_tolerance: 1e-10,
+            step_tolerance: 1e-10,
+            cost_tolerance: 1e-12,
+            initial_damping: 1e-6,
             robust_loss: RobustLoss::Squared,
             estimate_drag: false,
         }
@@ -136,7 +136,7 @@ impl Default for EstimatorConfig {
         Self {
             ball: BallConfig::default(),
             gravity_m_s2: Vector3::new(0.0, -STANDARD_GRAVITY_M_S2, 0.0),
-            integration_step_s: 0.01,
+            integration_step_s: 0.02,
             max_horizon_s: 4.0,
             min_observations: 6,
             min_depth_m: 0.02,

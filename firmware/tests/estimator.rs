@@ -147,7 +147,7 @@ fn warm_start_reaches_the_cold_minimum() {
     let cold = estimate::solve(&config, &obs, None).unwrap();
     let warm = estimate::solve(&config, &obs, Some(&early.params)).unwrap();
     // Equal within what the termination tolerances resolve.
-    assert!((p0v0(&cold) - p0v0(&warm)).amax() < 1e-7);
+    assert!((p0v0(&cold) - p0v0(&warm)).amax() < 1e-8);
     assert!(warm.iterations <= cold.iterations, "warm {} vs cold {}", warm.iterations, cold.iterations);
     // Started at its own minimum, a run only confirms it: one evaluation, one flat step.
     let again = estimate::solve(&config, &obs, Some(&cold.params)).unwrap();

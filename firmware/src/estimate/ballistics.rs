@@ -9,9 +9,11 @@
 //! ```text
 //! Ṡ_p = S_v,   Ṡ_v = A(v) S_v + [0 0 0 | −‖v‖ v],   A(v) = ∂v̇/∂v = −k_d (‖v‖ I + v vᵀ/‖v‖)
 //! ```
-//! together with the state by classic RK4 on the fixed grid t = k·h. A time between grid
-//! points is reached by one partial step from the grid point below it, so the state at t
-//! is a function of (θ, t) alone, whatever else was asked before.
+//! together with the state by classic RK4 on the fixed grid t = k·h. Between grid points
+//! the state is RK4's cubic Hermite dense output from the two neighbouring nodes (values
+//! and derivatives), whose error, O(h⁴), is far below the integration's tolerance; the
+//! sensitivities are interpolated the same way, so they stay the exact derivatives of the
+//! computed state. The state at t is a function of (θ, t) alone, whatever else was asked.
 
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
@@ -123,10 +125,17 @@ impl BallModel {
         (accel, d_dv)
     }
 
-    /// One RK4 step of length `h` for state and sensitivities together.
-    fn step(&self, kd: f64, x: &FlightState, h: f64) -> FlightState {
+    /// A grid node: the state with its time derivatives.
+    fn node(&self, kd: f64, x: FlightState) -> Node {
+        let (a, ddv) = self.rate(kd, &x.v, &x.dv);
+        Node { x, a, ddv }
+    }
+
+    /// One RK4 step of length h from node `n`, whose derivatives are the first stage.
+    fn step(&self, kd: f64, n: &Node) -> Node {
+        let (h, x) = (self.step_s, &n.x);
         let half = 0.5 * h;
-        let (a1, s1) = self.rate(kd, &x.v, &x.dv);
+        let (a1, s1) = (n.a, n.ddv);
         let (v2, dv2) = (x.v + a1 * half, x.dv + s1 * half);
         let (a2, s2) = self.rate(kd, &v2, &dv2);
         let (v3, dv3) = (x.v + a2 * half, x.dv + s2 * half);
@@ -134,13 +143,24 @@ impl BallModel {
         let (v4, dv4) = (x.v + a3 * h, x.dv + s3 * h);
         let (a4, s4) = self.rate(kd, &v4, &dv4);
         let sixth = h / 6.0;
-        FlightState {
-            p: x.p + (x.v + (v2 + v3) * 2.0 + v4) * sixth,
-            dp: x.dp + (x.dv + (dv2 + dv3) * 2.0 + dv4) * sixth,
-            v: x.v + (a1 + (a2 + a3) * 2.0 + a4) * sixth,
-            dv: x.dv + (s1 + (s2 + s3) * 2.0 + s4) * sixth,
-        }
+        self.node(
+            kd,
+            FlightState {
+                p: x.p + (x.v + (v2 + v3) * 2.0 + v4) * sixth,
+                dp: x.dp + (x.dv + (dv2 + dv3) * 2.0 + dv4) * sixth,
+                v: x.v + (a1 + (a2 + a3) * 2.0 + a4) * sixth,
+                dv: x.dv + (s1 + (s2 + s3) * 2.0 + s4) * sixth,
+            },
+        )
     }
+}
+
+/// A grid node: state, acceleration and Ṡ_v (the derivatives the dense output needs).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Node {
+    x: FlightState,
+    a: Vector3<f64>,
+    ddv: Sensitivity,
 }
 
 /// Walks one flight forward along the grid, answering increasing times in O(1) amortized
@@ -149,36 +169,54 @@ impl BallModel {
 pub struct Sweep<'m> {
     model: &'m BallModel,
     theta: Params,
-    grid: FlightState,
+    /// Nodes k and k + 1.
+    lo: Node,
+    hi: Node,
     k: u32,
 }
 
 impl<'m> Sweep<'m> {
     /// A sweep from t = 0.
     pub fn new(model: &'m BallModel, theta: &Params) -> Self {
-        Self { model, theta: *theta, grid: FlightState::initial(theta), k: 0 }
+        let kd = theta[6];
+        let lo = model.node(kd, FlightState::initial(theta));
+        Self { model, theta: *theta, hi: model.step(kd, &lo), lo, k: 0 }
     }
 
     /// The state at `t_s`. Times should come in increasing order; an earlier time restarts
-    /// the sweep from t = 0 (same result, more steps). At most `horizon / h` grid steps
-    /// plus one partial step per call.
+    /// the sweep from t = 0 (same result, more steps). At most `horizon / h` + 1 grid
+    /// steps per call.
     pub fn state_at(&mut self, t_s: f64) -> Result<FlightState, EstimateError> {
         let h = self.model.step_s;
         // `!(a <= b)` also catches NaN.
         if !(t_s >= 0.0 && t_s <= self.model.horizon_s()) {
             return Err(EstimateError::TimeOutOfRange { t_s });
         }
-        let target = libm::floor(t_s / h) as u32;
+        let target = (libm::floor(t_s / h) as u32).min(self.model.max_steps);
         if target < self.k {
             *self = Self::new(self.model, &self.theta);
         }
         let kd = self.theta[6];
-        while self.k < target.min(self.model.max_steps) {
-            self.grid = self.model.step(kd, &self.grid, h);
+        while self.k < target {
+            self.lo = self.hi;
+            self.hi = self.model.step(kd, &self.lo);
             self.k += 1;
         }
-        let dt = t_s - self.k as f64 * h;
-        Ok(if dt == 0.0 { self.grid } else { self.model.step(kd, &self.grid, dt) })
+        let tau = (t_s - self.k as f64 * h) / h;
+        if tau == 0.0 {
+            return Ok(self.lo.x);
+        }
+        // Cubic Hermite basis on [t_k, t_k + h].
+        let (t2, t3) = (tau * tau, tau * tau * tau);
+        let (h00, h01) = (2.0 * t3 - 3.0 * t2 + 1.0, 3.0 * t2 - 2.0 * t3);
+        let (h10, h11) = ((t3 - 2.0 * t2 + tau) * h, (t3 - t2) * h);
+        let (lo, hi) = (&self.lo, &self.hi);
+        Ok(FlightState {
+            p: lo.x.p * h00 + lo.x.v * h10 + hi.x.p * h01 + hi.x.v * h11,
+            v: lo.x.v * h00 + lo.a * h10 + hi.x.v * h01 + hi.a * h11,
+            dp: lo.x.dp * h00 + lo.x.dv * h10 + hi.x.dp * h01 + hi.x.dv * h11,
+            dv: lo.x.dv * h00 + lo.ddv * h10 + hi.x.dv * h01 + hi.ddv * h11,
+        })
     }
 }
 
@@ -217,13 +255,17 @@ mod tests {
         // Paper ball, 1.5 s flight: h = 10 ms against h/16.
         let kd = crate::config::BallConfig::default().drag_factor_per_m();
         let th = theta(kd);
-        let coarse = model(0.01).state_at(&th, 1.5).unwrap();
-        let fine = model(0.01 / 16.0).state_at(&th, 1.5).unwrap();
-        let err = (coarse.p - fine.p).norm();
-        assert!(err < 1e-4, "integration error {err} m over 1.5 s");
+        // On a grid node and between nodes (the dense output).
+        for t in [1.5, 1.4963] {
+            let coarse = model(0.01).state_at(&th, t).unwrap();
+            let fine = model(0.01 / 16.0).state_at(&th, t).unwrap();
+            let err = (coarse.p - fine.p).norm();
+            assert!(err < 1e-4, "integration error {err} m over {t} s");
+            assert!((coarse.v - fine.v).norm() < 1e-4);
+        }
         // Drag must matter at all for this to be a test: it moves the ball by centimetres.
         let free = model(0.01).state_at(&theta(0.0), 1.5).unwrap();
-        assert!((free.p - coarse.p).norm() > 0.05);
+        assert!((free.p - model(0.01).state_at(&th, 1.5).unwrap().p).norm() > 0.05);
     }
 
     #[test]

@@ -164,6 +164,8 @@ pub struct LevenbergMarquardt {
     theta: Params,
     snapshot: usize,
     current: Option<NormalEquations>,
+    /// The step the next slice will try, solved as soon as the last pass was known.
+    delta: Vector7,
     damping: f64,
     nu: f64,
     /// Marquardt's D: running maximum of diag JᵀJ.
@@ -184,6 +186,7 @@ impl LevenbergMarquardt {
             theta: Params::zeros(),
             snapshot: 0,
             current: None,
+            delta: Vector7::zeros(),
             damping: 0.0,
             nu: 2.0,
             scale: Vector7::zeros(),
@@ -207,7 +210,9 @@ impl LevenbergMarquardt {
         &self.theta
     }
 
-    /// One slice: exactly one pass over `observations[..snapshot]`.
+    /// One slice: exactly one pass over `observations[..snapshot]` — the start point's
+    /// evaluation, or the trial of the prepared step — then the next step is solved and the
+    /// run ends if that step, or its predicted gain, is negligible.
     pub fn iterate(
         &mut self,
         model: &BallModel,
@@ -221,72 +226,68 @@ impl LevenbergMarquardt {
         };
         let lm = &config.lm;
         let active = if lm.estimate_drag { 7 } else { 6 };
-        let Some(current) = self.current else {
-            check_sequence(snapshot)?;
-            if !plausible(config, &self.theta) {
-                return Err(EstimateError::Diverged { iteration: 0 });
-            }
-            let ne = accumulate(model, config, &self.theta, snapshot)?;
-            self.current = Some(ne);
-            self.scale = diagonal_scale(&ne.jtj, &Vector7::zeros(), active);
-            self.damping = lm.initial_damping;
-            self.iterations = 1;
-            return self.finish_if(
-                config,
-                &ne,
-                gradient_small(&ne, &self.scale, lm.gradient_tolerance).then_some(Termination::GradientSmall),
-            );
-        };
         self.iterations += 1;
-
-        let delta = damped_step(&current, &self.scale, self.damping, active);
-        let candidate = self.theta + delta;
-        let step_norm = scaled_norm(&delta, &self.scale);
-        if step_norm <= lm.step_tolerance * (scaled_norm(&self.theta, &self.scale) + lm.step_tolerance) {
-            return self.finish_if(config, &current, Some(Termination::StepSmall));
-        }
-        let evaluated = if delta.iter().all(|d| d.is_finite()) && plausible(config, &candidate) {
-            match accumulate(model, config, &candidate, snapshot) {
-                Ok(ne) => Some(ne),
-                // A step that hides the ball behind a camera or blows up is just a bad step.
-                Err(EstimateError::BehindCamera { .. } | EstimateError::Diverged { .. }) => None,
-                Err(e) => return Err(e),
+        let ne = match self.current {
+            None => {
+                check_sequence(snapshot)?;
+                if !plausible(config, &self.theta) {
+                    return Err(EstimateError::Diverged { iteration: 0 });
+                }
+                let ne = accumulate(model, config, &self.theta, snapshot)?;
+                self.scale = diagonal_scale(&ne.jtj, &Vector7::zeros(), active);
+                self.damping = lm.initial_damping;
+                ne
             }
+            Some(current) => {
+                let candidate = self.theta + self.delta;
+                let trial = if plausible(config, &candidate) {
+                    match accumulate(model, config, &candidate, snapshot) {
+                        Ok(ne) => Some(ne),
+                        // A step that hides the ball behind a camera or blows up is a bad step.
+                        Err(EstimateError::BehindCamera { .. } | EstimateError::Diverged { .. }) => None,
+                        Err(e) => return Err(e),
+                    }
+                } else {
+                    None
+                };
+                let predicted = predicted_reduction(&current, &self.delta, &self.scale, self.damping);
+                match trial.filter(|ne| ne.cost < current.cost) {
+                    Some(ne) => {
+                        // Nielsen's update from the gain ratio.
+                        let gain = (current.cost - ne.cost) / predicted;
+                        self.damping *= (1.0 - libm::pow(2.0 * gain - 1.0, 3.0)).max(1.0 / 3.0);
+                        self.nu = 2.0;
+                        self.theta = candidate;
+                        self.scale = diagonal_scale(&ne.jtj, &self.scale, active);
+                        ne
+                    }
+                    None => {
+                        self.damping *= self.nu;
+                        self.nu *= 2.0;
+                        if !(self.damping <= MAX_DAMPING) {
+                            return Err(EstimateError::Diverged { iteration: self.iterations });
+                        }
+                        current
+                    }
+                }
+            }
+        };
+        self.current = Some(ne);
+        self.delta = damped_step(&ne, &self.scale, self.damping, active);
+        let termination = if gradient_small(&ne, &self.scale, lm.gradient_tolerance) {
+            Some(Termination::GradientSmall)
+        } else if scaled_norm(&self.delta, &self.scale)
+            <= lm.step_tolerance * (scaled_norm(&self.theta, &self.scale) + lm.step_tolerance)
+        {
+            Some(Termination::StepSmall)
+        } else if predicted_reduction(&ne, &self.delta, &self.scale, self.damping)
+            <= lm.cost_tolerance * ne.cost
+        {
+            // The local model promises nothing more: at the minimum, to rounding.
+            Some(Termination::CostReductionSmall)
         } else {
             None
         };
-        // Predicted reduction of the local quadratic model: ½ δᵀ (λ D δ − Jᵀr).
-        let predicted = 0.5 * delta.dot(&(self.scale.component_mul(&delta) * self.damping - current.jtr));
-        let accepted = evaluated.filter(|ne| ne.cost < current.cost && predicted > 0.0);
-        // The local model promises no significant reduction: at the minimum, to rounding.
-        let flat = predicted <= lm.cost_tolerance * current.cost;
-        let termination = match accepted {
-            Some(ne) => {
-                let gain = (current.cost - ne.cost) / predicted;
-                let factor = 1.0 - libm::pow(2.0 * gain - 1.0, 3.0);
-                self.damping *= factor.max(1.0 / 3.0);
-                self.nu = 2.0;
-                self.theta = candidate;
-                self.scale = diagonal_scale(&ne.jtj, &self.scale, active);
-                self.current = Some(ne);
-                if gradient_small(&ne, &self.scale, lm.gradient_tolerance) {
-                    Some(Termination::GradientSmall)
-                } else if flat || current.cost - ne.cost <= lm.cost_tolerance * current.cost {
-                    Some(Termination::CostReductionSmall)
-                } else {
-                    None
-                }
-            }
-            None => {
-                self.damping *= self.nu;
-                self.nu *= 2.0;
-                if !(self.damping <= MAX_DAMPING) {
-                    return Err(EstimateError::Diverged { iteration: self.iterations });
-                }
-                flat.then_some(Termination::CostReductionSmall)
-            }
-        };
-        let ne = self.current.unwrap_or(current);
         self.finish_if(config, &ne, termination)
     }
 
@@ -362,6 +363,12 @@ fn damped_step(ne: &NormalEquations, scale: &Vector7, damping: f64, active: usiz
         }
     }
     Cholesky::new(a).map_or(Vector7::zeros(), |c| c.solve(&b))
+}
+
+/// The local quadratic model's predicted cost reduction for step δ: ½ δᵀ (λ D δ − Jᵀr)
+/// (positive for any step solved from the damped system).
+fn predicted_reduction(ne: &NormalEquations, delta: &Vector7, scale: &Vector7, damping: f64) -> f64 {
+    0.5 * delta.dot(&(scale.component_mul(delta) * damping - ne.jtr))
 }
 
 /// ‖D^½ x‖.

@@ -70,11 +70,16 @@ impl Scene {
     /// `n` sightings at `FPS` of the flight `truth` from a camera on `path` that looks at
     /// `aim(t)` (the ball itself if `None`).
     pub fn new(truth: Params, n: usize, path: CameraPath, aim: Option<Vector3<f64>>) -> Self {
+        Self::sampled(truth, n, FPS, path, aim)
+    }
+
+    /// As [`Scene::new`], at `fps` sightings per second.
+    pub fn sampled(truth: Params, n: usize, fps: f64, path: CameraPath, aim: Option<Vector3<f64>>) -> Self {
         let gravity = EstimatorConfig::default().gravity_m_s2;
         let (p0, v0) = (truth.fixed_rows::<3>(0).into_owned(), truth.fixed_rows::<3>(3).into_owned());
         let clean = (0..n)
             .map(|k| {
-                let t_s = k as f64 / FPS;
+                let t_s = k as f64 / fps;
                 let p = truth_position(&p0, &v0, truth[6], &gravity, t_s);
                 let c = path(t_s);
                 let r = look_at(&c, &aim.unwrap_or(p));
@@ -90,6 +95,12 @@ impl Scene {
     /// tracks toward the catch point, always looking at the ball.
     pub fn paper_like(n: usize, kd: f64) -> Self {
         Self::new(paper_like_truth(kd), n, baseline_then_tracking, None)
+    }
+
+    /// The paper-like throw with `n` sightings spread over its first 1.2 s (a faster
+    /// camera), for measuring how cost grows with n.
+    pub fn paper_like_dense(n: usize) -> Self {
+        Self::sampled(paper_like_truth(paper_kd()), n, n as f64 / 1.2, baseline_then_tracking, None)
     }
 
     /// The same throw seen from a camera that never moves, off the ball's path.
