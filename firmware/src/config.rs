@@ -1,15 +1,19 @@
 //! All parameters, with the paper's values as defaults (DESIGN.md §5).
 //!
-//! The host reads these from TOML; the firmware only checks them: [`EstimatorConfig::validate`]
-//! names the first field that is out of range, so a bad file never reaches the solver.
+//! The host reads these from TOML through their serde derives (every field optional,
+//! defaulting to the values here; unknown fields rejected); the firmware only checks
+//! them: [`EstimatorConfig::validate`] names the first field that is out of range, so a
+//! bad file never reaches the solver.
 
 use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
 
 /// Standard gravity, m/s².
 pub const STANDARD_GRAVITY_M_S2: f64 = 9.81;
 
 /// The thrown ball (paper Sec. V).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct BallConfig {
     /// Radius r, m.
     pub radius_m: f64,
@@ -38,7 +42,8 @@ impl BallConfig {
 
 /// A robust loss ρ(‖r‖²) on each observation's reprojection error, so that one wrong
 /// blob does not drag the solution (beyond the paper, which uses plain least squares).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase", deny_unknown_fields)]
 pub enum RobustLoss {
     /// ρ(s) = s: the paper's least squares (9).
     Squared,
@@ -55,7 +60,8 @@ pub enum RobustLoss {
 }
 
 /// Linear initialization (paper Sec. IV-A).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct LinearInitConfig {
     /// Weight of the latest observation relative to the first; weights grow linearly in
     /// between (the paper's recency-weighted pseudo-inverse).
@@ -74,7 +80,8 @@ impl Default for LinearInitConfig {
 }
 
 /// Levenberg–Marquardt refinement of (9).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct LmConfig {
     /// Iterations (data passes) per refinement run: the work bound.
     pub max_iterations: u32,
@@ -107,7 +114,8 @@ impl Default for LmConfig {
 }
 
 /// The trajectory estimator (paper Sec. IV).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct EstimatorConfig {
     /// The ball, for the drag model (10).
     pub ball: BallConfig,
@@ -243,8 +251,11 @@ impl EstimatorConfig {
         require(positive(lm.initial_damping), "estimator.lm.initial_damping", POS)?;
         match lm.robust_loss {
             RobustLoss::Squared => Ok(()),
-            RobustLoss::Huber { scale } | RobustLoss::Cauchy { scale } => {
-                require(positive(scale), "estimator.lm.robust_loss.scale", POS)
+            RobustLoss::Huber { scale } => {
+                require(positive(scale), "estimator.lm.robust_loss.huber.scale", POS)
+            }
+            RobustLoss::Cauchy { scale } => {
+                require(positive(scale), "estimator.lm.robust_loss.cauchy.scale", POS)
             }
         }
     }
@@ -270,7 +281,7 @@ mod tests {
         assert_eq!(c.validate().unwrap_err().field, "estimator.integration_step_s");
         let mut c = EstimatorConfig::default();
         c.lm.robust_loss = RobustLoss::Cauchy { scale: -1.0 };
-        assert_eq!(c.validate().unwrap_err().field, "estimator.lm.robust_loss.scale");
+        assert_eq!(c.validate().unwrap_err().field, "estimator.lm.robust_loss.cauchy.scale");
         let c = EstimatorConfig { gravity_m_s2: Vector3::zeros(), ..Default::default() };
         assert_eq!(c.validate().unwrap_err().field, "estimator.gravity_m_s2");
     }

@@ -308,3 +308,11 @@ fn garbage_never_panics() {
         }
     }
 }
+
+#[test]
+fn estimator_state_fits_its_memory_budget() {
+    // DESIGN/issue target: ≤ 64 KiB at capacity 512 (buffer + solver + model).
+    let bytes =
+        size_of::<ObservationBuffer<512>>() + size_of::<LevenbergMarquardt>() + size_of::<BallModel>();
+    assert!(bytes <= 64 * 1024, "{bytes} B");
+}

@@ -1,0 +1,114 @@
+//! The `eyecatch` command line: arguments, dispatch, and the exit code of each outcome.
+
+use std::io::{self, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Args, Parser, Subcommand};
+use firmware::config::EstimatorConfig;
+
+use crate::config_file::{load_or_default, to_toml};
+use crate::error::CliError;
+use crate::estimate::{EstimateJson, timed_solve};
+use crate::obs_csv::read_observations;
+use crate::output::write_json_line;
+
+/// Seed of the demo throw when none is given.
+pub const DEFAULT_SEED: u64 = 1;
+
+/// Where the demo writes when no `--out` is given.
+pub const DEFAULT_OUT_DIR: &str = "out";
+
+/// eyecatch: catch a thrown ball with one camera in the robot's hand.
+#[derive(Debug, Parser)]
+#[command(name = "eyecatch", version)]
+pub struct Cli {
+    /// What to do (default: `demo`).
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Simulate a throw seen by the moving hand camera, estimate it, and report (the default).
+    Demo(DemoArgs),
+    /// Estimate a ball's trajectory from an observation file and print it as JSON.
+    Estimate(EstimateArgs),
+    /// Print the complete default configuration as TOML.
+    Config,
+}
+
+/// Arguments of `eyecatch demo`.
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Seed of the simulated throw and image noise.
+    #[arg(long, value_name = "N", default_value_t = DEFAULT_SEED)]
+    pub seed: u64,
+    /// Directory for demo_obs.csv, demo_estimate.json and demo_truth.json.
+    #[arg(long, value_name = "DIR", default_value = DEFAULT_OUT_DIR)]
+    pub out: PathBuf,
+    /// Estimator config file (TOML; see `eyecatch config`).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+}
+
+impl Default for DemoArgs {
+    fn default() -> Self {
+        Self { seed: DEFAULT_SEED, out: PathBuf::from(DEFAULT_OUT_DIR), config: None }
+    }
+}
+
+/// Arguments of `eyecatch estimate`.
+#[derive(Debug, Args)]
+pub struct EstimateArgs {
+    /// Observation file: CSV with header `t,cx,cy,cz,qw,qx,qy,qz,X,Y`.
+    #[arg(value_name = "OBS.csv")]
+    pub observations: PathBuf,
+    /// Also print the estimated position and velocity at this time (s since the first observation).
+    #[arg(long, value_name = "T", allow_negative_numbers = true)]
+    pub at: Option<f64>,
+    /// Estimator config file (TOML; see `eyecatch config`).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Run the whole solve N times and report the mean time per solve (`solve_us`).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
+    pub repeat: Option<u32>,
+}
+
+/// Runs `cli`, printing results to `stdout`.
+pub fn run(cli: Cli, stdout: &mut impl Write) -> Result<(), CliError> {
+    match cli.command {
+        None => crate::demo::run(&DemoArgs::default(), stdout),
+        Some(Command::Demo(args)) => crate::demo::run(&args, stdout),
+        Some(Command::Estimate(args)) => estimate(&args, stdout),
+        Some(Command::Config) => {
+            let text = to_toml(&EstimatorConfig::default()).map_err(CliError::Toml)?;
+            stdout.write_all(text.as_bytes()).map_err(CliError::Stdout)
+        }
+    }
+}
+
+/// Runs `cli` as the process: errors go to stderr and become the exit code.
+pub fn main(cli: Cli) -> ExitCode {
+    match run(cli, &mut io::stdout().lock()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            // Nothing is left to tell if stderr itself is gone.
+            let _ = writeln!(io::stderr(), "error: {e}");
+            e.exit_code()
+        }
+    }
+}
+
+/// `eyecatch estimate`.
+fn estimate(args: &EstimateArgs, stdout: &mut impl Write) -> Result<(), CliError> {
+    let config = load_or_default(args.config.as_deref())?;
+    let observations = read_observations(&args.observations)?;
+    let failed = |error| CliError::Estimate { input: args.observations.display().to_string(), error };
+    let (estimate, solve_us) =
+        timed_solve(&config, &observations, args.repeat.unwrap_or(1)).map_err(failed)?;
+    let mut json = EstimateJson::new(&config, &estimate, args.at).map_err(failed)?;
+    json.solve_us = args.repeat.map(|_| solve_us);
+    write_json_line(stdout, &json).map_err(CliError::Stdout)
+}

@@ -1,0 +1,279 @@
+//! Config files (TOML), read straight into the firmware's parameter structs through their
+//! serde derives: every field is optional and defaults to the firmware's value, unknown
+//! fields are errors (a typo is never silently ignored), and the dotted names that
+//! [`EstimatorConfig::validate`] reports (`estimator.lm.max_iterations`, ...) are the
+//! file's keys.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use firmware::config::{ConfigError, EstimatorConfig};
+use serde::{Deserialize, Serialize};
+
+/// A whole config file.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ConfigFile {
+    /// `[estimator]`: the trajectory estimator.
+    pub estimator: EstimatorConfig,
+}
+
+/// What went wrong with a config file.
+#[derive(Debug)]
+pub enum ConfigFileErrorKind {
+    /// The file could not be read.
+    Read(std::io::Error),
+    /// Not TOML, or not our fields and types (the message has line and column).
+    Parse(toml::de::Error),
+    /// A value out of its valid range.
+    Invalid(ConfigError),
+}
+
+/// A bad config file: `FILE: problem`.
+#[derive(Debug)]
+pub struct ConfigFileError {
+    /// The file, as the user named it.
+    pub path: PathBuf,
+    /// What is wrong.
+    pub kind: ConfigFileErrorKind,
+}
+
+impl fmt::Display for ConfigFileErrorKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Read(e) => write!(f, "cannot read: {e}"),
+            // toml's message spans lines and ends with a newline of its own.
+            Self::Parse(e) => write!(f, "{}", e.to_string().trim_end()),
+            Self::Invalid(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl fmt::Display for ConfigFileError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: {}", self.path.display(), self.kind)
+    }
+}
+
+impl std::error::Error for ConfigFileError {}
+
+/// Parses and validates config-file text.
+pub fn parse_config(text: &str) -> Result<EstimatorConfig, ConfigFileErrorKind> {
+    let file: ConfigFile = toml::from_str(text).map_err(ConfigFileErrorKind::Parse)?;
+    let config = file.estimator;
+    config.validate().map_err(ConfigFileErrorKind::Invalid)?;
+    Ok(config)
+}
+
+/// Reads, parses and validates the config file at `path`.
+pub fn load_config(path: &Path) -> Result<EstimatorConfig, ConfigFileError> {
+    let error = |kind| ConfigFileError { path: path.to_path_buf(), kind };
+    let text = std::fs::read_to_string(path).map_err(|e| error(ConfigFileErrorKind::Read(e)))?;
+    parse_config(&text).map_err(error)
+}
+
+/// The config of `--config FILE`, or the defaults without one.
+pub fn load_or_default(path: Option<&Path>) -> Result<EstimatorConfig, ConfigFileError> {
+    path.map_or(Ok(EstimatorConfig::default()), load_config)
+}
+
+/// `config` as a complete TOML file, every field written out.
+pub fn to_toml(config: &EstimatorConfig) -> Result<String, toml::ser::Error> {
+    let body = toml::to_string(&ConfigFile { estimator: *config })?;
+    Ok(format!(
+        "# eyecatch configuration. Every field is optional; omitted ones take these defaults.\n\
+         # estimator.lm.robust_loss: \"squared\", {{ huber = {{ scale = S }} }} or\n\
+         # {{ cauchy = {{ scale = S }} }}, S in normalized image units (pixels / focal length).\n\n{body}"
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use firmware::config::{BallConfig, LinearInitConfig, LmConfig, RobustLoss};
+    use nalgebra::Vector3;
+
+    #[test]
+    fn the_printed_defaults_parse_back_to_exactly_the_defaults() {
+        let text = to_toml(&EstimatorConfig::default()).unwrap();
+        assert_eq!(parse_config(&text).unwrap(), EstimatorConfig::default());
+        assert_eq!(parse_config("").unwrap(), EstimatorConfig::default());
+        assert_eq!(parse_config("[estimator.lm]\n").unwrap(), EstimatorConfig::default());
+    }
+
+    /// Every field set to a non-default value, as a file and as the firmware struct (an
+    /// exhaustive literal, so a new firmware field fails to compile here).
+    const EVERY_FIELD: &str = r#"
+        [estimator]
+        gravity_m_s2 = [0.1, -9.8, -0.0]
+        integration_step_s = 0.005
+        max_horizon_s = 3.0
+        min_observations = 8
+        min_depth_m = 0.03
+        max_speed_m_s = 40.0
+        max_range_m = 30.0
+
+        [estimator.ball]
+        radius_m = 0.04
+        mass_kg = 0.057
+        drag_coefficient = 0.5
+        air_density_kg_m3 = 1.2
+
+        [estimator.linear]
+        recency_weight_ratio = 2.5
+        max_condition = 1e8
+        reweighting_passes = 3
+
+        [estimator.lm]
+        max_iterations = 12
+        gradient_tolerance = 1e-10
+        step_tolerance = 1e-11
+        cost_tolerance = 1e-9
+        initial_damping = 0.001
+        estimate_drag = true
+        robust_loss = { huber = { scale = 0.005 } }
+    "#;
+
+    fn every_field() -> EstimatorConfig {
+        EstimatorConfig {
+            ball: BallConfig {
+                radius_m: 0.04,
+                mass_kg: 0.057,
+                drag_coefficient: 0.5,
+                air_density_kg_m3: 1.2,
+            },
+            gravity_m_s2: Vector3::new(0.1, -9.8, -0.0),
+            integration_step_s: 0.005,
+            max_horizon_s: 3.0,
+            min_observations: 8,
+            min_depth_m: 0.03,
+            max_speed_m_s: 40.0,
+            max_range_m: 30.0,
+            linear: LinearInitConfig { recency_weight_ratio: 2.5, max_condition: 1e8, reweighting_passes: 3 },
+            lm: LmConfig {
+                max_iterations: 12,
+                gradient_tolerance: 1e-10,
+                step_tolerance: 1e-11,
+                cost_tolerance: 1e-9,
+                initial_damping: 0.001,
+                robust_loss: RobustLoss::Huber { scale: 0.005 },
+                estimate_drag: true,
+            },
+        }
+    }
+
+    #[test]
+    fn a_file_setting_every_field_round_trips() {
+        let parsed = parse_config(EVERY_FIELD).unwrap();
+        assert_eq!(parsed, every_field());
+        assert!(parsed.gravity_m_s2.z.is_sign_negative());
+        let printed = to_toml(&parsed).unwrap();
+        assert_eq!(parse_config(&printed).unwrap(), parsed);
+    }
+
+    #[test]
+    fn every_robust_loss_kind_parses() {
+        for (text, want) in [
+            (r#"robust_loss = "squared""#, RobustLoss::Squared),
+            (r#"robust_loss = { huber = { scale = 0.005 } }"#, RobustLoss::Huber { scale: 0.005 }),
+            (r#"robust_loss = { cauchy = { scale = 0.01 } }"#, RobustLoss::Cauchy { scale: 0.01 }),
+        ] {
+            let config = parse_config(&format!("[estimator.lm]\n{text}\n")).unwrap();
+            assert_eq!(config.lm.robust_loss, want);
+            assert_eq!(parse_config(&to_toml(&config).unwrap()).unwrap(), config);
+        }
+        for bad in [
+            r#"robust_loss = { tukey = { scale = 1.0 } }"#,
+            r#"robust_loss = { huber = {} }"#,
+            r#"robust_loss = { huber = { scale = 0.1, width = 2.0 } }"#,
+            r#"robust_loss = "huber""#,
+            r#"robust_loss = { squared = { scale = 1.0 } }"#,
+            r#"robust_loss = { huber = { scale = 0.1 }, cauchy = { scale = 0.1 } }"#,
+        ] {
+            assert!(
+                matches!(
+                    parse_config(&format!("[estimator.lm]\n{bad}\n")),
+                    Err(ConfigFileErrorKind::Parse(_))
+                ),
+                "{bad}"
+            );
+        }
+    }
+
+    #[test]
+    fn unknown_fields_and_bad_types_are_named_with_line_and_column() {
+        let message =
+            parse_config("[estimator.ball]\nradius_m = 0.04\nradius = 0.04\n").unwrap_err().to_string();
+        assert!(
+            message.contains("line 3, column 1") && message.contains("unknown field `radius`"),
+            "{message}"
+        );
+        let message = parse_config("[estimator]\nmax_horizon_s = \"long\"\n").unwrap_err().to_string();
+        assert!(message.contains("line 2") && message.contains("max_horizon_s"), "{message}");
+        let message = parse_config("[estimator.lm]\nmax_iterations = -3\n").unwrap_err().to_string();
+        assert!(message.contains("line 2") && message.contains("max_iterations"), "{message}");
+        assert!(matches!(parse_config("[world]\n"), Err(ConfigFileErrorKind::Parse(_))));
+        assert!(matches!(parse_config("[estimator\n"), Err(ConfigFileErrorKind::Parse(_))));
+    }
+
+    #[test]
+    fn out_of_range_values_name_the_field_and_the_file() {
+        let e = parse_config("[estimator.lm]\nrobust_loss = { cauchy = { scale = -1.0 } }\n").unwrap_err();
+        assert!(matches!(
+            e,
+            ConfigFileErrorKind::Invalid(ConfigError { field: "estimator.lm.robust_loss.cauchy.scale", .. })
+        ));
+        let e = ConfigFileError {
+            path: "my.toml".into(),
+            kind: parse_config("[estimator]\nmin_observations = 2\n").unwrap_err(),
+        };
+        assert_eq!(
+            e.to_string(),
+            "my.toml: config field `estimator.min_observations`: must be >= 3 (6 unknowns, 2 equations each)"
+        );
+    }
+
+    #[test]
+    fn every_field_the_firmware_can_reject_is_a_key_of_the_file() {
+        let printed = to_toml(&every_field()).unwrap();
+        let table: toml::Table = toml::from_str(&printed).unwrap();
+        let has_key = |path: &str| {
+            let mut value = &toml::Value::Table(table.clone());
+            for key in path.split('.') {
+                match value.get(key) {
+                    Some(v) => value = v,
+                    None => return false,
+                }
+            }
+            true
+        };
+        let breakers: [fn(&mut EstimatorConfig); 20] = [
+            |c| c.ball.radius_m = 0.0,
+            |c| c.ball.mass_kg = 0.0,
+            |c| c.ball.drag_coefficient = -1.0,
+            |c| c.ball.air_density_kg_m3 = -1.0,
+            |c| c.gravity_m_s2 = Vector3::zeros(),
+            |c| c.integration_step_s = 0.0,
+            |c| c.max_horizon_s = 0.0,
+            |c| c.min_observations = 0,
+            |c| c.min_depth_m = 0.0,
+            |c| c.max_speed_m_s = 0.0,
+            |c| c.max_range_m = 0.0,
+            |c| c.linear.recency_weight_ratio = 0.0,
+            |c| c.linear.max_condition = 0.0,
+            |c| c.linear.reweighting_passes = 1000,
+            |c| c.lm.max_iterations = 0,
+            |c| c.lm.gradient_tolerance = -1.0,
+            |c| c.lm.step_tolerance = -1.0,
+            |c| c.lm.cost_tolerance = -1.0,
+            |c| c.lm.initial_damping = 0.0,
+            |c| c.lm.robust_loss = RobustLoss::Huber { scale: 0.0 },
+        ];
+        for breaker in breakers {
+            let mut c = every_field();
+            breaker(&mut c);
+            let field = c.validate().unwrap_err().field;
+            assert!(has_key(field), "{field} is not a key of\n{printed}");
+        }
+    }
+}

@@ -1,0 +1,18 @@
+//! eyecatch on the host: the simulated world, and the `eyecatch` command line that
+//! estimates, configures and demonstrates the firmware.
+//!
+//! - [`world`]: the simulated ball, thrower and hand camera (DESIGN.md §6),
+//! - [`obs_csv`]: observation files, [`config_file`]: TOML config files,
+//! - [`estimate`], [`demo`]: the commands; [`cli`]: arguments and exit codes.
+#![deny(unsafe_code)]
+#![deny(missing_docs)]
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
+
+pub mod cli;
+pub mod config_file;
+pub mod demo;
+pub mod error;
+pub mod estimate;
+pub mod obs_csv;
+pub mod output;
+pub mod world;
