@@ -24,7 +24,9 @@ fn warm_start(config: &EstimatorConfig, obs: &[firmware::estimate::Observation])
 }
 
 fn estimator(c: &mut Criterion) {
-    let config = EstimatorConfig::default();
+    // The crate solves the paper's six-parameter problem: k_d fixed for both.
+    let mut config = EstimatorConfig::default();
+    config.lm.estimate_drag = false;
     let model = BallModel::new(&config).unwrap();
     eprintln!(
         "size_of: ObservationBuffer<512> = {} B, LevenbergMarquardt = {} B, BallModel = {} B",

@@ -97,6 +97,12 @@ pub struct LmConfig {
     pub robust_loss: RobustLoss,
     /// Estimate k_d as a 7th parameter instead of taking it from [`BallConfig`].
     pub estimate_drag: bool,
+    /// With `estimate_drag`: 1σ of the Gaussian prior on k_d around [`BallConfig`]'s value,
+    /// relative to it (0.087 ≈ c_w uniform within ±15 %); `inf` for no prior.
+    pub drag_prior_relative_sigma: f64,
+    /// Expected image noise per coordinate (normalized units), which weighs the k_d prior
+    /// against the reprojection errors.
+    pub measurement_sigma: f64,
 }
 
 impl Default for LmConfig {
@@ -108,7 +114,12 @@ impl Default for LmConfig {
             cost_tolerance: 1e-12,
             initial_damping: 1e-6,
             robust_loss: RobustLoss::Squared,
-            estimate_drag: false,
+            // The ball's c_w is never known to better than ~15 %: with k_d fixed, the
+            // covariance is overconfident by far (README, "Drag").
+            estimate_drag: true,
+            drag_prior_relative_sigma: 0.087,
+            // 0.5 px at f = 400 px.
+            measurement_sigma: 1.25e-3,
         }
     }
 }
@@ -249,6 +260,17 @@ impl EstimatorConfig {
             require(x.is_finite() && x >= 0.0, field, "must be finite and >= 0")?;
         }
         require(positive(lm.initial_damping), "estimator.lm.initial_damping", POS)?;
+        require(
+            !lm.drag_prior_relative_sigma.is_nan() && lm.drag_prior_relative_sigma > 0.0,
+            "estimator.lm.drag_prior_relative_sigma",
+            "must be > 0 (inf: no prior)",
+        )?;
+        require(positive(lm.measurement_sigma), "estimator.lm.measurement_sigma", POS)?;
+        require(
+            !(lm.estimate_drag && lm.drag_prior_relative_sigma.is_finite()) || b.drag_factor_per_m() > 0.0,
+            "estimator.lm.drag_prior_relative_sigma",
+            "a relative prior needs a ball with drag (set it to inf, or give the ball a drag coefficient)",
+        )?;
         match lm.robust_loss {
             RobustLoss::Squared => Ok(()),
             RobustLoss::Huber { scale } => {

@@ -26,10 +26,11 @@ fn truth6(scene: &Scene) -> Vector6<f64> {
 
 #[test]
 fn linear_init_is_exact_on_drag_free_data() {
-    let config = EstimatorConfig {
+    let mut config = EstimatorConfig {
         ball: firmware::config::BallConfig { drag_coefficient: 0.0, ..Default::default() },
         ..Default::default()
     };
+    config.lm.estimate_drag = false;
     // Thrown straight at a static camera, depth is ambiguous: the check must say so.
     let degenerate = Scene::static_camera_on_the_ball_path(40);
     assert!(matches!(
@@ -82,11 +83,20 @@ fn chi2_quantile(k: f64, z: f64) -> f64 {
     k * (1.0 - a + z * a.sqrt()).powi(3)
 }
 
-fn efficiency_at(n: usize) {
+/// The estimator with the drag factor known, as the truth's.
+fn known_drag() -> EstimatorConfig {
+    let mut config = EstimatorConfig::default();
+    config.lm.estimate_drag = false;
+    config
+}
+
+/// RMS error per component within 1.25 √CRB, and the mean NEES inside its 99 % interval
+/// (`nees_lower_bound`) or only below its upper end.
+fn efficiency_at(n: usize, config: EstimatorConfig, nees_lower_bound: bool) {
     const RUNS: u64 = 200;
-    let config = EstimatorConfig::default();
     let scene = Scene::paper_like(n, paper_kd());
-    let crb = scene.cramer_rao_bound(SIGMA);
+    let kd_prior_sigma = config.lm.drag_prior_relative_sigma * paper_kd();
+    let crb = scene.cramer_rao_bound(SIGMA, config.lm.estimate_drag.then_some(kd_prior_sigma));
     let truth = truth6(&scene);
     let mut sq = Vector6::zeros();
     let mut nees = 0.0;
@@ -106,24 +116,35 @@ fn efficiency_at(n: usize) {
     let k = 6.0 * RUNS as f64;
     let (lo, hi) = (chi2_quantile(k, -2.5758) / RUNS as f64, chi2_quantile(k, 2.5758) / RUNS as f64);
     assert!(
-        lo <= mean_nees && mean_nees <= hi,
+        (!nees_lower_bound || lo <= mean_nees) && mean_nees <= hi,
         "n = {n}: mean NEES {mean_nees:.3} outside [{lo:.3}, {hi:.3}]"
     );
 }
 
 #[test]
 fn efficient_at_the_end_of_the_baseline() {
-    efficiency_at(40);
+    efficiency_at(40, known_drag(), true);
 }
 
 #[test]
 fn efficient_over_a_full_second() {
-    efficiency_at(130);
+    efficiency_at(130, known_drag(), true);
+}
+
+/// With k_d estimated under its prior, the bound is the 7-parameter one with the prior's
+/// information added, marginalized to (p0, v0). Here the true k_d is the prior's mean, so
+/// the covariance (which allows for any k_d the prior admits) may only be conservative;
+/// its consistency over drag drawn as the world draws it is `tests/estimation.rs`'s.
+#[test]
+fn efficient_with_drag_estimated_under_its_prior() {
+    efficiency_at(40, EstimatorConfig::default(), false);
+    efficiency_at(130, EstimatorConfig::default(), false);
 }
 
 #[test]
 fn same_minimum_as_the_levenberg_marquardt_crate() {
-    let config = EstimatorConfig::default();
+    // The reference problem is the paper's six parameters.
+    let config = known_drag();
     let model = BallModel::new(&config).unwrap();
     for (n, seed) in [(40, 1), (40, 2), (130, 3), (130, 4), (256, 5)] {
         let scene = Scene::paper_like(n.min(140), paper_kd());
@@ -146,8 +167,9 @@ fn warm_start_reaches_the_cold_minimum() {
     let early = estimate::solve(&config, &obs[..125], None).unwrap();
     let cold = estimate::solve(&config, &obs, None).unwrap();
     let warm = estimate::solve(&config, &obs, Some(&early.params)).unwrap();
-    // Equal within what the termination tolerances resolve.
-    assert!((p0v0(&cold) - p0v0(&warm)).amax() < 1e-8);
+    // The same minimum, to the standard of the crate comparison.
+    let diff = (p0v0(&cold) - p0v0(&warm)).amax();
+    assert!(diff <= 1e-6, "{diff:e}");
     assert!(warm.iterations <= cold.iterations, "warm {} vs cold {}", warm.iterations, cold.iterations);
     // Started at its own minimum, a run only confirms it: one evaluation, one flat step.
     let again = estimate::solve(&config, &obs, Some(&cold.params)).unwrap();
@@ -160,7 +182,7 @@ fn robust_loss_ignores_one_wrong_blob() {
     let scene = Scene::paper_like(60, paper_kd());
     let mut obs = scene.noisy(SIGMA, 5);
     obs[45].s += Vector2::new(60.0, -40.0) / FOCAL_PX; // a distractor 72 px away
-    let crb = scene.cramer_rao_bound(SIGMA);
+    let crb = scene.cramer_rao_bound(SIGMA, None);
     let error = |loss| {
         let mut config = EstimatorConfig::default();
         config.lm.robust_loss = loss;
@@ -182,14 +204,15 @@ fn robust_loss_ignores_one_wrong_blob() {
 fn drag_is_estimated_as_a_seventh_parameter() {
     let kd_true = 2.5 * paper_kd();
     let scene = Scene::paper_like(130, kd_true);
+    // A ball whose drag is unknown: no prior.
     let mut config = EstimatorConfig::default();
-    config.lm.estimate_drag = true;
+    config.lm.drag_prior_relative_sigma = f64::INFINITY;
     let e = estimate::solve(&config, &scene.clean, None).unwrap();
     assert!((e.params[6] - kd_true).abs() < 1e-6 * kd_true, "k_d {} vs {kd_true}", e.params[6]);
     assert!((p0v0(&e) - truth6(&scene)).amax() < 1e-6);
     assert!(e.covariance[(6, 6)] >= 0.0);
     // With k_d fixed at the wrong value the fit is visibly worse: the 7th parameter matters.
-    let fixed = estimate::solve(&EstimatorConfig::default(), &scene.clean, None).unwrap();
+    let fixed = estimate::solve(&known_drag(), &scene.clean, None).unwrap();
     assert!(fixed.residual_rms > 1e3 * e.residual_rms.max(1e-12));
 }
 

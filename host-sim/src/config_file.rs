@@ -130,7 +130,9 @@ mod tests {
         step_tolerance = 1e-11
         cost_tolerance = 1e-9
         initial_damping = 0.001
-        estimate_drag = true
+        estimate_drag = false
+        drag_prior_relative_sigma = 0.2
+        measurement_sigma = 0.002
         robust_loss = { huber = { scale = 0.005 } }
     "#;
 
@@ -157,7 +159,9 @@ mod tests {
                 cost_tolerance: 1e-9,
                 initial_damping: 0.001,
                 robust_loss: RobustLoss::Huber { scale: 0.005 },
-                estimate_drag: true,
+                estimate_drag: false,
+                drag_prior_relative_sigma: 0.2,
+                measurement_sigma: 0.002,
             },
         }
     }
@@ -247,7 +251,7 @@ mod tests {
             }
             true
         };
-        let breakers: [fn(&mut EstimatorConfig); 20] = [
+        let breakers: [fn(&mut EstimatorConfig); 22] = [
             |c| c.ball.radius_m = 0.0,
             |c| c.ball.mass_kg = 0.0,
             |c| c.ball.drag_coefficient = -1.0,
@@ -268,6 +272,8 @@ mod tests {
             |c| c.lm.cost_tolerance = -1.0,
             |c| c.lm.initial_damping = 0.0,
             |c| c.lm.robust_loss = RobustLoss::Huber { scale: 0.0 },
+            |c| c.lm.drag_prior_relative_sigma = 0.0,
+            |c| c.lm.measurement_sigma = 0.0,
         ];
         for breaker in breakers {
             let mut c = every_field();

@@ -94,7 +94,7 @@ pub fn run(args: &DemoArgs, out: &mut impl Write) -> Result<(), CliError> {
 
     let report = Report {
         scenario: &scenario,
-        assumed_drag_coefficient: config.ball.drag_coefficient,
+        config: &config,
         estimates: [first, full],
         files: [obs_path, truth_path, estimate_path],
     };
@@ -122,8 +122,8 @@ fn three_sigma(cov: &Matrix3<f64>) -> f64 {
 /// The demo's human-readable report.
 struct Report<'a> {
     scenario: &'a Scenario,
-    /// The estimator's c_w, against the world's.
-    assumed_drag_coefficient: f64,
+    /// The estimator's parameters (its c_w, against the world's).
+    config: &'a EstimatorConfig,
     /// At n_l sightings, and at all of them.
     estimates: [BallEstimate; 2],
     /// Observations, truth, estimate.
@@ -150,12 +150,20 @@ impl Report<'_> {
         writeln!(out, "eyecatch demo, seed {}", scenario.seed)?;
         writeln!(
             out,
-            "  throw: released at {} m toward {} m, {:.3} s flight, c_w = {:.3} (the estimator assumes {})",
+            "  throw: released at {} m toward {} m, {:.3} s flight, c_w = {:.3} ({})",
             vector(&throw.release.p),
             vector(&throw.target),
             throw.flight_s,
             throw.ball.drag_coefficient,
-            self.assumed_drag_coefficient
+            if self.config.lm.estimate_drag {
+                format!(
+                    "the estimator's prior: {} ± {:.1} % (1σ)",
+                    self.config.ball.drag_coefficient,
+                    100.0 * self.config.lm.drag_prior_relative_sigma
+                )
+            } else {
+                format!("the estimator assumes {}", self.config.ball.drag_coefficient)
+            }
         )?;
         let camera = &scenario.camera;
         writeln!(
@@ -198,6 +206,15 @@ impl Report<'_> {
             (v0 - scenario.truth.v).norm(),
             three_sigma(&cov.fixed_view::<3, 3>(3, 3).into_owned())
         )?;
+        if self.config.lm.estimate_drag {
+            writeln!(
+                out,
+                "    k_d = {:.4} ± {:.4} 1/m (true {:.4})",
+                estimate.params[6],
+                libm::sqrt(estimate.covariance[(6, 6)]),
+                scenario.throw.ball.drag_factor_per_m()
+            )?;
+        }
         writeln!(
             out,
             "    residual RMS {:.3} px, {} iterations, {:?}",

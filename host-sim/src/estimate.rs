@@ -112,7 +112,8 @@ mod tests {
 
     #[test]
     fn the_json_has_the_documented_fields_and_optional_ones_only_when_asked() {
-        let config = EstimatorConfig::default();
+        let mut config = EstimatorConfig::default();
+        config.lm.estimate_drag = false;
         let observations = Scenario::simulate(4).observations;
         let (estimate, _) = timed_solve(&config, &observations, 2).unwrap();
         let json = serde_json::to_value(EstimateJson::new(&config, &estimate, None).unwrap()).unwrap();
@@ -134,8 +135,8 @@ mod tests {
 
     #[test]
     fn the_drag_factor_is_reported_when_it_is_estimated() {
-        let mut config = EstimatorConfig::default();
-        config.lm.estimate_drag = true;
+        let config = EstimatorConfig::default();
+        assert!(config.lm.estimate_drag);
         let observations = Scenario::simulate(4).observations;
         let (estimate, _) = timed_solve(&config, &observations, 1).unwrap();
         let json = EstimateJson::new(&config, &estimate, None).unwrap();

@@ -94,7 +94,7 @@ fn estimate_on_the_demo_file_reproduces_the_demo_estimate() {
     assert_eq!(vector(&json["at"]["p"]).len(), 3);
     assert!(json["solve_us"].is_number());
     assert!(json["termination"].is_string() && json["iterations"].is_u64());
-    assert!(json.get("drag_factor").is_none());
+    assert!(json["drag_factor"].as_f64().unwrap() > 0.0 && json["drag_factor_sigma"].is_number());
 }
 
 #[test]
@@ -104,14 +104,14 @@ fn the_printed_config_is_a_config_file_and_bad_ones_are_named() {
     let out = eyecatch(&["config"], &dir.0);
     assert!(out.status.success());
     let config = String::from_utf8(out.stdout).unwrap();
-    let drag = config.replace("estimate_drag = false", "estimate_drag = true");
-    assert_ne!(drag, config);
-    fs::write(dir.path("drag.toml"), drag).unwrap();
+    let fixed = config.replace("estimate_drag = true", "estimate_drag = false");
+    assert_ne!(fixed, config);
+    fs::write(dir.path("fixed.toml"), fixed).unwrap();
     let csv = dir.path("out/demo_obs.csv");
-    let out = eyecatch(&["estimate", csv.to_str().unwrap(), "--config", "drag.toml"], &dir.0);
+    let out = eyecatch(&["estimate", csv.to_str().unwrap(), "--config", "fixed.toml"], &dir.0);
     assert!(out.status.success(), "{}", stderr(&out));
     let json: Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert!(json["drag_factor"].as_f64().unwrap() > 0.0 && json["drag_factor_sigma"].is_number());
+    assert!(json.get("drag_factor").is_none());
     assert!(distance(vector(&json["p0"]), vector(&truth["p0"])) < 0.05);
 
     fs::write(dir.path("bad.toml"), "[estimator.lm]\nmax_iteration = 5\n").unwrap();

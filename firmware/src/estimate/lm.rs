@@ -3,7 +3,8 @@
 //! ```text
 //! min_θ ½ Σ_k ρ(‖r_k‖²),   r_k = π(R_kᵀ (p(t_k; θ) − c_k)) − s_k,   π(x, y, z) = (x/z, y/z)
 //! ```
-//! with p(t; θ) from the drag model (10). JᵀJ (7×7) and Jᵀr are accumulated observation
+//! with p(t; θ) from the drag model (10) — plus, when k_d is estimated, a Gaussian prior
+//! on k_d as one more residual. JᵀJ (7×7) and Jᵀr are accumulated observation
 //! by observation, so memory does not depend on n. Each [`LevenbergMarquardt::iterate`]
 //! call is one pass over a frozen prefix of the observations (the snapshot): the first
 //! evaluates the start point, every later one solves the Marquardt-scaled system
@@ -147,6 +148,16 @@ fn accumulate(
         ne.cost += 0.5 * rho;
         ne.weighted_sq += w * s;
         ne.sum_sq += s;
+    }
+    if config.lm.estimate_drag {
+        // The k_d prior as one more residual, (k_d − k_d⁰) σ_s / σ_kd, in image units.
+        let kd0 = config.ball.drag_factor_per_m();
+        let w = libm::pow(config.lm.measurement_sigma / (config.lm.drag_prior_relative_sigma * kd0), 2.0);
+        let dk = theta[6] - kd0;
+        ne.jtj[(6, 6)] += w;
+        ne.jtr[6] += w * dk;
+        ne.cost += 0.5 * w * dk * dk;
+        ne.weighted_sq += w * dk * dk;
     }
     if let Some(index) = ne.first_behind.filter(|_| observations.len() - behind < config.min_observations) {
         return Err(EstimateError::BehindCamera { index });
@@ -309,7 +320,8 @@ impl LevenbergMarquardt {
         }
         let active = if config.lm.estimate_drag { 7 } else { 6 };
         let n = self.snapshot;
-        let dof = (2 * n).saturating_sub(active).max(1);
+        let prior = usize::from(config.lm.estimate_drag && config.lm.drag_prior_relative_sigma.is_finite());
+        let dof = (2 * n + prior).saturating_sub(active).max(1);
         let sigma2 = ne.weighted_sq / dof as f64;
         let information = Cholesky::new(restrict(&ne.jtj, active)).ok_or(EstimateError::IllConditioned {
             condition: f64::INFINITY,

@@ -135,13 +135,13 @@ impl Scene {
             .collect()
     }
 
-    /// The reprojection of the truth model for parameters (p0, v0) (k_d at the truth).
-    fn reproject(&self, theta6: &Vector6<f64>) -> DVector<f64> {
-        let p0 = theta6.fixed_rows::<3>(0).into_owned();
-        let v0 = theta6.fixed_rows::<3>(3).into_owned();
+    /// The reprojection of the truth model for parameters θ = (p0, v0, k_d).
+    fn reproject(&self, theta: &Params) -> DVector<f64> {
+        let p0 = theta.fixed_rows::<3>(0).into_owned();
+        let v0 = theta.fixed_rows::<3>(3).into_owned();
         let mut out = DVector::zeros(2 * self.clean.len());
         for (k, o) in self.clean.iter().enumerate() {
-            let p = truth_position(&p0, &v0, self.truth[6], &self.gravity, o.t_s);
+            let p = truth_position(&p0, &v0, theta[6], &self.gravity, o.t_s);
             let pc = o.r.inverse_transform_vector(&(p - o.c));
             out[2 * k] = pc.x / pc.z;
             out[2 * k + 1] = pc.y / pc.z;
@@ -149,20 +149,26 @@ impl Scene {
         out
     }
 
-    /// The Cramér–Rao bound on (p0, v0) for noise σ: (JᵀJ/σ²)⁻¹ with J the central
-    /// finite-difference Jacobian of the truth model's reprojection at the truth.
-    pub fn cramer_rao_bound(&self, sigma: f64) -> Matrix6<f64> {
-        let theta = self.truth.fixed_rows::<6>(0).into_owned();
-        let mut jac = DMatrix::zeros(2 * self.clean.len(), 6);
-        for j in 0..6 {
-            let h = 1e-6;
-            let (mut a, mut b) = (theta, theta);
+    /// The Cramér–Rao bound on (p0, v0) for image noise σ: the inverse Fisher information
+    /// JᵀJ/σ², J the central finite-difference Jacobian of the truth model's reprojection
+    /// at the truth. With `kd_prior_sigma`, k_d is a 7th unknown with that Gaussian prior
+    /// (its information 1/σ_kd² added) and the bound is the (p0, v0) block of the inverse.
+    pub fn cramer_rao_bound(&self, sigma: f64, kd_prior_sigma: Option<f64>) -> Matrix6<f64> {
+        let unknowns = if kd_prior_sigma.is_some() { 7 } else { 6 };
+        let mut jac = DMatrix::zeros(2 * self.clean.len(), unknowns);
+        for j in 0..unknowns {
+            let h = 1e-6 * (1.0 + self.truth[j].abs());
+            let (mut a, mut b) = (self.truth, self.truth);
             a[j] += h;
             b[j] -= h;
             jac.set_column(j, &((self.reproject(&a) - self.reproject(&b)) / (2.0 * h)));
         }
-        let fim: Matrix6<f64> = (jac.transpose() * &jac).fixed_view::<6, 6>(0, 0) / (sigma * sigma);
-        fim.try_inverse().expect("FIM invertible")
+        let mut fim = jac.transpose() * &jac / (sigma * sigma);
+        if let Some(s) = kd_prior_sigma {
+            fim[(6, 6)] += 1.0 / (s * s);
+        }
+        let crb = fim.try_inverse().expect("FIM invertible");
+        crb.fixed_view::<6, 6>(0, 0).into_owned()
     }
 }
 

@@ -1,0 +1,55 @@
+//! The firmware's outputs are a pure function of its inputs: the same bits on every run,
+//! on any thread, and — since every transcendental goes through libm and Rust neither
+//! fuses nor reorders IEEE operations — on every platform, which the golden digest pins.
+
+use firmware::config::EstimatorConfig;
+use firmware::estimate::{self, BallEstimate};
+use host_sim::world::scenario::Scenario;
+
+/// FNV-1a over the bits of everything an estimate reports.
+fn digest(estimates: &[BallEstimate]) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325_u64;
+    let mut eat = |x: u64| {
+        for byte in x.to_le_bytes() {
+            h = (h ^ u64::from(byte)).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    };
+    for e in estimates {
+        e.params
+            .iter()
+            .chain(e.covariance.iter())
+            .chain([&e.residual_rms, &e.sigma])
+            .for_each(|x| eat(x.to_bits()));
+        eat(u64::from(e.iterations));
+        eat(e.observations as u64);
+    }
+    h
+}
+
+fn estimates(seeds: std::ops::Range<u64>) -> Vec<BallEstimate> {
+    let config = EstimatorConfig::default();
+    seeds
+        .flat_map(|seed| {
+            let obs = Scenario::simulate(seed).observations;
+            [40, obs.len()].map(|n| estimate::solve(&config, &obs[..n], None).expect("solvable"))
+        })
+        .collect()
+}
+
+#[test]
+fn the_same_inputs_give_the_same_bits_on_any_thread() {
+    let here = digest(&estimates(0..20));
+    let threads: Vec<_> = (0..4).map(|_| std::thread::spawn(|| digest(&estimates(0..20)))).collect();
+    for t in threads {
+        assert_eq!(t.join().expect("thread"), here);
+    }
+}
+
+/// Pinned output of a fixed campaign. A deliberate numerical change to the estimator or
+/// to host-sim's world moves it: update the constant in the same commit and say why.
+#[test]
+fn golden_digest() {
+    assert_eq!(digest(&estimates(0..5)), GOLDEN, "{:#018x}", digest(&estimates(0..5)));
+}
+
+const GOLDEN: u64 = 0x5bda_6628_0e62_7173;
