@@ -15,7 +15,7 @@
 //! sensitivities are interpolated the same way, so they stay the exact derivatives of the
 //! computed state. The state at t is a function of (θ, t) alone, whatever else was asked.
 
-use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use nalgebra::{SMatrix, SVector, Vector3};
 
 use super::EstimateError;
 use crate::config::EstimatorConfig;
@@ -113,13 +113,12 @@ impl BallModel {
     fn rate(&self, kd: f64, v: &Vector3<f64>, dv: &Sensitivity) -> (Vector3<f64>, Sensitivity) {
         let speed = v.norm();
         let accel = self.gravity - v * (kd * speed);
-        // A(v) → 0 as v → 0 (v vᵀ/‖v‖ vanishes with ‖v‖).
-        let a = if speed > 0.0 {
-            (Matrix3::identity() * speed + v * v.transpose() / speed) * -kd
+        // A S_v = −k_d (‖v‖ S_v + v (vᵀ S_v)/‖v‖), without forming A; → 0 as v → 0.
+        let mut d_dv: Sensitivity = if speed > 0.0 {
+            (dv * speed + v * (v.transpose() * dv) / speed) * -kd
         } else {
-            Matrix3::zeros()
+            Sensitivity::zeros()
         };
-        let mut d_dv: Sensitivity = a * dv;
         let mut col = d_dv.column_mut(3);
         col -= v * speed;
         (accel, d_dv)

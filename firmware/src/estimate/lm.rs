@@ -142,13 +142,17 @@ fn accumulate(
         let mut j = SMatrix::<f64, 2, 7>::zeros();
         j.fixed_view_mut::<2, 3>(0, 0).copy_from(&ds_dp);
         j.fixed_view_mut::<2, 4>(0, 3).copy_from(&(ds_dp * x.dp));
-        let wj = j * w;
-        ne.jtj += wj.transpose() * j;
-        ne.jtr += wj.transpose() * r;
+        // Two rank-one updates of the symmetric JᵀJ (the lower half is copied at the end).
+        for (row, r_i) in j.row_iter().zip(r.iter()) {
+            let row = row.transpose();
+            ne.jtj.syger(w, &row, &row, 1.0);
+            ne.jtr.axpy(w * r_i, &row, 1.0);
+        }
         ne.cost += 0.5 * rho;
         ne.weighted_sq += w * s;
         ne.sum_sq += s;
     }
+    ne.jtj.fill_upper_triangle_with_lower_triangle();
     if config.lm.estimate_drag {
         // The k_d prior as one more residual, (k_d − k_d⁰) σ_s / σ_kd, in image units.
         let kd0 = config.ball.drag_factor_per_m();
