@@ -44,6 +44,7 @@ fn the_default_estimator_is_consistent_when_drag_varies_from_throw_to_throw() {
     let config = EstimatorConfig::default();
     for n in [40, 80, 117] {
         let m = mean_nees(&config, n);
+        println!("k_d estimated, n = {n}: mean NEES {m:.2} (99 % interval [{lo:.2}, {hi:.2}])");
         assert!(lo <= m && m <= hi, "n = {n}: mean NEES {m:.2} outside [{lo:.2}, {hi:.2}]");
     }
 }
@@ -54,5 +55,6 @@ fn with_drag_fixed_the_covariance_is_overconfident() {
     let mut config = EstimatorConfig::default();
     config.lm.estimate_drag = false;
     let m = mean_nees(&config, 117);
+    println!("k_d fixed, n = 117: mean NEES {m:.1}");
     assert!(m > 10.0 * interval().1, "mean NEES {m:.1}");
 }

@@ -185,7 +185,9 @@ fn givens_fold(r: &mut Matrix6<f64>, qtb: &mut Vector6<f64>, mut a: RowVector6<f
         if a[i] == 0.0 {
             continue;
         }
-        let rho = libm::hypot(r[(i, i)], a[i]);
+        // Entries are bounded far from overflow (unit rows, bounded weights and times):
+        // plain √(x² + y²), several times cheaper than `hypot`.
+        let rho = libm::sqrt(r[(i, i)] * r[(i, i)] + a[i] * a[i]);
         let (c, s) = (r[(i, i)] / rho, a[i] / rho);
         for j in i..6 {
             let (x, y) = (r[(i, j)], a[j]);
