@@ -57,6 +57,23 @@ fn linear_init_is_exact_on_drag_free_data() {
 }
 
 #[test]
+fn reweighting_removes_most_of_the_drag_bias_of_the_linear_start() {
+    // The paper's drag-free linear fit is biased by decimetres over a full second of
+    // flight; the drag-corrected, depth-weighted passes must remove most of that.
+    let scene = Scene::paper_like(130, paper_kd());
+    let obs = scene.noisy(SIGMA, 5);
+    let error = |passes| {
+        let mut config = EstimatorConfig::default();
+        config.linear.reweighting_passes = passes;
+        let lin = linear_initialization(&config, &obs).unwrap();
+        (lin.p0 - scene.truth.fixed_rows::<3>(0)).norm()
+    };
+    let (paper, reweighted) = (error(0), error(EstimatorConfig::default().linear.reweighting_passes));
+    println!("linear start |Δp0|: drag-free {paper:.4} m, reweighted {reweighted:.4} m");
+    assert!(reweighted < paper / 4.0, "{reweighted} vs {paper}");
+}
+
+#[test]
 fn lm_recovers_the_truth_from_noise_free_data_with_drag() {
     let config = EstimatorConfig::default();
     for (name, scene) in [

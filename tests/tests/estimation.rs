@@ -18,16 +18,17 @@ fn nees(scenario: &Scenario, e: &BallEstimate) -> f64 {
     (err.transpose() * e.covariance_p0_v0().try_inverse().expect("covariance invertible") * err)[0]
 }
 
-/// Mean NEES over `THROWS` seeded throws, from the first `n` sightings of each.
-fn mean_nees(config: &EstimatorConfig, n: usize) -> f64 {
-    let total: f64 = (0..THROWS)
+/// Mean NEES and mean position error (m) over `THROWS` seeded throws, from the first
+/// `n` sightings of each.
+fn campaign(config: &EstimatorConfig, n: usize) -> (f64, f64) {
+    let (nees_sum, err_sum) = (0..THROWS)
         .map(|seed| {
             let scenario = Scenario::simulate(seed);
             let e = estimate::solve(config, &scenario.observations[..n], None).expect("solvable throw");
-            nees(&scenario, &e)
+            (nees(&scenario, &e), (e.p0() - scenario.truth.p).norm())
         })
-        .sum();
-    total / THROWS as f64
+        .fold((0.0, 0.0), |(a, b), (x, y)| (a + x, b + y));
+    (nees_sum / THROWS as f64, err_sum / THROWS as f64)
 }
 
 /// The 99 % interval of the mean of `THROWS` χ²(6) variables (Wilson–Hilferty).
@@ -43,8 +44,10 @@ fn the_default_estimator_is_consistent_when_drag_varies_from_throw_to_throw() {
     let (lo, hi) = interval();
     let config = EstimatorConfig::default();
     for n in [40, 80, 117] {
-        let m = mean_nees(&config, n);
-        println!("k_d estimated, n = {n}: mean NEES {m:.2} (99 % interval [{lo:.2}, {hi:.2}])");
+        let (m, err) = campaign(&config, n);
+        println!(
+            "k_d estimated, n = {n}: mean NEES {m:.2} (99 % interval [{lo:.2}, {hi:.2}]), mean |Δp0| {err:.4} m"
+        );
         assert!(lo <= m && m <= hi, "n = {n}: mean NEES {m:.2} outside [{lo:.2}, {hi:.2}]");
     }
 }
@@ -54,7 +57,11 @@ fn with_drag_fixed_the_covariance_is_overconfident() {
     // The paper's estimator, k_d fixed at the nominal value: why the default estimates it.
     let mut config = EstimatorConfig::default();
     config.lm.estimate_drag = false;
-    let m = mean_nees(&config, 117);
-    println!("k_d fixed, n = 117: mean NEES {m:.1}");
-    assert!(m > 10.0 * interval().1, "mean NEES {m:.1}");
+    for n in [40, 80, 117] {
+        let (m, err) = campaign(&config, n);
+        println!("k_d fixed, n = {n}: mean NEES {m:.1}, mean |Δp0| {err:.4} m");
+        if n == 117 {
+            assert!(m > 10.0 * interval().1, "mean NEES {m:.1}");
+        }
+    }
 }
