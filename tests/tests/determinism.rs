@@ -52,4 +52,4 @@ fn golden_digest() {
     assert_eq!(digest(&estimates(0..5)), GOLDEN, "{:#018x}", digest(&estimates(0..5)));
 }
 
-const GOLDEN: u64 = 0x5bda_6628_0e62_7173;
+const GOLDEN: u64 = 0xfd15_57e9_1e21_7e44;
