@@ -182,7 +182,8 @@ impl core::fmt::Display for ConfigError {
     }
 }
 
-fn require(ok: bool, field: &'static str, requirement: &'static str) -> Result<(), ConfigError> {
+/// `Ok` if `ok`, else the error naming `field`.
+pub(crate) fn require(ok: bool, field: &'static str, requirement: &'static str) -> Result<(), ConfigError> {
     if ok { Ok(()) } else { Err(ConfigError { field, requirement }) }
 }
 

@@ -18,3 +18,4 @@ pub mod camera;
 pub mod config;
 pub mod estimate;
 pub mod linalg;
+pub mod vision;

@@ -1,8 +1,13 @@
-//! The pinhole camera in normalized coordinates, shared by every user of the projection.
+//! The camera: the pinhole projection in normalized coordinates, shared by every user of
+//! it, and the calibrated lens ([`Intrinsics`]) between normalized coordinates and pixels.
 //!
 //! Camera frame C (DESIGN.md §2): z along the optical axis, x image right, y image down.
 //! A world point p seen from a camera at c with camera-to-world rotation R:
 //!   p^c = Rᵀ (p − c),   s = (X, Y) = (x^c / z^c, y^c / z^c).
+
+mod lens;
+
+pub use lens::{Intrinsics, LensError};
 
 use nalgebra::{Matrix2x3, Vector2, Vector3};
 

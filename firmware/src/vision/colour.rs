@@ -1,0 +1,314 @@
+//! Pixels to colour classes: RGB from every frame format, and the HLS test of a colour
+//! class, in integer arithmetic without a division per pixel.
+//!
+//! HLS (paper Sec. II) from max, min of (R, G, B) in DN: lightness L = (max + min)/2,
+//! saturation S = d/(max + min) for L ≤ ½ and d/(510 − max − min) above, d = max − min,
+//! hue H = 60° (k + f), k the sector of the channel ordering and f = num/d ∈ [0, 1] its
+//! position inside it. A hue window becomes, per sector, bounds lo_k ≤ f ≤ hi_k, tested as
+//! lo_k·d ≤ SCALE·num ≤ hi_k·d; the saturation band is tested the same way.
+
+use super::config::ColourClass;
+use super::frame::{BayerPattern, Channel, Frame, PixelFormat};
+
+/// Fixed-point scale of a sector fraction.
+const SCALE: i32 = 4096;
+
+/// A pixel reduced to what every colour test needs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct HlsPixel {
+    /// Hue sector 0..6 (60° each, from red through yellow, green, cyan, blue, magenta).
+    sector: u8,
+    /// Position in the sector: f = num / d.
+    num: i32,
+    /// Chroma d = max − min (0: grey, hue undefined).
+    d: i32,
+    /// max + min = 2 L, in 0..=510.
+    sum: i32,
+}
+
+impl HlsPixel {
+    /// From 8-bit R, G, B.
+    #[inline]
+    pub(crate) fn new(r: u8, g: u8, b: u8) -> Self {
+        let (r, g, b) = (i32::from(r), i32::from(g), i32::from(b));
+        // Sector by channel order; f rises with the middle channel in even sectors and
+        // falls in odd ones (see the module docs).
+        let (sector, max, min, num) = if r >= g && g >= b {
+            (0, r, b, g - b)
+        } else if g > r && r >= b {
+            (1, g, b, g - r)
+        } else if g >= b && b > r {
+            (2, g, r, b - r)
+        } else if b > g && g > r {
+            (3, b, r, b - g)
+        } else if b > r && r >= g {
+            (4, b, g, r - g)
+        } else {
+            (5, r, g, r - b)
+        };
+        Self { sector, num, d: max - min, sum: max + min }
+    }
+
+    /// Hue, degrees in [0, 360), or `None` for a grey pixel.
+    pub(crate) fn hue_deg(&self) -> Option<f64> {
+        (self.d > 0).then(|| 60.0 * (f64::from(self.sector) + f64::from(self.num) / f64::from(self.d)))
+    }
+}
+
+/// One colour class's test, its hue window centred on a given (possibly adapted) hue.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct ColourTest {
+    /// Per sector, [lo, hi] of SCALE·f inside the window; lo > hi when the sector is out.
+    sector_bounds: [(i32, i32); 6],
+    /// SCALE · [S_min, S_max].
+    saturation: (i32, i32),
+    /// [2 L_min, 2 L_max] in DN.
+    sum: (i32, i32),
+}
+
+impl ColourTest {
+    /// The test of `class` with its window centred at `centre_deg` and widened by
+    /// `extra_deg` on each side.
+    pub(crate) fn new(class: &ColourClass, centre_deg: f64, extra_deg: f64) -> Self {
+        let half = class.hue_half_width_deg + extra_deg;
+        let mut sector_bounds = [(1, 0); 6];
+        for (k, bounds) in sector_bounds.iter_mut().enumerate() {
+            let base = 60.0 * k as f64;
+            // The window is at most 240° wide, so it meets a 60° sector in one interval.
+            for wrap in [-360.0, 0.0, 360.0] {
+                let lo = (centre_deg - half + wrap).max(base);
+                let hi = (centre_deg + half + wrap).min(base + 60.0);
+                if lo <= hi {
+                    let to_fixed = |deg: f64| (deg - base) / 60.0 * f64::from(SCALE);
+                    *bounds = (libm::floor(to_fixed(lo)) as i32, libm::ceil(to_fixed(hi)) as i32);
+                }
+            }
+        }
+        let fixed = |x: f64| libm::round(x * f64::from(SCALE)) as i32;
+        let dn = |x: f64| libm::round(x * 510.0) as i32;
+        Self {
+            sector_bounds,
+            saturation: (fixed(class.saturation_min), fixed(class.saturation_max)),
+            sum: (dn(class.lightness_min), dn(class.lightness_max)),
+        }
+    }
+
+    /// Whether the pixel belongs to the class.
+    #[inline]
+    pub(crate) fn contains(&self, p: &HlsPixel) -> bool {
+        if p.d == 0 || p.sum < self.sum.0 || p.sum > self.sum.1 {
+            return false;
+        }
+        let den = if p.sum <= 255 { p.sum } else { 510 - p.sum };
+        let s = SCALE * p.d;
+        if s < self.saturation.0 * den || s > self.saturation.1 * den {
+            return false;
+        }
+        let (lo, hi) = self.sector_bounds[usize::from(p.sector)];
+        let f = SCALE * p.num;
+        lo * p.d <= f && f <= hi * p.d
+    }
+}
+
+/// Writes the RGB of frame pixels x0..x0+n of row `y` (frame coordinates) into `out`.
+/// Bayer mosaics are demosaiced bilinearly, replicating the frame's edge pixels.
+pub(crate) fn row_rgb(frame: &Frame<'_>, y: u32, x0: u32, out: &mut [[u8; 3]]) {
+    let row = frame.row(y);
+    let x0 = x0 as usize;
+    match frame.format() {
+        PixelFormat::Rgb8 => {
+            for (px, src) in out.iter_mut().zip(row.get(3 * x0..).unwrap_or(&[]).chunks_exact(3)) {
+                *px = [src[0], src[1], src[2]];
+            }
+        }
+        PixelFormat::Bgr8 => {
+            for (px, src) in out.iter_mut().zip(row.get(3 * x0..).unwrap_or(&[]).chunks_exact(3)) {
+                *px = [src[2], src[1], src[0]];
+            }
+        }
+        PixelFormat::Yuyv => {
+            for (i, px) in out.iter_mut().enumerate() {
+                let x = x0 + i;
+                let pair = x & !1;
+                let (y_, u, v) = match (row.get(2 * x), row.get(2 * pair + 1), row.get(2 * pair + 3)) {
+                    (Some(&y_), Some(&u), Some(&v)) => (y_, u, v),
+                    _ => (0, 128, 128),
+                };
+                *px = yuv_to_rgb(y_, u, v);
+            }
+        }
+        PixelFormat::Bayer8(sensor) => {
+            let (ox, oy) = frame.offset();
+            let pattern = sensor.shifted(ox, oy);
+            // Neighbours beyond an edge are mirrored about the edge pixel, which keeps the
+            // mosaic's colour sites (replication would not).
+            let h = frame.height();
+            let up = frame.row(if y > 0 { y - 1 } else { 1.min(h - 1) });
+            let down = frame.row(if y + 1 < h { y + 1 } else { y.saturating_sub(1) });
+            demosaic_row(pattern, y, [up, row, down], x0, out);
+        }
+    }
+}
+
+/// BT.601 limited-range YCbCr to RGB, integer (×256) coefficients.
+#[inline]
+fn yuv_to_rgb(y: u8, u: u8, v: u8) -> [u8; 3] {
+    let c = 298 * (i32::from(y) - 16);
+    let d = i32::from(u) - 128;
+    let e = i32::from(v) - 128;
+    let clamp = |x: i32| ((x + 128) >> 8).clamp(0, 255) as u8;
+    [clamp(c + 409 * e), clamp(c - 100 * d - 208 * e), clamp(c + 516 * d)]
+}
+
+/// Bilinear demosaic of one row: each missing colour is the mean of the nearest sites of
+/// that colour (2 or 4 of them), with the frame's edges mirrored.
+fn demosaic_row(pattern: BayerPattern, y: u32, rows: [&[u8]; 3], x0: usize, out: &mut [[u8; 3]]) {
+    let [up, mid, down] = rows;
+    let last = mid.len().saturating_sub(1);
+    let at = |row: &[u8], x: usize| u16::from(row.get(x).copied().unwrap_or(0));
+    for (i, px) in out.iter_mut().enumerate() {
+        let x = x0 + i;
+        let l = if x > 0 { x - 1 } else { 1.min(last) };
+        let r = if x < last { x + 1 } else { x.saturating_sub(1) };
+        let here = at(mid, x);
+        let cross = (at(up, x) + at(down, x) + at(mid, l) + at(mid, r) + 2) / 4;
+        let diagonal = (at(up, l) + at(up, r) + at(down, l) + at(down, r) + 2) / 4;
+        let horizontal = (at(mid, l) + at(mid, r)).div_ceil(2);
+        let vertical = (at(up, x) + at(down, x)).div_ceil(2);
+        let c = pattern.channel(x as u32, y);
+        let [rd, g, b] = match c {
+            Channel::Red => [here, cross, diagonal],
+            Channel::Blue => [diagonal, cross, here],
+            Channel::Green => {
+                // A green site on a red row has red left and right.
+                if pattern.channel(x as u32 + 1, y) == Channel::Red {
+                    [horizontal, here, vertical]
+                } else {
+                    [vertical, here, horizontal]
+                }
+            }
+        };
+        *px = [rd as u8, g as u8, b as u8];
+    }
+}
+
+#[cfg(test)]
+// Grid references are clearest with explicit indices.
+#[allow(clippy::needless_range_loop)]
+mod tests {
+    use super::*;
+
+    /// Reference HLS in floating point (Foley & van Dam).
+    fn hls(r: u8, g: u8, b: u8) -> (Option<f64>, f64, f64) {
+        let (r, g, b) = (f64::from(r) / 255.0, f64::from(g) / 255.0, f64::from(b) / 255.0);
+        let (max, min) = (r.max(g).max(b), r.min(g).min(b));
+        let l = (max + min) / 2.0;
+        let d = max - min;
+        if d == 0.0 {
+            return (None, l, 0.0);
+        }
+        let s = if l <= 0.5 { d / (max + min) } else { d / (2.0 - max - min) };
+        let h = if max == r {
+            60.0 * ((g - b) / d)
+        } else if max == g {
+            60.0 * ((b - r) / d + 2.0)
+        } else {
+            60.0 * ((r - g) / d + 4.0)
+        };
+        (Some(if h < 0.0 { h + 360.0 } else { h }), l, s)
+    }
+
+    fn lcg(state: &mut u64) -> u8 {
+        *state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (*state >> 56) as u8
+    }
+
+    #[test]
+    fn integer_hue_matches_the_float_reference() {
+        let mut state = 7;
+        for _ in 0..20_000 {
+            let (r, g, b) = (lcg(&mut state), lcg(&mut state), lcg(&mut state));
+            let (h, _, _) = hls(r, g, b);
+            let got = HlsPixel::new(r, g, b).hue_deg();
+            match (h, got) {
+                (None, None) => {}
+                (Some(h), Some(got)) => {
+                    let diff = (h - got).abs().min(360.0 - (h - got).abs());
+                    assert!(diff < 1e-9, "({r},{g},{b}): {h} vs {got}");
+                }
+                other => panic!("({r},{g},{b}): {other:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn the_integer_test_agrees_with_the_float_definition() {
+        // Away from the boundaries (a fixed-point rounding margin), both must agree.
+        let class = ColourClass::ORANGE_BALL;
+        for (centre, name) in [(22.0, "orange"), (355.0, "red across 0°"), (220.0, "blue")] {
+            let test = ColourTest::new(&class, centre, 0.0);
+            let mut state = 11;
+            for _ in 0..50_000 {
+                let (r, g, b) = (lcg(&mut state), lcg(&mut state), lcg(&mut state));
+                let (h, l, s) = hls(r, g, b);
+                let Some(h) = h else { continue };
+                let dh = ((h - centre + 540.0) % 360.0) - 180.0;
+                let inside = dh.abs() <= class.hue_half_width_deg
+                    && (class.saturation_min..=class.saturation_max).contains(&s)
+                    && (class.lightness_min..=class.lightness_max).contains(&l);
+                let margin = (dh.abs() - class.hue_half_width_deg).abs() < 0.1
+                    || (s - class.saturation_min).abs() < 1e-3
+                    || (l - class.lightness_min).abs() < 2e-3
+                    || (l - class.lightness_max).abs() < 2e-3;
+                if !margin {
+                    assert_eq!(
+                        test.contains(&HlsPixel::new(r, g, b)),
+                        inside,
+                        "{name}: ({r},{g},{b}) h {h} s {s} l {l}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn yuv_conversion_matches_bt601() {
+        // Limited-range white, black and a saturated orange.
+        assert_eq!(yuv_to_rgb(235, 128, 128), [255, 255, 255]);
+        assert_eq!(yuv_to_rgb(16, 128, 128), [0, 0, 0]);
+        let [r, g, b] = yuv_to_rgb(120, 70, 190);
+        let (fr, fg, fb): (f64, f64, f64) = (
+            1.164 * (120.0 - 16.0) + 1.596 * 62.0,
+            1.164 * 104.0 - 0.391 * -58.0 - 0.813 * 62.0,
+            1.164 * 104.0 + 2.018 * -58.0,
+        );
+        for (got, want) in [(r, fr), (g, fg), (b, fb)] {
+            assert!((f64::from(got) - want.clamp(0.0, 255.0)).abs() <= 1.5, "{got} vs {want}");
+        }
+    }
+
+    #[test]
+    fn demosaic_of_a_flat_colour_is_that_colour() {
+        // A uniform RGB scene sampled through each mosaic comes back uniform.
+        for pattern in [BayerPattern::Rggb, BayerPattern::Bggr, BayerPattern::Grbg, BayerPattern::Gbrg] {
+            let (w, h) = (8u32, 6u32);
+            let colour = [200u8, 100, 30];
+            let data: heapless::Vec<u8, 48> = (0..h)
+                .flat_map(|y| {
+                    (0..w).map(move |x| match pattern.channel(x, y) {
+                        Channel::Red => colour[0],
+                        Channel::Green => colour[1],
+                        Channel::Blue => colour[2],
+                    })
+                })
+                .collect();
+            let frame =
+                Frame::new(&data, w, h, w as usize, PixelFormat::Bayer8(pattern), (0, 0), (8, 6), 0).unwrap();
+            let mut out = [[0u8; 3]; 8];
+            for y in 0..h {
+                row_rgb(&frame, y, 0, &mut out);
+                assert!(out.iter().all(|px| *px == colour), "{pattern:?} row {y}: {out:?}");
+            }
+        }
+    }
+}

@@ -1,0 +1,441 @@
+//! Vision (paper Sec. II): from each frame, the ball's centre in normalized image
+//! coordinates, and whether the thrower still holds it.
+//!
+//! Per call, on one window of at most [`MAX_WINDOW_PIXELS`] pixels (the dynamic RoI, or one
+//! stripe of the full-image search):
+//! 1. every pixel to HLS and tested against the ball's and the glove's colour classes
+//!    ([`colour`]): two bit masks;
+//! 2. a 3×3 opening removes noise ([`mask`]);
+//! 3. connected components with their moments ([`blobs`]);
+//! 4. ball candidates filtered by area, roundness and the window border; the one nearest
+//!    the predicted position wins (the paper's neighbourhood criterion);
+//! 5. its centroid is undistorted and normalized, then corrected for the sphere's
+//!    projection bias: the image of a sphere is an ellipse whose centre s_e lies outward of
+//!    the projection s of the sphere's centre, s = s_e / (1 + B²), B the ellipse's minor
+//!    semi-axis in normalized units (exact for a perspective view of a sphere);
+//! 6. the colour window adapts to the hue of the ball's own pixels ("equalized" test),
+//!    never beyond `max_hue_shift_deg` of the nominal hue;
+//! 7. the RoI tracker and the release detector are updated.
+
+pub mod blobs;
+mod colour;
+pub mod config;
+pub mod frame;
+mod mask;
+pub mod release;
+pub mod roi;
+
+pub use blobs::{Blob, LabelError, MAX_BLOBS, MAX_RUNS};
+pub use config::{ColourClass, MAX_WINDOW_PIXELS, VisionConfig};
+pub use frame::{BayerPattern, Frame, FrameError, PixelFormat};
+pub use release::{Release, ReleaseDetector, Sighting};
+pub use roi::{Tracker, Window};
+
+use nalgebra::Vector2;
+
+use crate::camera::{Intrinsics, LensError};
+use crate::config::ConfigError;
+use blobs::{Blobs, Labeller};
+use colour::{ColourTest, HlsPixel, row_rgb};
+use config::MAX_WINDOW_WIDTH;
+use mask::Mask;
+
+/// The ball, measured in one frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Detection {
+    /// Blob centroid, sensor pixels (distorted image, u right).
+    pub u_px: f64,
+    /// Blob centroid, sensor pixels (v down).
+    pub v_px: f64,
+    /// The projection of the ball's centre: undistorted, normalized, bias-corrected.
+    pub s: Vector2<f64>,
+    /// Blob area, px.
+    pub area_px: u32,
+    /// Semi-axes (major, minor) of the blob, px.
+    pub semi_axes_px: (f64, f64),
+    /// Middle of the frame's exposure, ns.
+    pub t_mid_exposure_ns: u64,
+}
+
+/// Why a frame yielded no ball.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Miss {
+    /// No pixel of the ball's colour survived noise removal.
+    NoBallPixels,
+    /// Blobs of the ball's colour, none ball-like (area, roundness or cut by the window).
+    NoBallLikeBlob,
+    /// Too many runs of ball colour to label within the bound: clutter.
+    Clutter,
+    /// The blob's centroid lies where the lens model cannot be inverted.
+    OutsideLens,
+}
+
+/// Work done by one call, against its declared bounds.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Work {
+    /// Pixels classified (≤ [`MAX_WINDOW_PIXELS`]).
+    pub pixels: usize,
+    /// Runs labelled, ball and glove masks (each ≤ [`MAX_RUNS`]).
+    pub runs: [usize; 2],
+    /// Blobs kept, ball and glove (each ≤ [`MAX_BLOBS`]), and blobs dropped over capacity.
+    pub blobs: [usize; 2],
+    /// Blobs over capacity, not kept.
+    pub dropped_blobs: u32,
+}
+
+/// What one frame gave.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FrameReport {
+    /// The window searched (sensor pixels).
+    pub window: Window,
+    /// The ball, or why not.
+    pub ball: Result<Detection, Miss>,
+    /// The largest glove blob, if any.
+    pub glove: Option<Sighting>,
+    /// The release decision after this frame.
+    pub release: Release,
+    /// Work done.
+    pub work: Work,
+}
+
+/// A frame the detector cannot search.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VisionError {
+    /// The requested window and the frame do not overlap.
+    WindowOutsideFrame {
+        /// The window asked for.
+        window: Window,
+    },
+    /// The window exceeds the per-call bound (pixels or row width).
+    WindowTooLarge {
+        /// The window asked for.
+        window: Window,
+    },
+    /// The frame does not come from the calibrated sensor (larger than it).
+    SensorMismatch {
+        /// Frame offset + size.
+        right: u32,
+        /// Frame offset + size.
+        bottom: u32,
+    },
+}
+
+/// The adaptive hue of one colour class.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct AdaptiveHue {
+    class: ColourClass,
+    centre_deg: f64,
+}
+
+impl AdaptiveHue {
+    fn new(class: ColourClass) -> Self {
+        Self { class, centre_deg: class.hue_deg }
+    }
+
+    fn test(&self) -> ColourTest {
+        ColourTest::new(&self.class, self.centre_deg, 0.0)
+    }
+
+    /// Moves the centre toward the mean hue of the class's pixels in `window` — those
+    /// passing the test widened by the allowed shift — by `hue_adapt_rate`, within
+    /// `max_hue_shift_deg` of nominal.
+    fn adapt(&mut self, frame: &Frame<'_>, window: &Window, row: &mut [[u8; 3]; MAX_WINDOW_WIDTH]) {
+        let wide = ColourTest::new(&self.class, self.centre_deg, self.class.max_hue_shift_deg);
+        let (ox, oy) = frame.offset();
+        let (mut sum, mut n) = (0.0, 0u32);
+        for y in window.y..window.y + window.height {
+            let px = &mut row[..window.width as usize];
+            row_rgb(frame, y - oy, window.x - ox, px);
+            for &[r, g, b] in px.iter() {
+                let p = HlsPixel::new(r, g, b);
+                if let Some(h) = p.hue_deg().filter(|_| wide.contains(&p)) {
+                    // Signed offset from the centre, wrapped to [−180, 180].
+                    sum += libm::remainder(h - self.centre_deg, 360.0);
+                    n += 1;
+                }
+            }
+        }
+        if n > 0 {
+            let target = self.centre_deg + sum / f64::from(n);
+            let moved = self.centre_deg + self.class.hue_adapt_rate * (target - self.centre_deg);
+            let offset = libm::remainder(moved - self.class.hue_deg, 360.0)
+                .clamp(-self.class.max_hue_shift_deg, self.class.max_hue_shift_deg);
+            self.centre_deg = libm::fmod(self.class.hue_deg + offset + 360.0, 360.0);
+        }
+    }
+}
+
+/// The vision pipeline's state and scratch memory (all fixed-size).
+#[derive(Clone, Debug)]
+pub struct Detector {
+    config: VisionConfig,
+    intrinsics: Intrinsics,
+    ball: AdaptiveHue,
+    glove: AdaptiveHue,
+    tracker: Tracker,
+    release: ReleaseDetector,
+    masks: [Mask; 3],
+    labeller: Labeller,
+    row: [[u8; 3]; MAX_WINDOW_WIDTH],
+}
+
+impl Detector {
+    /// A detector for a camera with these intrinsics.
+    pub fn new(config: &VisionConfig, intrinsics: &Intrinsics) -> Result<Self, ConfigError> {
+        config.validate()?;
+        intrinsics.validate()?;
+        if intrinsics.width_px as usize > MAX_WINDOW_WIDTH {
+            return Err(ConfigError {
+                field: "camera.width_px",
+                requirement: "must be at most 512 (the window width bound)",
+            });
+        }
+        Ok(Self {
+            config: *config,
+            intrinsics: *intrinsics,
+            ball: AdaptiveHue::new(config.ball),
+            glove: AdaptiveHue::new(config.glove),
+            tracker: Tracker::new(),
+            release: ReleaseDetector::new(),
+            masks: [Mask::new(), Mask::new(), Mask::new()],
+            labeller: Labeller::new(),
+            row: [[0; 3]; MAX_WINDOW_WIDTH],
+        })
+    }
+
+    fn sensor(&self) -> (u32, u32) {
+        (self.intrinsics.width_px, self.intrinsics.height_px)
+    }
+
+    /// The window the next frame should cover (the camera's RoI request).
+    pub fn next_window(&self) -> Window {
+        self.tracker.window(&self.config, self.sensor())
+    }
+
+    /// The predicted ball centroid of the next frame, sensor pixels.
+    pub fn prediction(&self) -> Option<(f64, f64)> {
+        self.tracker.prediction(&self.config)
+    }
+
+    /// The current hue window centres (ball, glove), degrees.
+    pub fn hue_centres_deg(&self) -> (f64, f64) {
+        (self.ball.centre_deg, self.glove.centre_deg)
+    }
+
+    /// Forgets the ball and the release, for the next throw (colour adaptation is kept).
+    pub fn reset(&mut self) {
+        self.tracker = Tracker::new();
+        self.release.reset();
+    }
+
+    /// Processes one frame: searches [`Self::next_window`] within it, updates the RoI
+    /// tracker, the colour adaptation and the release decision.
+    pub fn process(&mut self, frame: &Frame<'_>) -> Result<FrameReport, VisionError> {
+        let window = self.next_window();
+        let report = self.search(frame, window, self.prediction())?;
+        let found = report.ball.ok().map(|d| (d.u_px, d.v_px));
+        self.tracker.update(&self.config, self.sensor(), found);
+        let ball = report.ball.ok().map(|d| Sighting { u_px: d.u_px, v_px: d.v_px, area_px: d.area_px });
+        let release = self.release.update(&self.config, ball.as_ref(), report.glove.as_ref());
+        Ok(FrameReport { release, ..report })
+    }
+
+    /// Searches the whole of `frame` (or `window` of it), stripe by stripe, without
+    /// touching the tracker or the release decision: one-shot detection (the CLI). The
+    /// largest ball-like blob over all stripes wins.
+    pub fn detect(&mut self, frame: &Frame<'_>, window: Option<Window>) -> Result<FrameReport, VisionError> {
+        let (ox, oy) = frame.offset();
+        let extent = Window { x: ox, y: oy, width: frame.width(), height: frame.height() };
+        let area = match window {
+            Some(w) => w.intersect(&extent).ok_or(VisionError::WindowOutsideFrame { window: w })?,
+            None => extent,
+        };
+        if area.pixels() <= MAX_WINDOW_PIXELS {
+            return self.search(frame, area, None);
+        }
+        let mut best: Option<FrameReport> = None;
+        let mut work = Work::default();
+        let config = self.config;
+        // Stripes of the area: the same stripe geometry as the full-image search.
+        for s in roi::stripes(&config, (area.width, area.height)) {
+            let w = Window { x: area.x, y: area.y + s.y, width: area.width, height: s.height };
+            let r = self.search(frame, w, None)?;
+            work.pixels += r.work.pixels;
+            for k in 0..2 {
+                work.runs[k] = work.runs[k].max(r.work.runs[k]);
+                work.blobs[k] = work.blobs[k].max(r.work.blobs[k]);
+            }
+            work.dropped_blobs += r.work.dropped_blobs;
+            let better = |a: &FrameReport, b: &FrameReport| match (&a.ball, &b.ball) {
+                (Ok(x), Ok(y)) => x.area_px > y.area_px,
+                (Ok(_), Err(_)) => true,
+                _ => false,
+            };
+            let glove = match (r.glove, best.and_then(|b| b.glove)) {
+                (Some(g), Some(h)) => Some(if g.area_px >= h.area_px { g } else { h }),
+                (g, h) => g.or(h),
+            };
+            best = Some(match best {
+                Some(b) if !better(&r, &b) => FrameReport { glove, ..b },
+                _ => FrameReport { glove, ..r },
+            });
+        }
+        Ok(FrameReport {
+            window: area,
+            work,
+            ..best.ok_or(VisionError::WindowOutsideFrame { window: area })?
+        })
+    }
+
+    /// One bounded search of `window` in `frame`.
+    fn search(
+        &mut self,
+        frame: &Frame<'_>,
+        window: Window,
+        prediction: Option<(f64, f64)>,
+    ) -> Result<FrameReport, VisionError> {
+        let (ox, oy) = frame.offset();
+        let (right, bottom) = (ox + frame.width(), oy + frame.height());
+        if right > self.intrinsics.width_px || bottom > self.intrinsics.height_px {
+            return Err(VisionError::SensorMismatch { right, bottom });
+        }
+        let extent = Window { x: ox, y: oy, width: frame.width(), height: frame.height() };
+        let w = window.intersect(&extent).ok_or(VisionError::WindowOutsideFrame { window })?;
+        let (width, height) = (w.width as usize, w.height as usize);
+        let sensor = self.sensor();
+        let [ball_mask, glove_mask, scratch] = &mut self.masks;
+        if w.pixels() > MAX_WINDOW_PIXELS
+            || !ball_mask.reset(width, height)
+            || !glove_mask.reset(width, height)
+        {
+            return Err(VisionError::WindowTooLarge { window: w });
+        }
+
+        // 1. Classify.
+        let (ball_test, glove_test) = (self.ball.test(), self.glove.test());
+        let words = width.div_ceil(64);
+        for y in 0..height {
+            let px = &mut self.row[..width];
+            row_rgb(frame, w.y - oy + y as u32, w.x - ox, px);
+            let (mut ball_row, mut glove_row) =
+                ([0u64; MAX_WINDOW_WIDTH / 64], [0u64; MAX_WINDOW_WIDTH / 64]);
+            for (x, &[r, g, b]) in px.iter().enumerate() {
+                let p = HlsPixel::new(r, g, b);
+                ball_row[x / 64] |= u64::from(ball_test.contains(&p)) << (x % 64);
+                glove_row[x / 64] |= u64::from(glove_test.contains(&p)) << (x % 64);
+            }
+            ball_mask.row_mut(y).copy_from_slice(&ball_row[..words]);
+            glove_mask.row_mut(y).copy_from_slice(&glove_row[..words]);
+        }
+        // 2. Noise removal.
+        if self.config.opening {
+            ball_mask.open(scratch);
+            glove_mask.open(scratch);
+        }
+        let mut work = Work { pixels: w.pixels(), ..Work::default() };
+
+        // 3.–4. Ball: label, filter, select.
+        let ball = match self.labeller.label(ball_mask) {
+            Err(LabelError::TooManyRuns) => Err(Miss::Clutter),
+            Ok(blobs) => {
+                work.runs[0] = blobs.runs;
+                work.blobs[0] = blobs.kept.len();
+                work.dropped_blobs += blobs.dropped;
+                select_ball(&self.config, &blobs, &w, sensor, prediction)
+            }
+        };
+        // Glove: the largest blob big enough.
+        let glove = match self.labeller.label(glove_mask) {
+            Err(LabelError::TooManyRuns) => None,
+            Ok(blobs) => {
+                work.runs[1] = blobs.runs;
+                work.blobs[1] = blobs.kept.len();
+                work.dropped_blobs += blobs.dropped;
+                blobs
+                    .kept
+                    .iter()
+                    .filter(|b| b.area >= self.config.glove_min_area_px)
+                    .max_by_key(|b| b.area)
+                    .map(|b| {
+                        let (cx, cy) = b.centroid();
+                        Sighting { u_px: f64::from(w.x) + cx, v_px: f64::from(w.y) + cy, area_px: b.area }
+                    })
+            }
+        };
+
+        // 5. Measurement.
+        let ball =
+            ball.and_then(|blob| self.measure(&blob, &w, frame.t_mid_exposure_ns()).map(|d| (d, blob)));
+        // 6. Colour adaptation on the ball's own pixels.
+        if let Ok((_, blob)) = &ball {
+            let bbox = Window {
+                x: w.x + u32::from(blob.bbox[0]),
+                y: w.y + u32::from(blob.bbox[1]),
+                width: u32::from(blob.bbox[2] - blob.bbox[0]) + 1,
+                height: u32::from(blob.bbox[3] - blob.bbox[1]) + 1,
+            };
+            self.ball.adapt(frame, &bbox, &mut self.row);
+        }
+        Ok(FrameReport { window: w, ball: ball.map(|(d, _)| d), glove, release: self.release.state(), work })
+    }
+
+    /// Centroid → undistorted, normalized, bias-corrected measurement.
+    fn measure(&self, blob: &Blob, w: &Window, t_ns: u64) -> Result<Detection, Miss> {
+        let (cx, cy) = blob.centroid();
+        let (u, v) = (f64::from(w.x) + cx, f64::from(w.y) + cy);
+        let s_e = self.intrinsics.undistort(&Vector2::new(u, v)).map_err(|e| match e {
+            LensError::NonFinite | LensError::NotInvertible { .. } => Miss::OutsideLens,
+        })?;
+        let (major, minor) = blob.semi_axes();
+        // The minor semi-axis is perpendicular to the radial direction, where the local
+        // magnification is the focal length (distortion's effect on it is second order).
+        let b = minor / (0.5 * (self.intrinsics.fx_px + self.intrinsics.fy_px));
+        Ok(Detection {
+            u_px: u,
+            v_px: v,
+            s: s_e / (1.0 + b * b),
+            area_px: blob.area,
+            semi_axes_px: (major, minor),
+            t_mid_exposure_ns: t_ns,
+        })
+    }
+}
+
+/// The ball among `blobs` of window `w`: area and roundness in range, not cut by a window
+/// edge inside the image; nearest the prediction, else the largest.
+fn select_ball(
+    config: &VisionConfig,
+    blobs: &Blobs,
+    w: &Window,
+    sensor: (u32, u32),
+    prediction: Option<(f64, f64)>,
+) -> Result<Blob, Miss> {
+    if blobs.kept.is_empty() {
+        return Err(Miss::NoBallPixels);
+    }
+    let last_x = (w.width - 1) as u16;
+    let last_y = (w.height - 1) as u16;
+    let cut = |b: &Blob| {
+        (b.bbox[0] == 0 && w.x > 0)
+            || (b.bbox[1] == 0 && w.y > 0)
+            || (b.bbox[2] == last_x && w.x + w.width < sensor.0)
+            || (b.bbox[3] == last_y && w.y + w.height < sensor.1)
+    };
+    let ball_like = |b: &&Blob| {
+        (config.min_area_px..=config.max_area_px).contains(&b.area)
+            && !cut(b)
+            && b.roundness() >= config.min_roundness
+    };
+    let distance = |b: &Blob| {
+        let (cx, cy) = b.centroid();
+        prediction.map_or(0.0, |(u, v)| libm::hypot(f64::from(w.x) + cx - u, f64::from(w.y) + cy - v))
+    };
+    blobs
+        .kept
+        .iter()
+        .filter(ball_like)
+        // Nearest the prediction; without one (or at equal distance), the largest.
+        .min_by(|a, b| distance(a).total_cmp(&distance(b)).then(b.area.cmp(&a.area)))
+        .copied()
+        .ok_or(Miss::NoBallLikeBlob)
+}

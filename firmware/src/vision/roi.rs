@@ -1,0 +1,176 @@
+//! The dynamic region of interest (paper Sec. II): after a detection, a square window
+//! centred on a first-order prediction of the next centroid; each miss widens it and
+//! extrapolates further; after `misses_before_full_search` misses the whole image is
+//! searched in overlapping stripes, one per frame, so no call exceeds the pixel bound.
+
+use super::config::{MAX_ROI_SIDE, VisionConfig};
+
+/// A rectangle of sensor pixels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Window {
+    /// Left column.
+    pub x: u32,
+    /// Top row.
+    pub y: u32,
+    /// Columns.
+    pub width: u32,
+    /// Rows.
+    pub height: u32,
+}
+
+impl Window {
+    /// Pixels covered.
+    pub fn pixels(&self) -> usize {
+        self.width as usize * self.height as usize
+    }
+
+    /// The overlap with `other`, if any.
+    pub fn intersect(&self, other: &Window) -> Option<Window> {
+        let (x0, y0) = (self.x.max(other.x), self.y.max(other.y));
+        let x1 = (self.x + self.width).min(other.x + other.width);
+        let y1 = (self.y + self.height).min(other.y + other.height);
+        (x0 < x1 && y0 < y1).then(|| Window { x: x0, y: y0, width: x1 - x0, height: y1 - y0 })
+    }
+}
+
+/// Where the ball was last seen and where to look next.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tracker {
+    /// The last two centroids (u, v), newest first.
+    last: Option<(f64, f64)>,
+    previous: Option<(f64, f64)>,
+    misses: u32,
+    stripe: u32,
+}
+
+impl Default for Tracker {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Tracker {
+    /// Nothing seen: full-image search from the top stripe.
+    pub const fn new() -> Self {
+        Self { last: None, previous: None, misses: 0, stripe: 0 }
+    }
+
+    /// The predicted centroid of the next frame, if the ball is being tracked.
+    pub fn prediction(&self, config: &VisionConfig) -> Option<(f64, f64)> {
+        let last = self.last.filter(|_| self.misses <= config.misses_before_full_search)?;
+        // Constant image velocity; each missed frame is one more step ahead.
+        let steps = f64::from(self.misses + 1);
+        Some(match self.previous {
+            Some(p) => (last.0 + steps * (last.0 - p.0), last.1 + steps * (last.1 - p.1)),
+            None => last,
+        })
+    }
+
+    /// The window to search in the next frame, on a `sensor` (width, height) image.
+    pub fn window(&self, config: &VisionConfig, sensor: (u32, u32)) -> Window {
+        match self.prediction(config) {
+            Some((u, v)) => {
+                let grown =
+                    f64::from(config.roi_px) * libm::pow(config.roi_widen_factor, f64::from(self.misses));
+                let side = (grown.min(f64::from(MAX_ROI_SIDE)) as u32).min(sensor.0).min(sensor.1);
+                // Centred on the prediction, clamped into the image.
+                let start = |c: f64, extent: u32| {
+                    let s = libm::round(c - f64::from(side) / 2.0).max(0.0) as u32;
+                    s.min(extent - side)
+                };
+                Window { x: start(u, sensor.0), y: start(v, sensor.1), width: side, height: side }
+            }
+            None => stripe(config, sensor, self.stripe),
+        }
+    }
+
+    /// Records a frame's result: the centroid found, or a miss.
+    pub fn update(&mut self, config: &VisionConfig, sensor: (u32, u32), found: Option<(f64, f64)>) {
+        match found {
+            Some(c) => {
+                self.previous = if self.misses == 0 { self.last } else { None };
+                self.last = Some(c);
+                self.misses = 0;
+            }
+            None if self.prediction(config).is_some() => {
+                self.misses += 1;
+                if self.misses > config.misses_before_full_search {
+                    *self = Self { stripe: 0, ..Self::new() };
+                }
+            }
+            None => self.stripe = (self.stripe + 1) % stripe_count(config, sensor.1),
+        }
+    }
+}
+
+/// Number of stripes covering `height` rows.
+fn stripe_count(config: &VisionConfig, height: u32) -> u32 {
+    let step = config.stripe_rows - config.stripe_overlap_rows;
+    if height <= config.stripe_rows { 1 } else { (height - config.stripe_overlap_rows).div_ceil(step) }
+}
+
+/// Stripe `k` of the full image: full width, `stripe_rows` tall, overlapping the next.
+pub fn stripe(config: &VisionConfig, sensor: (u32, u32), k: u32) -> Window {
+    let step = config.stripe_rows - config.stripe_overlap_rows;
+    let height = config.stripe_rows.min(sensor.1);
+    let y = (k * step).min(sensor.1 - height);
+    Window { x: 0, y, width: sensor.0, height }
+}
+
+/// All stripes of the full image, top to bottom.
+pub fn stripes(config: &VisionConfig, sensor: (u32, u32)) -> impl Iterator<Item = Window> + '_ {
+    (0..stripe_count(config, sensor.1)).map(move |k| stripe(config, sensor, k))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SENSOR: (u32, u32) = (500, 375);
+
+    #[test]
+    fn stripes_cover_the_image_with_overlap() {
+        let config = VisionConfig::default();
+        let mut covered = [0u8; 375];
+        let mut last_y = None;
+        for w in stripes(&config, SENSOR) {
+            assert_eq!((w.x, w.width, w.height), (0, 500, 64));
+            for row in &mut covered[w.y as usize..(w.y + w.height) as usize] {
+                *row += 1;
+            }
+            if let Some(prev) = last_y {
+                assert!(w.y > prev && w.y - prev <= 48);
+            }
+            last_y = Some(w.y);
+        }
+        assert!(covered.iter().all(|&c| c >= 1));
+    }
+
+    #[test]
+    fn the_roi_follows_a_first_order_prediction_and_widens_on_misses() {
+        let config = VisionConfig::default();
+        let mut t = Tracker::new();
+        t.update(&config, SENSOR, Some((100.0, 100.0)));
+        t.update(&config, SENSOR, Some((110.0, 104.0)));
+        assert_eq!(t.prediction(&config), Some((120.0, 108.0)));
+        let w = t.window(&config, SENSOR);
+        assert_eq!((w.x, w.y, w.width, w.height), (45, 33, 150, 150));
+        t.update(&config, SENSOR, None);
+        assert_eq!(t.prediction(&config), Some((130.0, 112.0)));
+        assert_eq!(t.window(&config, SENSOR).width, 225);
+        t.update(&config, SENSOR, None);
+        assert_eq!(t.window(&config, SENSOR).width, 256);
+        // Clamped into the image near a corner.
+        let mut edge = Tracker::new();
+        edge.update(&config, SENSOR, Some((495.0, 370.0)));
+        let w = edge.window(&config, SENSOR);
+        assert_eq!((w.x + w.width, w.y + w.height), SENSOR);
+        // The third miss still widens (to the cap); the fourth returns to stripes.
+        t.update(&config, SENSOR, None);
+        assert_eq!(t.window(&config, SENSOR).width, 256);
+        t.update(&config, SENSOR, None);
+        assert_eq!(t.window(&config, SENSOR), stripe(&config, SENSOR, 0));
+        t.update(&config, SENSOR, None);
+        assert_eq!(t.window(&config, SENSOR), stripe(&config, SENSOR, 1));
+    }
+}
