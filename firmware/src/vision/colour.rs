@@ -8,12 +8,16 @@
 //! lo_k·d ≤ SCALE·num ≤ hi_k·d; the saturation band is tested the same way.
 
 use super::config::ColourClass;
-use super::frame::{BayerPattern, Channel, Frame, PixelFormat};
+#[cfg(test)]
+use super::frame::Channel;
+use super::frame::{BayerPattern, Frame, PixelFormat};
 
 /// Fixed-point scale of a sector fraction.
 const SCALE: i32 = 4096;
 
-/// A pixel reduced to what every colour test needs.
+/// A pixel reduced to what every colour test needs. Built in two steps, because most
+/// pixels of a scene fail the lightness and saturation tests, which need only max and min:
+/// the hue sector is worked out only for the rest.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) struct HlsPixel {
     /// Hue sector 0..6 (60° each, from red through yellow, green, cyan, blue, magenta).
@@ -27,26 +31,40 @@ pub(crate) struct HlsPixel {
 }
 
 impl HlsPixel {
-    /// From 8-bit R, G, B.
+    /// Chroma and lightness only; [`Self::with_hue`] completes it.
     #[inline]
-    pub(crate) fn new(r: u8, g: u8, b: u8) -> Self {
+    pub(crate) fn chroma(r: u8, g: u8, b: u8) -> Self {
+        let (r, g, b) = (i32::from(r), i32::from(g), i32::from(b));
+        let (max, min) = (r.max(g).max(b), r.min(g).min(b));
+        Self { sector: 0, num: 0, d: max - min, sum: max + min }
+    }
+
+    /// Adds the hue sector and position of the same (r, g, b).
+    #[inline]
+    pub(crate) fn with_hue(self, r: u8, g: u8, b: u8) -> Self {
         let (r, g, b) = (i32::from(r), i32::from(g), i32::from(b));
         // Sector by channel order; f rises with the middle channel in even sectors and
         // falls in odd ones (see the module docs).
-        let (sector, max, min, num) = if r >= g && g >= b {
-            (0, r, b, g - b)
+        let (sector, num) = if r >= g && g >= b {
+            (0, g - b)
         } else if g > r && r >= b {
-            (1, g, b, g - r)
+            (1, g - r)
         } else if g >= b && b > r {
-            (2, g, r, b - r)
+            (2, b - r)
         } else if b > g && g > r {
-            (3, b, r, b - g)
+            (3, b - g)
         } else if b > r && r >= g {
-            (4, b, g, r - g)
+            (4, r - g)
         } else {
-            (5, r, g, r - b)
+            (5, r - b)
         };
-        Self { sector, num, d: max - min, sum: max + min }
+        Self { sector, num, ..self }
+    }
+
+    /// From 8-bit R, G, B.
+    #[inline]
+    pub(crate) fn new(r: u8, g: u8, b: u8) -> Self {
+        Self::chroma(r, g, b).with_hue(r, g, b)
     }
 
     /// Hue, degrees in [0, 360), or `None` for a grey pixel.
@@ -60,10 +78,10 @@ impl HlsPixel {
 pub(crate) struct ColourTest {
     /// Per sector, [lo, hi] of SCALE·f inside the window; lo > hi when the sector is out.
     sector_bounds: [(i32, i32); 6],
-    /// SCALE · [S_min, S_max].
-    saturation: (i32, i32),
-    /// [2 L_min, 2 L_max] in DN.
-    sum: (i32, i32),
+    /// Per max + min (0..=510), the chroma d in [lo, hi] that passes both the lightness
+    /// guard and the saturation band — S = d/den ∈ [S_min, S_max] with den = max + min or
+    /// 510 − max − min — tabulated so a pixel costs two compares; empty is (255, 0).
+    chroma: [(u8, u8); 511],
 }
 
 impl ColourTest {
@@ -86,27 +104,112 @@ impl ColourTest {
         }
         let fixed = |x: f64| libm::round(x * f64::from(SCALE)) as i32;
         let dn = |x: f64| libm::round(x * 510.0) as i32;
-        Self {
-            sector_bounds,
-            saturation: (fixed(class.saturation_min), fixed(class.saturation_max)),
-            sum: (dn(class.lightness_min), dn(class.lightness_max)),
+        let (s_min, s_max) = (fixed(class.saturation_min), fixed(class.saturation_max));
+        let (sum_min, sum_max) = (dn(class.lightness_min), dn(class.lightness_max));
+        let mut chroma = [(255, 0); 511];
+        for (sum, range) in (0i32..).zip(chroma.iter_mut()) {
+            let den = if sum <= 255 { sum } else { 510 - sum };
+            // SCALE·d ≥ s_min·den ⇔ d ≥ ⌈s_min·den / SCALE⌉, and likewise for the top.
+            let lo = ((s_min * den + SCALE - 1) / SCALE).max(1);
+            let hi = ((s_max * den) / SCALE).min(255);
+            if (sum_min..=sum_max).contains(&sum) && lo <= hi {
+                *range = (lo as u8, hi as u8);
+            }
         }
+        Self { sector_bounds, chroma }
     }
 
-    /// Whether the pixel belongs to the class.
+    /// Whether the pixel's lightness and saturation are in the class (needs only
+    /// [`HlsPixel::chroma`]).
     #[inline]
-    pub(crate) fn contains(&self, p: &HlsPixel) -> bool {
-        if p.d == 0 || p.sum < self.sum.0 || p.sum > self.sum.1 {
-            return false;
-        }
-        let den = if p.sum <= 255 { p.sum } else { 510 - p.sum };
-        let s = SCALE * p.d;
-        if s < self.saturation.0 * den || s > self.saturation.1 * den {
-            return false;
-        }
+    pub(crate) fn admits_chroma(&self, p: &HlsPixel) -> bool {
+        // sum ≤ 510 by construction; `get` only spares a panic path.
+        self.chroma.get(p.sum as usize).is_some_and(|&(lo, hi)| p.d >= i32::from(lo) && p.d <= i32::from(hi))
+    }
+
+    /// Whether the pixel's hue is in the window (needs [`HlsPixel::with_hue`]).
+    #[inline]
+    pub(crate) fn admits_hue(&self, p: &HlsPixel) -> bool {
         let (lo, hi) = self.sector_bounds[usize::from(p.sector)];
         let f = SCALE * p.num;
         lo * p.d <= f && f <= hi * p.d
+    }
+
+    /// Whether the pixel belongs to the class.
+    pub(crate) fn contains(&self, p: &HlsPixel) -> bool {
+        self.admits_chroma(p) && self.admits_hue(p)
+    }
+}
+
+/// Both colour classes' tests fused for the per-pixel hot loop: one table load decides
+/// lightness and saturation for both, and the hue is worked out only for pixels that pass.
+pub(crate) struct Classifier<'t> {
+    tests: [&'t ColourTest; 2],
+    /// Per max + min: (lo, hi − lo) of the chroma d for the ball and the glove, so that
+    /// d ∈ [lo, hi] is one unsigned compare, d − lo ≤ hi − lo; empty is (256, 0).
+    chroma: [[u16; 4]; 511],
+}
+
+impl<'t> Classifier<'t> {
+    pub(crate) fn new(ball: &'t ColourTest, glove: &'t ColourTest) -> Self {
+        let span = |(lo, hi): (u8, u8)| if lo <= hi { (u16::from(lo), u16::from(hi - lo)) } else { (256, 0) };
+        let mut chroma = [[0; 4]; 511];
+        for ((c, &b), &g) in chroma.iter_mut().zip(&ball.chroma).zip(&glove.chroma) {
+            let ((bl, bs), (gl, gs)) = (span(b), span(g));
+            *c = [bl, bs, gl, gs];
+        }
+        Self { tests: [ball, glove], chroma }
+    }
+
+    /// Sets bit x of `ball` and `glove` (window rows of whole words) for each pixel of
+    /// `pixels` in the class.
+    #[inline]
+    fn classify(&self, pixels: impl Iterator<Item = [u8; 3]>, ball: &mut [u64], glove: &mut [u64]) {
+        for (x, [r, g, b]) in pixels.enumerate() {
+            let (max, min) = (r.max(g).max(b), r.min(g).min(b));
+            let (d, sum) = (u16::from(max - min), usize::from(max) + usize::from(min));
+            // sum ≤ 510: always in the table.
+            let Some(&[bl, bs, gl, gs]) = self.chroma.get(sum) else { continue };
+            let (in_ball, in_glove) = (d.wrapping_sub(bl) <= bs, d.wrapping_sub(gl) <= gs);
+            if in_ball || in_glove {
+                let p = HlsPixel::chroma(r, g, b).with_hue(r, g, b);
+                let bit = 1u64 << (x % 64);
+                if in_ball && self.tests[0].admits_hue(&p) {
+                    ball[x / 64] |= bit;
+                }
+                if in_glove && self.tests[1].admits_hue(&p) {
+                    glove[x / 64] |= bit;
+                }
+            }
+        }
+    }
+
+    /// Classifies pixels x0..x0 + n of frame row `y` into the two mask rows, reading RGB
+    /// and BGR rows in place and converting the other formats through `scratch` (n px).
+    pub(crate) fn classify_row(
+        &self,
+        frame: &Frame<'_>,
+        y: u32,
+        x0: u32,
+        scratch: &mut [[u8; 3]],
+        ball: &mut [u64],
+        glove: &mut [u64],
+    ) {
+        let n = scratch.len();
+        let start = 3 * x0 as usize;
+        let bytes = frame.row(y).get(start..start + 3 * n).unwrap_or(&[]);
+        match frame.format() {
+            PixelFormat::Rgb8 => {
+                self.classify(bytes.chunks_exact(3).map(|c| [c[0], c[1], c[2]]), ball, glove)
+            }
+            PixelFormat::Bgr8 => {
+                self.classify(bytes.chunks_exact(3).map(|c| [c[2], c[1], c[0]]), ball, glove)
+            }
+            PixelFormat::Yuyv | PixelFormat::Bayer8(_) => {
+                row_rgb(frame, y, x0, scratch);
+                self.classify(scratch.iter().copied(), ball, glove)
+            }
+        }
     }
 }
 
@@ -161,32 +264,40 @@ fn yuv_to_rgb(y: u8, u: u8, v: u8) -> [u8; 3] {
 }
 
 /// Bilinear demosaic of one row: each missing colour is the mean of the nearest sites of
-/// that colour (2 or 4 of them), with the frame's edges mirrored.
+/// that colour (2 or 4 of them), with the frame's edges mirrored. The site's colour
+/// follows from the parities of x and y against the red site's.
 fn demosaic_row(pattern: BayerPattern, y: u32, rows: [&[u8]; 3], x0: usize, out: &mut [[u8; 3]]) {
     let [up, mid, down] = rows;
-    let last = mid.len().saturating_sub(1);
-    let at = |row: &[u8], x: usize| u16::from(row.get(x).copied().unwrap_or(0));
+    let n = mid.len();
+    if n == 0 || up.len() != n || down.len() != n || x0 + out.len() > n {
+        // Rows of a checked frame always have its width; anything else reads as black.
+        out.fill([0; 3]);
+        return;
+    }
+    let (red_x, red_y) = match pattern {
+        BayerPattern::Rggb => (0, 0),
+        BayerPattern::Grbg => (1, 0),
+        BayerPattern::Gbrg => (0, 1),
+        BayerPattern::Bggr => (1, 1),
+    };
+    let red_row = y as usize % 2 == red_y;
+    let last = n - 1;
     for (i, px) in out.iter_mut().enumerate() {
         let x = x0 + i;
         let l = if x > 0 { x - 1 } else { 1.min(last) };
         let r = if x < last { x + 1 } else { x.saturating_sub(1) };
-        let here = at(mid, x);
-        let cross = (at(up, x) + at(down, x) + at(mid, l) + at(mid, r) + 2) / 4;
-        let diagonal = (at(up, l) + at(up, r) + at(down, l) + at(down, r) + 2) / 4;
-        let horizontal = (at(mid, l) + at(mid, r)).div_ceil(2);
-        let vertical = (at(up, x) + at(down, x)).div_ceil(2);
-        let c = pattern.channel(x as u32, y);
-        let [rd, g, b] = match c {
-            Channel::Red => [here, cross, diagonal],
-            Channel::Blue => [diagonal, cross, here],
-            Channel::Green => {
-                // A green site on a red row has red left and right.
-                if pattern.channel(x as u32 + 1, y) == Channel::Red {
-                    [horizontal, here, vertical]
-                } else {
-                    [vertical, here, horizontal]
-                }
-            }
+        let v = |row: &[u8], k: usize| u16::from(row[k]);
+        let here = v(mid, x);
+        let horizontal = || (v(mid, l) + v(mid, r)).div_ceil(2);
+        let vertical = || (v(up, x) + v(down, x)).div_ceil(2);
+        let cross = || (v(up, x) + v(down, x) + v(mid, l) + v(mid, r) + 2) / 4;
+        let diagonal = || (v(up, l) + v(up, r) + v(down, l) + v(down, r) + 2) / 4;
+        let [rd, g, b] = match (red_row, x % 2 == red_x) {
+            (true, true) => [here, cross(), diagonal()],
+            (false, false) => [diagonal(), cross(), here],
+            // A green site on a red row has red left and right, blue above and below.
+            (true, false) => [horizontal(), here, vertical()],
+            (false, true) => [vertical(), here, horizontal()],
         };
         *px = [rd as u8, g as u8, b as u8];
     }
@@ -267,6 +378,27 @@ mod tests {
                         "{name}: ({r},{g},{b}) h {h} s {s} l {l}"
                     );
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn the_fused_classifier_agrees_with_each_class_test() {
+        let (ball, glove) = (ColourClass::ORANGE_BALL, ColourClass::BLUE_GLOVE);
+        let (tb, tg) = (ColourTest::new(&ball, 25.0, 0.0), ColourTest::new(&glove, 215.0, 0.0));
+        let classifier = Classifier::new(&tb, &tg);
+        let mut state = 5;
+        for _ in 0..200 {
+            let mut pixels = [[0u8; 3]; 130];
+            for p in pixels.iter_mut() {
+                *p = [lcg(&mut state), lcg(&mut state), lcg(&mut state)];
+            }
+            let (mut bm, mut gm) = ([0u64; 3], [0u64; 3]);
+            classifier.classify(pixels.iter().copied(), &mut bm, &mut gm);
+            for (x, &[r, g, b]) in pixels.iter().enumerate() {
+                let p = HlsPixel::new(r, g, b);
+                assert_eq!(bm[x / 64] >> (x % 64) & 1 == 1, tb.contains(&p), "ball ({r},{g},{b})");
+                assert_eq!(gm[x / 64] >> (x % 64) & 1 == 1, tg.contains(&p), "glove ({r},{g},{b})");
             }
         }
     }

@@ -25,9 +25,12 @@ pub enum BayerPattern {
 
 /// Colour channel of a mosaic cell.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) enum Channel {
+pub enum Channel {
+    /// Red filter.
     Red,
+    /// Green filter.
     Green,
+    /// Blue filter.
     Blue,
 }
 
@@ -53,7 +56,7 @@ impl BayerPattern {
     }
 
     /// The filter colour at (x, y) of a mosaic with this pattern at (0, 0).
-    pub(crate) fn channel(self, x: u32, y: u32) -> Channel {
+    pub fn channel(self, x: u32, y: u32) -> Channel {
         use BayerPattern::*;
         let (odd_x, odd_y) = (x % 2 == 1, y % 2 == 1);
         // Red's position in the 2×2 cell; blue is diagonal to it; the rest is green.

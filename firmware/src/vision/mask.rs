@@ -52,6 +52,10 @@ impl Mask {
     /// Morphological opening with a 3×3 square (erosion, then dilation), using `scratch`.
     /// Pixels outside the window count as background.
     pub(crate) fn open(&mut self, scratch: &mut Mask) {
+        // An empty mask (the glove's, mostly) stays empty.
+        if self.words[..self.stride * self.height].iter().all(|&w| w == 0) {
+            return;
+        }
         // A window this mask fits in also fits the scratch mask.
         scratch.reset(self.width, self.height);
         spread(self, scratch, |a, b| a & b, true);

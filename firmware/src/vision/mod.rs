@@ -27,7 +27,7 @@ pub mod roi;
 
 pub use blobs::{Blob, LabelError, MAX_BLOBS, MAX_RUNS};
 pub use config::{ColourClass, MAX_WINDOW_PIXELS, VisionConfig};
-pub use frame::{BayerPattern, Frame, FrameError, PixelFormat};
+pub use frame::{BayerPattern, Channel, Frame, FrameError, PixelFormat};
 pub use release::{Release, ReleaseDetector, Sighting};
 pub use roi::{Tracker, Window};
 
@@ -36,7 +36,7 @@ use nalgebra::Vector2;
 use crate::camera::{Intrinsics, LensError};
 use crate::config::ConfigError;
 use blobs::{Blobs, Labeller};
-use colour::{ColourTest, HlsPixel, row_rgb};
+use colour::{Classifier, ColourTest, HlsPixel, row_rgb};
 use config::MAX_WINDOW_WIDTH;
 use mask::Mask;
 
@@ -120,20 +120,31 @@ pub enum VisionError {
     },
 }
 
-/// The adaptive hue of one colour class.
+/// Smallest move of an adapted hue centre that rebuilds its test, degrees.
+const HUE_REBUILD_DEG: f64 = 0.05;
+
+/// An angle difference wrapped to [−180, 180], degrees.
+fn wrap_deg(d: f64) -> f64 {
+    if d > 180.0 {
+        d - 360.0
+    } else if d < -180.0 {
+        d + 360.0
+    } else {
+        d
+    }
+}
+
+/// The adaptive hue of one colour class, with its test for the current centre.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct AdaptiveHue {
     class: ColourClass,
     centre_deg: f64,
+    test: ColourTest,
 }
 
 impl AdaptiveHue {
     fn new(class: ColourClass) -> Self {
-        Self { class, centre_deg: class.hue_deg }
-    }
-
-    fn test(&self) -> ColourTest {
-        ColourTest::new(&self.class, self.centre_deg, 0.0)
+        Self { class, centre_deg: class.hue_deg, test: ColourTest::new(&class, class.hue_deg, 0.0) }
     }
 
     /// Moves the centre toward the mean hue of the class's pixels in `window` — those
@@ -149,18 +160,21 @@ impl AdaptiveHue {
             for &[r, g, b] in px.iter() {
                 let p = HlsPixel::new(r, g, b);
                 if let Some(h) = p.hue_deg().filter(|_| wide.contains(&p)) {
-                    // Signed offset from the centre, wrapped to [−180, 180].
-                    sum += libm::remainder(h - self.centre_deg, 360.0);
+                    sum += wrap_deg(h - self.centre_deg);
                     n += 1;
                 }
             }
         }
         if n > 0 {
-            let target = self.centre_deg + sum / f64::from(n);
-            let moved = self.centre_deg + self.class.hue_adapt_rate * (target - self.centre_deg);
-            let offset = libm::remainder(moved - self.class.hue_deg, 360.0)
+            let moved = self.centre_deg + self.class.hue_adapt_rate * sum / f64::from(n);
+            let offset = wrap_deg(moved - self.class.hue_deg)
                 .clamp(-self.class.max_hue_shift_deg, self.class.max_hue_shift_deg);
-            self.centre_deg = libm::fmod(self.class.hue_deg + offset + 360.0, 360.0);
+            let centre = libm::fmod(self.class.hue_deg + offset + 360.0, 360.0);
+            // The tables are only worth rebuilding for a visible move.
+            if libm::fabs(wrap_deg(centre - self.centre_deg)) >= HUE_REBUILD_DEG {
+                self.centre_deg = centre;
+                self.test = ColourTest::new(&self.class, self.centre_deg, 0.0);
+            }
         }
     }
 }
@@ -312,18 +326,20 @@ impl Detector {
         }
 
         // 1. Classify.
-        let (ball_test, glove_test) = (self.ball.test(), self.glove.test());
+        let classifier = Classifier::new(&self.ball.test, &self.glove.test);
         let words = width.div_ceil(64);
         for y in 0..height {
-            let px = &mut self.row[..width];
-            row_rgb(frame, w.y - oy + y as u32, w.x - ox, px);
             let (mut ball_row, mut glove_row) =
                 ([0u64; MAX_WINDOW_WIDTH / 64], [0u64; MAX_WINDOW_WIDTH / 64]);
-            for (x, &[r, g, b]) in px.iter().enumerate() {
-                let p = HlsPixel::new(r, g, b);
-                ball_row[x / 64] |= u64::from(ball_test.contains(&p)) << (x % 64);
-                glove_row[x / 64] |= u64::from(glove_test.contains(&p)) << (x % 64);
-            }
+            let scratch_row = &mut self.row[..width];
+            classifier.classify_row(
+                frame,
+                w.y - oy + y as u32,
+                w.x - ox,
+                scratch_row,
+                &mut ball_row,
+                &mut glove_row,
+            );
             ball_mask.row_mut(y).copy_from_slice(&ball_row[..words]);
             glove_mask.row_mut(y).copy_from_slice(&glove_row[..words]);
         }
