@@ -16,7 +16,7 @@ fn scene_rgb() -> Vec<u8> {
     let mut state = 12345u64;
     let mut noise = || {
         state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        ((state >> 59) as i32) - 16 >> 2
+        (((state >> 59) as i32) - 16) >> 2
     };
     let mut img = vec![0u8; (W * H * 3) as usize];
     for y in 0..H {
@@ -40,15 +40,12 @@ fn scene_rgb() -> Vec<u8> {
     img
 }
 
-fn to_bayer(rgb: &[u8], pattern: BayerPattern) -> Vec<u8> {
-    let frame = Frame::new(rgb, W, H, (3 * W) as usize, PixelFormat::Rgb8, (0, 0), (W, H), 0).unwrap();
-    let _ = frame;
+/// The scene through an RGGB mosaic: red at (even, even), blue at (odd, odd).
+fn to_rggb(rgb: &[u8]) -> Vec<u8> {
     (0..H)
         .flat_map(|y| {
             (0..W).map(move |x| {
                 let i = ((y * W + x) * 3) as usize;
-                // RGGB: red at (even, even), blue at (odd, odd).
-                let _ = pattern;
                 match (x % 2, y % 2) {
                     (0, 0) => rgb[i],
                     (1, 1) => rgb[i + 2],
@@ -64,7 +61,7 @@ fn vision(c: &mut Criterion) {
     let config = VisionConfig::default();
     eprintln!("size_of::<Detector>() = {} B", size_of::<Detector>());
     let rgb = scene_rgb();
-    let bayer = to_bayer(&rgb, BayerPattern::Rggb);
+    let bayer = to_rggb(&rgb);
     let roi = Window { x: 225, y: 85, width: 150, height: 150 };
     for (name, data, format, stride) in [
         ("rgb8", &rgb, PixelFormat::Rgb8, (3 * W) as usize),
