@@ -5,9 +5,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
-use firmware::config::EstimatorConfig;
 
-use crate::config_file::{load_or_default, to_toml};
+use crate::config_file::{ConfigFile, load_or_default, to_toml};
 use crate::error::CliError;
 use crate::estimate::{EstimateJson, timed_solve};
 use crate::obs_csv::read_observations;
@@ -83,7 +82,7 @@ pub fn run(cli: Cli, stdout: &mut impl Write) -> Result<(), CliError> {
         Some(Command::Demo(args)) => crate::demo::run(&args, stdout),
         Some(Command::Estimate(args)) => estimate(&args, stdout),
         Some(Command::Config) => {
-            let text = to_toml(&EstimatorConfig::default()).map_err(CliError::Toml)?;
+            let text = to_toml(&ConfigFile::default()).map_err(CliError::Toml)?;
             stdout.write_all(text.as_bytes()).map_err(CliError::Stdout)
         }
     }
@@ -103,7 +102,7 @@ pub fn main(cli: Cli) -> ExitCode {
 
 /// `eyecatch estimate`.
 fn estimate(args: &EstimateArgs, stdout: &mut impl Write) -> Result<(), CliError> {
-    let config = load_or_default(args.config.as_deref())?;
+    let config = load_or_default(args.config.as_deref())?.estimator;
     let observations = read_observations(&args.observations)?;
     let failed = |error| CliError::Estimate { input: args.observations.display().to_string(), error };
     let (estimate, solve_us) =

@@ -7,7 +7,9 @@
 use std::fmt;
 use std::path::{Path, PathBuf};
 
+use firmware::camera::Intrinsics;
 use firmware::config::{ConfigError, EstimatorConfig};
+use firmware::vision::VisionConfig;
 use serde::{Deserialize, Serialize};
 
 /// A whole config file.
@@ -16,6 +18,19 @@ use serde::{Deserialize, Serialize};
 pub struct ConfigFile {
     /// `[estimator]`: the trajectory estimator.
     pub estimator: EstimatorConfig,
+    /// `[vision]`: colour classes, blob filters, the dynamic RoI, the release detector.
+    pub vision: VisionConfig,
+    /// `[camera]`: the calibrated intrinsics and distortion.
+    pub camera: Intrinsics,
+}
+
+impl ConfigFile {
+    /// Checks every section; the first bad field is returned.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.estimator.validate()?;
+        self.vision.validate()?;
+        self.camera.validate()
+    }
 }
 
 /// What went wrong with a config file.
@@ -58,28 +73,27 @@ impl fmt::Display for ConfigFileError {
 impl std::error::Error for ConfigFileError {}
 
 /// Parses and validates config-file text.
-pub fn parse_config(text: &str) -> Result<EstimatorConfig, ConfigFileErrorKind> {
+pub fn parse_config(text: &str) -> Result<ConfigFile, ConfigFileErrorKind> {
     let file: ConfigFile = toml::from_str(text).map_err(ConfigFileErrorKind::Parse)?;
-    let config = file.estimator;
-    config.validate().map_err(ConfigFileErrorKind::Invalid)?;
-    Ok(config)
+    file.validate().map_err(ConfigFileErrorKind::Invalid)?;
+    Ok(file)
 }
 
 /// Reads, parses and validates the config file at `path`.
-pub fn load_config(path: &Path) -> Result<EstimatorConfig, ConfigFileError> {
+pub fn load_config(path: &Path) -> Result<ConfigFile, ConfigFileError> {
     let error = |kind| ConfigFileError { path: path.to_path_buf(), kind };
     let text = std::fs::read_to_string(path).map_err(|e| error(ConfigFileErrorKind::Read(e)))?;
     parse_config(&text).map_err(error)
 }
 
 /// The config of `--config FILE`, or the defaults without one.
-pub fn load_or_default(path: Option<&Path>) -> Result<EstimatorConfig, ConfigFileError> {
-    path.map_or(Ok(EstimatorConfig::default()), load_config)
+pub fn load_or_default(path: Option<&Path>) -> Result<ConfigFile, ConfigFileError> {
+    path.map_or(Ok(ConfigFile::default()), load_config)
 }
 
 /// `config` as a complete TOML file, every field written out.
-pub fn to_toml(config: &EstimatorConfig) -> Result<String, toml::ser::Error> {
-    let body = toml::to_string(&ConfigFile { estimator: *config })?;
+pub fn to_toml(config: &ConfigFile) -> Result<String, toml::ser::Error> {
+    let body = toml::to_string(config)?;
     Ok(format!(
         "# eyecatch configuration. Every field is optional; omitted ones take these defaults.\n\
          # estimator.lm.robust_loss: \"squared\", {{ huber = {{ scale = S }} }} or\n\
@@ -95,10 +109,10 @@ mod tests {
 
     #[test]
     fn the_printed_defaults_parse_back_to_exactly_the_defaults() {
-        let text = to_toml(&EstimatorConfig::default()).unwrap();
-        assert_eq!(parse_config(&text).unwrap(), EstimatorConfig::default());
-        assert_eq!(parse_config("").unwrap(), EstimatorConfig::default());
-        assert_eq!(parse_config("[estimator.lm]\n").unwrap(), EstimatorConfig::default());
+        let text = to_toml(&ConfigFile::default()).unwrap();
+        assert_eq!(parse_config(&text).unwrap(), ConfigFile::default());
+        assert_eq!(parse_config("").unwrap(), ConfigFile::default());
+        assert_eq!(parse_config("[estimator.lm]\n").unwrap(), ConfigFile::default());
     }
 
     /// Every field set to a non-default value, as a file and as the firmware struct (an
@@ -168,11 +182,11 @@ mod tests {
 
     #[test]
     fn a_file_setting_every_field_round_trips() {
-        let parsed = parse_config(EVERY_FIELD).unwrap();
+        let parsed = parse_config(EVERY_FIELD).unwrap().estimator;
         assert_eq!(parsed, every_field());
         assert!(parsed.gravity_m_s2.z.is_sign_negative());
-        let printed = to_toml(&parsed).unwrap();
-        assert_eq!(parse_config(&printed).unwrap(), parsed);
+        let printed = to_toml(&ConfigFile { estimator: parsed, ..Default::default() }).unwrap();
+        assert_eq!(parse_config(&printed).unwrap().estimator, parsed);
     }
 
     #[test]
@@ -183,7 +197,7 @@ mod tests {
             (r#"robust_loss = { cauchy = { scale = 0.01 } }"#, RobustLoss::Cauchy { scale: 0.01 }),
         ] {
             let config = parse_config(&format!("[estimator.lm]\n{text}\n")).unwrap();
-            assert_eq!(config.lm.robust_loss, want);
+            assert_eq!(config.estimator.lm.robust_loss, want);
             assert_eq!(parse_config(&to_toml(&config).unwrap()).unwrap(), config);
         }
         for bad in [
@@ -239,7 +253,7 @@ mod tests {
 
     #[test]
     fn every_field_the_firmware_can_reject_is_a_key_of_the_file() {
-        let printed = to_toml(&every_field()).unwrap();
+        let printed = to_toml(&ConfigFile { estimator: every_field(), ..Default::default() }).unwrap();
         let table: toml::Table = toml::from_str(&printed).unwrap();
         let has_key = |path: &str| {
             let mut value = &toml::Value::Table(table.clone());

@@ -74,7 +74,7 @@ impl TruthJson {
 
 /// Runs the demo of `args`, reporting to `out`.
 pub fn run(args: &DemoArgs, out: &mut impl Write) -> Result<(), CliError> {
-    let config = load_or_default(args.config.as_deref())?;
+    let config = load_or_default(args.config.as_deref())?.estimator;
     let scenario = Scenario::simulate(args.seed);
     let observations = &scenario.observations;
 

@@ -10,8 +10,10 @@
 use core::hint::black_box;
 use core::panic::PanicInfo;
 
+use firmware::camera::Intrinsics;
 use firmware::config::EstimatorConfig;
 use firmware::estimate::{self, Observation};
+use firmware::vision::{Detector, Frame, PixelFormat, VisionConfig};
 use nalgebra::{UnitQuaternion, Vector2, Vector3};
 
 /// Sightings in the buffer below.
@@ -43,6 +45,16 @@ pub extern "C" fn _start() -> ! {
     let result = estimate::solve(&config, black_box(&obs), None);
     // Use every part of the result so the solve cannot be optimized away.
     let _ = black_box(result);
+    // The vision pipeline too, on a grey frame held in a static (the detector's scratch
+    // memory is fixed-size; no heap anywhere).
+    static PIXELS: [u8; 64 * 48 * 3] = [128; 64 * 48 * 3];
+    let intrinsics = Intrinsics { width_px: 64, height_px: 48, ..Intrinsics::default() };
+    if let (Ok(mut detector), Ok(frame)) = (
+        Detector::new(&VisionConfig::default(), &intrinsics),
+        Frame::new(black_box(&PIXELS), 64, 48, 64 * 3, PixelFormat::Rgb8, (0, 0), (64, 48), 0),
+    ) {
+        let _ = black_box(detector.process(&frame));
+    }
     loop {
         core::hint::spin_loop();
     }
