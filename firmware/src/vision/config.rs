@@ -118,8 +118,9 @@ pub struct VisionConfig {
     pub roi_widen_factor: f64,
     /// … until this many misses, after which the whole frame is searched in stripes.
     pub misses_before_full_search: u32,
-    /// Rows of one full-frame search stripe (one stripe per frame, so no call exceeds
-    /// the pixel bound); consecutive stripes overlap by `stripe_overlap_rows`.
+    /// Rows of one full-frame search tile (one tile per frame, so no call exceeds the
+    /// pixel bound; tiles are at most 512 px wide); neighbours overlap by
+    /// `stripe_overlap_rows`.
     pub stripe_rows: u32,
     /// Overlap of consecutive stripes, rows: a ball up to this tall is whole in one.
     pub stripe_overlap_rows: u32,

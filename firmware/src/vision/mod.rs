@@ -198,12 +198,6 @@ impl Detector {
     pub fn new(config: &VisionConfig, intrinsics: &Intrinsics) -> Result<Self, ConfigError> {
         config.validate()?;
         intrinsics.validate()?;
-        if intrinsics.width_px as usize > MAX_WINDOW_WIDTH {
-            return Err(ConfigError {
-                field: "camera.width_px",
-                requirement: "must be at most 512 (the window width bound)",
-            });
-        }
         Ok(Self {
             config: *config,
             intrinsics: *intrinsics,
@@ -254,9 +248,9 @@ impl Detector {
         Ok(FrameReport { release, ..report })
     }
 
-    /// Searches the whole of `frame` (or `window` of it), stripe by stripe, without
+    /// Searches the whole of `frame` (or `window` of it), tile by tile, without
     /// touching the tracker or the release decision: one-shot detection (the CLI). The
-    /// largest ball-like blob over all stripes wins.
+    /// largest ball-like blob over all tiles wins.
     pub fn detect(&mut self, frame: &Frame<'_>, window: Option<Window>) -> Result<FrameReport, VisionError> {
         let (ox, oy) = frame.offset();
         let extent = Window { x: ox, y: oy, width: frame.width(), height: frame.height() };
@@ -270,9 +264,9 @@ impl Detector {
         let mut best: Option<FrameReport> = None;
         let mut work = Work::default();
         let config = self.config;
-        // Stripes of the area: the same stripe geometry as the full-image search.
+        // Tiles of the area: the same geometry as the full-image search.
         for s in roi::stripes(&config, (area.width, area.height)) {
-            let w = Window { x: area.x, y: area.y + s.y, width: area.width, height: s.height };
+            let w = Window { x: area.x + s.x, y: area.y + s.y, width: s.width, height: s.height };
             let r = self.search(frame, w, None)?;
             work.pixels += r.work.pixels;
             for k in 0..2 {

@@ -3,7 +3,7 @@
 //! extrapolates further; after `misses_before_full_search` misses the whole image is
 //! searched in overlapping stripes, one per frame, so no call exceeds the pixel bound.
 
-use super::config::{MAX_ROI_SIDE, VisionConfig};
+use super::config::{MAX_ROI_SIDE, MAX_WINDOW_WIDTH, VisionConfig};
 
 /// A rectangle of sensor pixels.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -98,28 +98,40 @@ impl Tracker {
                     *self = Self { stripe: 0, ..Self::new() };
                 }
             }
-            None => self.stripe = (self.stripe + 1) % stripe_count(config, sensor.1),
+            None => self.stripe = (self.stripe + 1) % tile_count(config, sensor),
         }
     }
 }
 
-/// Number of stripes covering `height` rows.
-fn stripe_count(config: &VisionConfig, height: u32) -> u32 {
-    let step = config.stripe_rows - config.stripe_overlap_rows;
-    if height <= config.stripe_rows { 1 } else { (height - config.stripe_overlap_rows).div_ceil(step) }
+/// Number of overlapping spans of at most `span` covering `extent`, `overlap` apart.
+fn span_count(extent: u32, span: u32, overlap: u32) -> u32 {
+    if extent <= span { 1 } else { (extent - overlap).div_ceil(span - overlap) }
 }
 
-/// Stripe `k` of the full image: full width, `stripe_rows` tall, overlapping the next.
+/// Tiles per image: rows of stripes, each stripe cut into columns no wider than the
+/// window bound (a single column for sensors up to 512 px wide).
+fn tile_count(config: &VisionConfig, sensor: (u32, u32)) -> u32 {
+    let overlap = config.stripe_overlap_rows;
+    span_count(sensor.0, MAX_WINDOW_WIDTH as u32, overlap) * span_count(sensor.1, config.stripe_rows, overlap)
+}
+
+/// Tile `k` of the full-image search, row-major: `stripe_rows` tall and at most 512 px
+/// wide, overlapping its neighbours by `stripe_overlap_rows` so a ball up to that size is
+/// whole in one of them.
 pub fn stripe(config: &VisionConfig, sensor: (u32, u32), k: u32) -> Window {
-    let step = config.stripe_rows - config.stripe_overlap_rows;
-    let height = config.stripe_rows.min(sensor.1);
-    let y = (k * step).min(sensor.1 - height);
-    Window { x: 0, y, width: sensor.0, height }
+    let overlap = config.stripe_overlap_rows;
+    let (max_w, max_h) = (MAX_WINDOW_WIDTH as u32, config.stripe_rows);
+    let columns = span_count(sensor.0, max_w, overlap);
+    let (width, height) = (max_w.min(sensor.0), max_h.min(sensor.1));
+    let (col, row) = (k % columns, k / columns);
+    let x = (col * (max_w - overlap)).min(sensor.0 - width);
+    let y = (row * (max_h - overlap)).min(sensor.1 - height);
+    Window { x, y, width, height }
 }
 
-/// All stripes of the full image, top to bottom.
+/// All tiles of the full image, top to bottom, left to right.
 pub fn stripes(config: &VisionConfig, sensor: (u32, u32)) -> impl Iterator<Item = Window> + '_ {
-    (0..stripe_count(config, sensor.1)).map(move |k| stripe(config, sensor, k))
+    (0..tile_count(config, sensor)).map(move |k| stripe(config, sensor, k))
 }
 
 #[cfg(test)]
@@ -144,6 +156,22 @@ mod tests {
             last_y = Some(w.y);
         }
         assert!(covered.iter().all(|&c| c >= 1));
+    }
+
+    #[test]
+    fn a_wide_sensor_is_tiled_within_the_window_bound() {
+        let config = VisionConfig::default();
+        let sensor = (1280, 1024);
+        let mut covered = [[false; 1280]; 1024];
+        for w in stripes(&config, sensor) {
+            assert!(w.width <= 512 && w.pixels() <= crate::vision::MAX_WINDOW_PIXELS);
+            for row in &mut covered[w.y as usize..(w.y + w.height) as usize] {
+                for c in &mut row[w.x as usize..(w.x + w.width) as usize] {
+                    *c = true;
+                }
+            }
+        }
+        assert!(covered.iter().all(|r| r.iter().all(|&c| c)));
     }
 
     #[test]
