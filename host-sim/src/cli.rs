@@ -34,6 +34,8 @@ pub enum Command {
     Demo(DemoArgs),
     /// Estimate a ball's trajectory from an observation file and print it as JSON.
     Estimate(EstimateArgs),
+    /// Detect the ball in PNG frames and print one JSON line per frame.
+    Detect(DetectArgs),
     /// Print the complete default configuration as TOML.
     Config,
 }
@@ -75,12 +77,38 @@ pub struct EstimateArgs {
     pub repeat: Option<u32>,
 }
 
+/// Arguments of `eyecatch detect`.
+#[derive(Debug, Args)]
+pub struct DetectArgs {
+    /// Config file with `[vision]` and `[camera]` (TOML; see `eyecatch config`).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Camera calibration: a ROS camera_info YAML or an OpenCV calibration file.
+    #[arg(long, value_name = "FILE")]
+    pub camera: Option<PathBuf>,
+    /// Search only this window of each image, x,y,w,h in pixels.
+    #[arg(long, value_name = "x,y,w,h", value_parser = crate::detect::parse_roi)]
+    pub roi: Option<firmware::vision::Window>,
+    /// The frames (PNG).
+    #[arg(value_name = "FRAME.png", required = true)]
+    pub frames: Vec<PathBuf>,
+}
+
 /// Runs `cli`, printing results to `stdout`.
 pub fn run(cli: Cli, stdout: &mut impl Write) -> Result<(), CliError> {
     match cli.command {
         None => crate::demo::run(&DemoArgs::default(), stdout),
         Some(Command::Demo(args)) => crate::demo::run(&args, stdout),
         Some(Command::Estimate(args)) => estimate(&args, stdout),
+        Some(Command::Detect(args)) => crate::detect::run(
+            &crate::detect::DetectRequest {
+                config: args.config.as_deref(),
+                camera: args.camera.as_deref(),
+                roi: args.roi,
+                frames: &args.frames,
+            },
+            stdout,
+        ),
         Some(Command::Config) => {
             let text = to_toml(&ConfigFile::default()).map_err(CliError::Toml)?;
             stdout.write_all(text.as_bytes()).map_err(CliError::Stdout)

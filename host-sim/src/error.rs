@@ -7,6 +7,10 @@ use std::process::ExitCode;
 
 use firmware::estimate::EstimateError;
 
+use firmware::config::ConfigError;
+use firmware::vision::FrameError;
+
+use crate::calibration::CalibrationError;
 use crate::config_file::ConfigFileError;
 use crate::obs_csv::CsvError;
 
@@ -35,13 +39,44 @@ pub enum CliError {
     },
     /// Standard output could not be written.
     Stdout(io::Error),
+    /// A calibration file could not be imported.
+    Calibration(CalibrationError),
+    /// The vision configuration (with the camera) is invalid.
+    Vision(ConfigError),
+    /// An image's size differs from the calibrated sensor's.
+    ImageSize {
+        /// The image.
+        path: PathBuf,
+        /// Its size, px.
+        image: (u32, u32),
+        /// The camera's, px.
+        camera: (u32, u32),
+    },
+    /// A decoded image made no valid frame.
+    Frame {
+        /// The image.
+        path: PathBuf,
+        /// Why.
+        error: FrameError,
+    },
+    /// Some frames could not be read (each has its own line).
+    UnreadableFrames {
+        /// How many.
+        count: usize,
+    },
 }
 
 impl CliError {
     /// 2 for bad input files (as for bad arguments), 1 for everything else.
     pub fn exit_code(&self) -> ExitCode {
         match self {
-            Self::Csv(_) | Self::Config(_) => ExitCode::from(2),
+            Self::Csv(_)
+            | Self::Config(_)
+            | Self::Calibration(_)
+            | Self::Vision(_)
+            | Self::ImageSize { .. }
+            | Self::Frame { .. }
+            | Self::UnreadableFrames { .. } => ExitCode::from(2),
             Self::Estimate { .. } | Self::Toml(_) | Self::Write { .. } | Self::Stdout(_) => ExitCode::from(1),
         }
     }
@@ -56,6 +91,21 @@ impl fmt::Display for CliError {
             Self::Toml(e) => write!(f, "cannot write the config as TOML: {e}"),
             Self::Write { path, error } => write!(f, "cannot write {}: {error}", path.display()),
             Self::Stdout(e) => write!(f, "cannot write to standard output: {e}"),
+            Self::Calibration(e) => write!(f, "{e}"),
+            Self::Vision(e) => write!(f, "{e}"),
+            Self::ImageSize { path, image, camera } => write!(
+                f,
+                "{}: the image is {}×{} px but the camera is calibrated for {}×{}",
+                path.display(),
+                image.0,
+                image.1,
+                camera.0,
+                camera.1
+            ),
+            Self::Frame { path, error } => write!(f, "{}: not a valid frame: {error:?}", path.display()),
+            Self::UnreadableFrames { count } => {
+                write!(f, "{count} frame(s) could not be read (see their lines)")
+            }
         }
     }
 }

@@ -3,16 +3,21 @@
 //!
 //! - [`world`]: the simulated ball, thrower and hand camera (DESIGN.md §6),
 //! - [`obs_csv`]: observation files, [`config_file`]: TOML config files,
+//! - [`calibration`]: camera intrinsics from ROS and OpenCV calibration files,
+//!   [`image_io`]: PNG images,
 //! - [`estimate`], [`demo`]: the commands; [`cli`]: arguments and exit codes.
 #![deny(unsafe_code)]
 #![deny(missing_docs)]
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
+pub mod calibration;
 pub mod cli;
 pub mod config_file;
 pub mod demo;
+pub mod detect;
 pub mod error;
 pub mod estimate;
+pub mod image_io;
 pub mod obs_csv;
 pub mod output;
 pub mod world;

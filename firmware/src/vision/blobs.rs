@@ -199,6 +199,31 @@ impl Labeller {
         }
         Ok(blobs)
     }
+
+    /// Blob `index` of the last [`Self::label`], its holes filled row by row (each row
+    /// spans its leftmost to its rightmost pixel): a specular highlight or a shadowed
+    /// patch inside the ball then cannot pull the centroid. Exact for convex shapes.
+    pub(crate) fn filled(&mut self, index: usize) -> Option<Blob> {
+        let slot = u8::try_from(index).ok().filter(|&s| s != NO_SLOT)?;
+        let mut blob = Blob::empty();
+        let mut span: Option<Run> = None;
+        for k in 0..self.runs.len() {
+            if self.slot[self.find(k)] != slot {
+                continue;
+            }
+            let run = self.runs[k];
+            span = match span {
+                Some(s) if s.y == run.y => Some(Run { x0: s.x0.min(run.x0), x1: s.x1.max(run.x1), ..s }),
+                Some(s) => {
+                    blob.add(&s);
+                    Some(run)
+                }
+                None => Some(run),
+            };
+        }
+        blob.add(&span?);
+        Some(blob)
+    }
 }
 
 /// Appends row `y`'s runs of set bits, left to right.
@@ -337,6 +362,27 @@ mod tests {
         assert!(blobs.kept[0].roundness() > 0.97);
         let (cx, cy) = blobs.kept[0].centroid();
         assert!((cx - 60.3).abs() < 0.1 && (cy - 19.6).abs() < 0.1);
+    }
+
+    #[test]
+    fn a_disc_with_a_hole_is_filled_back() {
+        let mut grid = [[false; 130]; 40];
+        for (y, row) in grid.iter_mut().enumerate() {
+            for (x, cell) in row.iter_mut().enumerate() {
+                let (dx, dy) = (x as f64 - 60.0, y as f64 - 20.0);
+                let r2 = dx * dx + dy * dy;
+                // A 12 px disc with an off-centre 4 px hole (a highlight).
+                let (hx, hy) = (x as f64 - 55.0, y as f64 - 16.0);
+                *cell = r2 <= 144.0 && hx * hx + hy * hy > 16.0;
+            }
+        }
+        let mut labeller = Labeller::new();
+        let blobs = labeller.label(&mask_of(&grid)).unwrap();
+        let holed = blobs.kept[0].centroid();
+        let filled = labeller.filled(0).unwrap().centroid();
+        assert!((holed.0 - 60.0).abs() > 0.1, "the hole must matter: {holed:?}");
+        assert!((filled.0 - 60.0).abs() < 1e-9 && (filled.1 - 20.0).abs() < 1e-9, "{filled:?}");
+        assert!(labeller.filled(5).is_none());
     }
 
     #[test]

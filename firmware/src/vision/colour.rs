@@ -1,8 +1,11 @@
 //! Pixels to colour classes: RGB from every frame format, and the HLS test of a colour
 //! class, in integer arithmetic without a division per pixel.
 //!
-//! HLS (paper Sec. II) from max, min of (R, G, B) in DN: lightness L = (max + min)/2,
-//! saturation S = d/(max + min) for L ≤ ½ and d/(510 − max − min) above, d = max − min,
+//! HLS (paper Sec. II) from max, min of (R, G, B) in DN: lightness L = (max + min)/2 and
+//! hue as below; saturation is measured as chroma over value, S = d/max with d = max − min
+//! (HSV's), not HLS's d/(510 − max − min) above L = ½: HLS saturation rises as a colour
+//! brightens, so skin under a bright lamp (HLS 0.81) would pass for the orange ball
+//! (0.84), while d/max stays at skin's 0.53 and the ball's 0.91 under any light. Hue:
 //! hue H = 60° (k + f), k the sector of the channel ordering and f = num/d ∈ [0, 1] its
 //! position inside it. A hue window becomes, per sector, bounds lo_k ≤ f ≤ hi_k, tested as
 //! lo_k·d ≤ SCALE·num ≤ hi_k·d; the saturation band is tested the same way.
@@ -78,10 +81,11 @@ impl HlsPixel {
 pub(crate) struct ColourTest {
     /// Per sector, [lo, hi] of SCALE·f inside the window; lo > hi when the sector is out.
     sector_bounds: [(i32, i32); 6],
-    /// Per max + min (0..=510), the chroma d in [lo, hi] that passes both the lightness
-    /// guard and the saturation band — S = d/den ∈ [S_min, S_max] with den = max + min or
-    /// 510 − max − min — tabulated so a pixel costs two compares; empty is (255, 0).
-    chroma: [(u8, u8); 511],
+    /// Per max (0..=255), the chroma d in [lo, hi] that passes both the saturation band,
+    /// S_min ≤ d/max ≤ S_max, and the lightness guard, L_min ≤ (2 max − d)/510 ≤ L_max —
+    /// both linear in d for a given max — tabulated so a pixel costs two compares;
+    /// empty is (255, 0).
+    chroma: [(u8, u8); 256],
 }
 
 impl ColourTest {
@@ -106,13 +110,12 @@ impl ColourTest {
         let dn = |x: f64| libm::round(x * 510.0) as i32;
         let (s_min, s_max) = (fixed(class.saturation_min), fixed(class.saturation_max));
         let (sum_min, sum_max) = (dn(class.lightness_min), dn(class.lightness_max));
-        let mut chroma = [(255, 0); 511];
-        for (sum, range) in (0i32..).zip(chroma.iter_mut()) {
-            let den = if sum <= 255 { sum } else { 510 - sum };
-            // SCALE·d ≥ s_min·den ⇔ d ≥ ⌈s_min·den / SCALE⌉, and likewise for the top.
-            let lo = ((s_min * den + SCALE - 1) / SCALE).max(1);
-            let hi = ((s_max * den) / SCALE).min(255);
-            if (sum_min..=sum_max).contains(&sum) && lo <= hi {
+        let mut chroma = [(255, 0); 256];
+        for (max, range) in (0i32..).zip(chroma.iter_mut()) {
+            // SCALE·d ≥ s_min·max ⇔ d ≥ ⌈s_min·max / SCALE⌉; sum = 2 max − d.
+            let lo = ((s_min * max + SCALE - 1) / SCALE).max(2 * max - sum_max).max(1);
+            let hi = ((s_max * max) / SCALE).min(2 * max - sum_min).min(max);
+            if lo <= hi {
                 *range = (lo as u8, hi as u8);
             }
         }
@@ -123,8 +126,9 @@ impl ColourTest {
     /// [`HlsPixel::chroma`]).
     #[inline]
     pub(crate) fn admits_chroma(&self, p: &HlsPixel) -> bool {
-        // sum ≤ 510 by construction; `get` only spares a panic path.
-        self.chroma.get(p.sum as usize).is_some_and(|&(lo, hi)| p.d >= i32::from(lo) && p.d <= i32::from(hi))
+        // max = (sum + d)/2 ≤ 255; `get` only spares a panic path.
+        let max = ((p.sum + p.d) / 2) as usize;
+        self.chroma.get(max).is_some_and(|&(lo, hi)| p.d >= i32::from(lo) && p.d <= i32::from(hi))
     }
 
     /// Whether the pixel's hue is in the window (needs [`HlsPixel::with_hue`]).
@@ -145,15 +149,15 @@ impl ColourTest {
 /// lightness and saturation for both, and the hue is worked out only for pixels that pass.
 pub(crate) struct Classifier<'t> {
     tests: [&'t ColourTest; 2],
-    /// Per max + min: (lo, hi − lo) of the chroma d for the ball and the glove, so that
+    /// Per max: (lo, hi − lo) of the chroma d for the ball and the glove, so that
     /// d ∈ [lo, hi] is one unsigned compare, d − lo ≤ hi − lo; empty is (256, 0).
-    chroma: [[u16; 4]; 511],
+    chroma: [[u16; 4]; 256],
 }
 
 impl<'t> Classifier<'t> {
     pub(crate) fn new(ball: &'t ColourTest, glove: &'t ColourTest) -> Self {
         let span = |(lo, hi): (u8, u8)| if lo <= hi { (u16::from(lo), u16::from(hi - lo)) } else { (256, 0) };
-        let mut chroma = [[0; 4]; 511];
+        let mut chroma = [[0; 4]; 256];
         for ((c, &b), &g) in chroma.iter_mut().zip(&ball.chroma).zip(&glove.chroma) {
             let ((bl, bs), (gl, gs)) = (span(b), span(g));
             *c = [bl, bs, gl, gs];
@@ -167,9 +171,9 @@ impl<'t> Classifier<'t> {
     fn classify(&self, pixels: impl Iterator<Item = [u8; 3]>, ball: &mut [u64], glove: &mut [u64]) {
         for (x, [r, g, b]) in pixels.enumerate() {
             let (max, min) = (r.max(g).max(b), r.min(g).min(b));
-            let (d, sum) = (u16::from(max - min), usize::from(max) + usize::from(min));
-            // sum ≤ 510: always in the table.
-            let Some(&[bl, bs, gl, gs]) = self.chroma.get(sum) else { continue };
+            let d = u16::from(max - min);
+            // max ≤ 255: always in the table.
+            let Some(&[bl, bs, gl, gs]) = self.chroma.get(usize::from(max)) else { continue };
             let (in_ball, in_glove) = (d.wrapping_sub(bl) <= bs, d.wrapping_sub(gl) <= gs);
             if in_ball || in_glove {
                 let p = HlsPixel::chroma(r, g, b).with_hue(r, g, b);
@@ -309,7 +313,7 @@ fn demosaic_row(pattern: BayerPattern, y: u32, rows: [&[u8]; 3], x0: usize, out:
 mod tests {
     use super::*;
 
-    /// Reference HLS in floating point (Foley & van Dam).
+    /// Reference hue and lightness in floating point (Foley & van Dam), saturation d/max.
     fn hls(r: u8, g: u8, b: u8) -> (Option<f64>, f64, f64) {
         let (r, g, b) = (f64::from(r) / 255.0, f64::from(g) / 255.0, f64::from(b) / 255.0);
         let (max, min) = (r.max(g).max(b), r.min(g).min(b));
@@ -318,7 +322,8 @@ mod tests {
         if d == 0.0 {
             return (None, l, 0.0);
         }
-        let s = if l <= 0.5 { d / (max + min) } else { d / (2.0 - max - min) };
+        // Saturation as chroma over value (see the module docs).
+        let s = d / max;
         let h = if max == r {
             60.0 * ((g - b) / d)
         } else if max == g {

@@ -18,7 +18,7 @@ pub struct ColourClass {
     pub max_hue_shift_deg: f64,
     /// Fraction of the way to the histogram's mean hue the centre moves per frame.
     pub hue_adapt_rate: f64,
-    /// Saturation band [min, max], in [0, 1].
+    /// Saturation band [min, max] of chroma over value, d/max, in [0, 1].
     pub saturation_min: f64,
     /// See `saturation_min`.
     pub saturation_max: f64,
@@ -29,13 +29,15 @@ pub struct ColourClass {
 }
 
 impl ColourClass {
-    /// An orange ball: hue ≈ 15–30°, well saturated.
+    /// An orange ball: hue ≈ 15–30°, well saturated. Skin and brown wood share its hue;
+    /// they are told apart by saturation d/max (light skin ≈ 0.53, dark skin ≈ 0.74, wood
+    /// ≈ 0.5, the dyed ball ≈ 0.9).
     pub const ORANGE_BALL: Self = Self {
         hue_deg: 22.0,
         hue_half_width_deg: 12.0,
         max_hue_shift_deg: 6.0,
         hue_adapt_rate: 0.1,
-        saturation_min: 0.45,
+        saturation_min: 0.8,
         saturation_max: 1.0,
         lightness_min: 0.12,
         lightness_max: 0.92,
@@ -146,8 +148,8 @@ impl Default for VisionConfig {
             roi_px: 150,
             roi_widen_factor: 1.5,
             misses_before_full_search: 3,
-            stripe_rows: 64,
-            stripe_overlap_rows: 16,
+            stripe_rows: 96,
+            stripe_overlap_rows: 32,
             held_distance_px: 12.0,
             thrown_min_speed_px: 1.0,
             thrown_debounce_frames: 3,

@@ -263,8 +263,10 @@ impl Detector {
         }
         let mut best: Option<FrameReport> = None;
         let mut work = Work::default();
-        let config = self.config;
-        // Tiles of the area: the same geometry as the full-image search.
+        // The tallest tiles the bound allows, overlapping by half: unlike the tracker's
+        // search for a far, small ball, a one-shot frame may show the ball large.
+        let rows = (MAX_WINDOW_PIXELS / area.width.min(MAX_WINDOW_WIDTH as u32) as usize).min(256) as u32;
+        let config = VisionConfig { stripe_rows: rows, stripe_overlap_rows: rows / 2, ..self.config };
         for s in roi::stripes(&config, (area.width, area.height)) {
             let w = Window { x: area.x + s.x, y: area.y + s.y, width: s.width, height: s.height };
             let r = self.search(frame, w, None)?;
@@ -351,7 +353,9 @@ impl Detector {
                 work.runs[0] = blobs.runs;
                 work.blobs[0] = blobs.kept.len();
                 work.dropped_blobs += blobs.dropped;
+                // The chosen blob, holes filled, before the glove's labelling reuses the runs.
                 select_ball(&self.config, &blobs, &w, sensor, prediction)
+                    .map(|i| self.labeller.filled(i).unwrap_or(blobs.kept[i]))
             }
         };
         // Glove: the largest blob big enough.
@@ -411,15 +415,15 @@ impl Detector {
     }
 }
 
-/// The ball among `blobs` of window `w`: area and roundness in range, not cut by a window
-/// edge inside the image; nearest the prediction, else the largest.
+/// The ball among `blobs` of window `w` (its index): area and roundness in range, not cut
+/// by a window edge inside the image; nearest the prediction, else the largest.
 fn select_ball(
     config: &VisionConfig,
     blobs: &Blobs,
     w: &Window,
     sensor: (u32, u32),
     prediction: Option<(f64, f64)>,
-) -> Result<Blob, Miss> {
+) -> Result<usize, Miss> {
     if blobs.kept.is_empty() {
         return Err(Miss::NoBallPixels);
     }
@@ -443,9 +447,10 @@ fn select_ball(
     blobs
         .kept
         .iter()
-        .filter(ball_like)
+        .enumerate()
+        .filter(|(_, b)| ball_like(b))
         // Nearest the prediction; without one (or at equal distance), the largest.
-        .min_by(|a, b| distance(a).total_cmp(&distance(b)).then(b.area.cmp(&a.area)))
-        .copied()
+        .min_by(|(_, a), (_, b)| distance(a).total_cmp(&distance(b)).then(b.area.cmp(&a.area)))
+        .map(|(i, _)| i)
         .ok_or(Miss::NoBallLikeBlob)
 }

@@ -146,12 +146,12 @@ mod tests {
         let mut covered = [0u8; 375];
         let mut last_y = None;
         for w in stripes(&config, SENSOR) {
-            assert_eq!((w.x, w.width, w.height), (0, 500, 64));
+            assert_eq!((w.x, w.width, w.height), (0, 500, config.stripe_rows));
             for row in &mut covered[w.y as usize..(w.y + w.height) as usize] {
                 *row += 1;
             }
             if let Some(prev) = last_y {
-                assert!(w.y > prev && w.y - prev <= 48);
+                assert!(w.y > prev && w.y - prev <= config.stripe_rows - config.stripe_overlap_rows);
             }
             last_y = Some(w.y);
         }

@@ -1,0 +1,1873 @@
+//! The simulated camera's pictures (DESIGN.md §6): RGB frames of a scene with a known
+//! truth, written apart from the firmware's vision code so that they can test it.
+//!
+//! A frame is built in linear DN ("digital numbers", 0–255 per channel) at full light,
+//! back to front:
+//!
+//! 1. the background: an ordinary indoor scene (walls, floor, a door, a baseboard, floor
+//!    seams) in greys and beiges with a low-saturation texture, the same for the same seed;
+//! 2. the distractors: flat discs and rectangles in colours near the ball's hue;
+//! 3. the glove, if the scene puts it behind the ball;
+//! 4. the ball, by true perspective through the true lens, anti-aliased and motion-blurred;
+//! 5. the glove, if it is in front of the ball (holding it, partly hiding it).
+//!
+//! Then every pixel is multiplied by the scene's lighting (a global gain and a gradient
+//! across the image), sensor noise is added (read noise plus shot noise), and the result
+//! is clamped to [0, 255] and rounded.
+//!
+//! **The ball.** The camera sees a sphere of radius R centred at p (camera frame) along the
+//! rays d = (X, Y, 1) through the *undistorted* normalized coordinates of each pixel. A ray
+//! hits the sphere iff d·p > 0 and (d·p)² ≥ |d|² (|p|² − R²), i.e. iff its angle γ to p is
+//! at most the sphere's angular radius α, sin α = R / |p|. Nothing here assumes the image
+//! is a circle: off the optical axis it is an ellipse whose centre lies outward of the
+//! projection of p (see the tests), as on a real camera. The shading is Lambert plus
+//! ambient, with an optional Blinn–Phong highlight:
+//!
+//! ```text
+//! c = albedo · (a + (1 − a) max(0, n·l)) + 255 · k_s · max(0, n·h)^m,   h = (l + v) / |l + v|
+//! ```
+//!
+//! (n the surface normal at the hit point, l toward the light, v toward the camera.)
+//!
+//! **Anti-aliasing.** A pixel covers [u − ½, u + ½] × [v − ½, v + ½] (centres at integers).
+//! Its corners are undistorted exactly ([`Intrinsics::undistort`]); inside the pixel the
+//! normalized coordinates are interpolated bilinearly between them, which is exact without
+//! distortion and off by less than 1e-3 px for a strong wide-angle lens (a test measures
+//! it). A pixel whose whole footprint lies within α − δ of p (δ bounds the footprint's
+//! angular radius: the plane z = 1 is tangent to the unit sphere, so plane distances bound
+//! angles) is inside and shaded once at its centre; one beyond α + δ is outside; only the
+//! pixels in between are supersampled, 8 × 8 rays for the coverage and one shading along
+//! their mean hit ray. This is done per sub-frame, so motion blur does not widen the
+//! supersampled band. In the tests the coverage-weighted centroid matches the analytic
+//! silhouette's to 0.005 px (on-axis, off-axis at 0.3 m, through a distorting lens), and
+//! a test checks that these shortcuts give exactly what supersampling every pixel gives.
+//!
+//! **Motion blur.** The exposure of length T is averaged over N sub-frames at
+//! t_k = T ((k + ½)/N − ½) around mid-exposure, the ball at p + v t_k. The frame's truth
+//! is the ball at mid-exposure: s = (x/z, y/z) and the pixel `intrinsics.distort(s)`.
+//!
+//! **Noise.** Per channel, σ² = σ_read² + S / g with S the signal in DN and g the
+//! conversion gain in electrons per DN (shot noise: S·g electrons have variance S·g, so
+//! S has variance S/g), Gaussian samples from a ziggurat. The caller's seeded RNG is used
+//! for noise only; the background comes from its own seed.
+//!
+//! **Cost.** A full 500 × 375 frame with a blurred ball at 0.8 m renders in 6–10 ms in
+//! release builds on the shared 2-core development machine (2.6–4.5 ms without noise;
+//! the test `full_frame_render_time` prints it).
+//!
+//! [`encode`] crops a region of interest and converts it to the bytes a camera driver
+//! delivers (RGB8, BGR8, YUYV, Bayer8), ready for [`Frame::new`].
+
+use core::fmt;
+
+use firmware::camera::Intrinsics;
+use firmware::config::ConfigError;
+use firmware::vision::frame::{BayerPattern, Frame, FrameError, PixelFormat};
+use nalgebra::{Vector2, Vector3};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::noise::uniform;
+
+/// A colour at full light, DN per channel: R, G, B.
+pub type Rgb = [u8; 3];
+
+/// The paper's orange ball (HLS hue 25°).
+pub const BALL_ORANGE: Rgb = [235, 110, 20];
+/// The thrower's blue glove.
+pub const GLOVE_BLUE: Rgb = [40, 70, 190];
+/// A red distractor (hue 0°).
+pub const DISTRACTOR_RED: Rgb = [200, 30, 30];
+/// A yellow distractor (hue 51°).
+pub const DISTRACTOR_YELLOW: Rgb = [230, 200, 40];
+/// Light skin (hue 34°): the thrower's face and arms.
+pub const SKIN_LIGHT: Rgb = [224, 172, 105];
+/// Dark skin (hue 28°).
+pub const SKIN_DARK: Rgb = [141, 85, 36];
+/// Brown wood (hue 25°, the ball's own, at low saturation): furniture, doors.
+pub const WOOD_BROWN: Rgb = [133, 94, 66];
+/// The distractor colours of nearby hue, for scenes that draw some.
+pub const DISTRACTOR_PRESETS: [Rgb; 5] =
+    [DISTRACTOR_RED, DISTRACTOR_YELLOW, SKIN_LIGHT, SKIN_DARK, WOOD_BROWN];
+
+/// Rays per pixel side where the ball's edge crosses a pixel.
+const SUPERSAMPLING: usize = 8;
+/// Points on the silhouette's boundary that bound the ball's pixel box.
+const BOUNDARY_SAMPLES: usize = 64;
+/// Margin around that box, px: covers the polygon's sag and the lens's bending of it.
+const BOX_MARGIN_PX: f64 = 2.0;
+/// A silhouette ray closer to the image plane than this (d_z/|d|) makes the box the whole
+/// image: the silhouette is then too large or unbounded to sample.
+const MIN_BOUNDARY_DZ: f64 = 0.05;
+/// Most sub-frames of motion blur.
+pub const MAX_BLUR_SUBFRAMES: u32 = 64;
+
+/// An RGB8 image: rows top to bottom, 3 bytes per pixel (R, G, B), no padding.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RgbImage {
+    width: u32,
+    height: u32,
+    data: Vec<u8>,
+}
+
+impl RgbImage {
+    /// An image from its bytes; `None` unless both sides are positive and
+    /// `data.len() == 3 · width · height`.
+    pub fn from_raw(width: u32, height: u32, data: Vec<u8>) -> Option<Self> {
+        let len = (width as usize).checked_mul(height as usize)?.checked_mul(3)?;
+        (width > 0 && height > 0 && data.len() == len).then_some(Self { width, height, data })
+    }
+
+    /// Width, px.
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    /// Height, px.
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// The bytes, R G B per pixel, row after row.
+    pub fn data(&self) -> &[u8] {
+        &self.data
+    }
+
+    /// The colour at (x, y), or `None` outside the image.
+    pub fn pixel(&self, x: u32, y: u32) -> Option<Rgb> {
+        if x >= self.width || y >= self.height {
+            return None;
+        }
+        let i = 3 * (y as usize * self.width as usize + x as usize);
+        self.data.get(i..i + 3).and_then(|p| p.try_into().ok())
+    }
+
+    /// The bytes of row `y` (in bounds by the callers' checks; empty otherwise).
+    fn row(&self, y: u32) -> &[u8] {
+        let len = 3 * self.width as usize;
+        let start = y as usize * len;
+        self.data.get(start..start + len).unwrap_or(&[])
+    }
+}
+
+/// The ball as the camera sees it during one exposure.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BallLook {
+    /// Centre at mid-exposure, camera frame (z forward, x right, y down), m.
+    pub centre_m: Vector3<f64>,
+    /// Velocity relative to the camera, camera frame, m/s (motion blur).
+    pub velocity_m_s: Vector3<f64>,
+    /// Radius, m.
+    pub radius_m: f64,
+    /// Diffuse colour where fully lit.
+    pub albedo: Rgb,
+    /// Peak of the specular highlight, as a fraction of 255 DN (0: matte).
+    pub specular: f64,
+    /// Blinn–Phong exponent of the highlight (larger: smaller highlight).
+    pub shininess: u32,
+}
+
+impl Default for BallLook {
+    /// The paper's ball (r = 0.035 m, orange), 1 m ahead, still, with a small highlight.
+    fn default() -> Self {
+        Self {
+            centre_m: Vector3::new(0.0, 0.0, 1.0),
+            velocity_m_s: Vector3::zeros(),
+            radius_m: 0.035,
+            albedo: BALL_ORANGE,
+            specular: 0.15,
+            shininess: 40,
+        }
+    }
+}
+
+/// The thrower's glove: an elliptical blob in the image, shaded darker toward its rim.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GloveLook {
+    /// Centre, px (sensor coordinates).
+    pub centre_px: Vector2<f64>,
+    /// Semi-axes before rotation (along image x, along image y), px.
+    pub semi_axes_px: Vector2<f64>,
+    /// Rotation of the first axis from image x toward image y, rad.
+    pub angle_rad: f64,
+    /// Colour where fully lit.
+    pub colour: Rgb,
+    /// Drawn over the ball (fingers in front of a held ball) instead of behind it.
+    pub in_front_of_ball: bool,
+}
+
+/// A distractor's outline, px (sensor coordinates).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Shape {
+    /// A disc.
+    Disc {
+        /// Centre, px.
+        centre_px: Vector2<f64>,
+        /// Radius, px.
+        radius_px: f64,
+    },
+    /// An axis-aligned rectangle [min.x, max.x] × [min.y, max.y] (pixel edges at ±½).
+    Rect {
+        /// Top-left corner, px.
+        min_px: Vector2<f64>,
+        /// Bottom-right corner, px.
+        max_px: Vector2<f64>,
+    },
+}
+
+/// A flat coloured object of nearby hue that the detector must not take for the ball.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Distractor {
+    /// Where it is.
+    pub shape: Shape,
+    /// Its colour where fully lit (see [`DISTRACTOR_PRESETS`]).
+    pub colour: Rgb,
+}
+
+/// The scene's illumination.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lighting {
+    /// Global factor on every pixel: 1 nominal, 0.8…1.2 for ±20 % lighting changes.
+    pub gain: f64,
+    /// Relative change of the light across the image: factor
+    /// 1 + g_x (u/W − ½) + g_y (v/H − ½) (clamped at 0).
+    pub gradient: Vector2<f64>,
+    /// Fraction of full light that reaches the ball's unlit side.
+    pub ambient: f64,
+    /// Direction from the scene toward the light, camera frame (need not be unit).
+    pub towards_light: Vector3<f64>,
+}
+
+impl Default for Lighting {
+    /// Ceiling light above and in front of the ball, 15 % brighter to the right, 10 %
+    /// darker toward the top.
+    fn default() -> Self {
+        Self {
+            gain: 1.0,
+            gradient: Vector2::new(0.15, 0.10),
+            ambient: 0.35,
+            towards_light: Vector3::new(0.2, -1.0, -0.8),
+        }
+    }
+}
+
+impl Lighting {
+    /// Uniform full light and no shading: every surface shows its colour exactly.
+    pub fn flat() -> Self {
+        Self {
+            gain: 1.0,
+            gradient: Vector2::zeros(),
+            ambient: 1.0,
+            towards_light: Vector3::new(0.0, -1.0, -1.0),
+        }
+    }
+
+    /// The light at pixel (u, v) is `gain · max(0, 1 + column[u] + row(v))`: the
+    /// gradient's terms g_x (u/W − ½) for every column of a W-px row.
+    fn column_terms(&self, width: u32) -> Vec<f64> {
+        (0..width).map(|u| self.gradient.x * (u as f64 / width as f64 - 0.5)).collect()
+    }
+
+    /// The gradient's term g_y (v/H − ½) for row v of an H-px image.
+    fn row_term(&self, v: u32, height: u32) -> f64 {
+        self.gradient.y * (v as f64 / height as f64 - 0.5)
+    }
+}
+
+/// What is behind everything.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Background {
+    /// An ordinary indoor scene generated from this seed.
+    Indoor {
+        /// The same seed gives the same scene.
+        seed: u64,
+    },
+    /// One colour everywhere (for measurements).
+    Uniform(Rgb),
+}
+
+/// The sensor's noise.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SensorNoise {
+    /// Read noise, DN (1σ).
+    pub read_sigma_dn: f64,
+    /// Conversion gain, electrons per DN: shot noise has variance S / g in DN² at signal S.
+    /// `f64::INFINITY` turns shot noise off.
+    pub electrons_per_dn: f64,
+}
+
+impl SensorNoise {
+    /// No noise at all: the render is the exact scene, rounded.
+    pub const NONE: Self = Self { read_sigma_dn: 0.0, electrons_per_dn: f64::INFINITY };
+
+    fn is_none(&self) -> bool {
+        self.read_sigma_dn == 0.0 && self.electrons_per_dn == f64::INFINITY
+    }
+}
+
+impl Default for SensorNoise {
+    /// 3 DN read noise; 20 e⁻/DN, so 3.2 DN of shot noise at 200 DN.
+    fn default() -> Self {
+        Self { read_sigma_dn: 3.0, electrons_per_dn: 20.0 }
+    }
+}
+
+/// Everything one frame shows.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scene {
+    /// The *true* lens and sensor (the firmware may be given a different calibration).
+    pub intrinsics: Intrinsics,
+    /// The ball, if it is in the scene.
+    pub ball: Option<BallLook>,
+    /// The glove, if it is in the scene.
+    pub glove: Option<GloveLook>,
+    /// Distractors, drawn in order.
+    pub distractors: Vec<Distractor>,
+    /// The illumination.
+    pub lighting: Lighting,
+    /// What is behind everything.
+    pub background: Background,
+    /// The sensor's noise.
+    pub noise: SensorNoise,
+    /// Exposure time, s (global shutter).
+    pub exposure_s: f64,
+    /// Sub-frames averaged over the exposure, 1..=[`MAX_BLUR_SUBFRAMES`].
+    pub blur_subframes: u32,
+}
+
+impl Default for Scene {
+    /// The paper's camera, its ball 1 m ahead, an indoor background (seed 0), default
+    /// light and noise, a 2 ms exposure in 8 sub-frames; no glove, no distractors.
+    fn default() -> Self {
+        Self {
+            intrinsics: Intrinsics::default(),
+            ball: Some(BallLook::default()),
+            glove: None,
+            distractors: Vec::new(),
+            lighting: Lighting::default(),
+            background: Background::Indoor { seed: 0 },
+            noise: SensorNoise::default(),
+            exposure_s: 0.002,
+            blur_subframes: 8,
+        }
+    }
+}
+
+/// A region of interest: `width × height` pixels from sensor pixel (x, y).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Roi {
+    /// Left column, px.
+    pub x: u32,
+    /// Top row, px.
+    pub y: u32,
+    /// Width, px.
+    pub width: u32,
+    /// Height, px.
+    pub height: u32,
+}
+
+impl Roi {
+    /// The whole of `image`.
+    pub fn full(image: &RgbImage) -> Self {
+        Self { x: 0, y: 0, width: image.width, height: image.height }
+    }
+}
+
+/// Why a scene could not be rendered or a frame not encoded.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RenderError {
+    /// The scene's intrinsics are invalid.
+    Intrinsics(ConfigError),
+    /// A scene field is out of range.
+    Scene {
+        /// Its path, e.g. `ball.radius_m` or `distractors[2].shape`.
+        field: String,
+        /// What is required of it.
+        requirement: &'static str,
+    },
+    /// The region of interest is empty or not inside the image.
+    Roi {
+        /// The region asked for.
+        roi: Roi,
+        /// The image's width, px.
+        width: u32,
+        /// The image's height, px.
+        height: u32,
+    },
+    /// YUYV shares chroma between pixel pairs: it needs an even x and an even width.
+    OddYuyv {
+        /// The region asked for.
+        roi: Roi,
+    },
+}
+
+impl fmt::Display for RenderError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Intrinsics(e) => write!(f, "scene intrinsics: {e}"),
+            Self::Scene { field, requirement } => write!(f, "scene field `{field}`: {requirement}"),
+            Self::Roi { roi, width, height } => write!(
+                f,
+                "region of interest {}×{} at ({}, {}) is empty or not inside the {width}×{height} image",
+                roi.width, roi.height, roi.x, roi.y
+            ),
+            Self::OddYuyv { roi } => write!(
+                f,
+                "YUYV needs an even x and width; region of interest {}×{} at ({}, {})",
+                roi.width, roi.height, roi.x, roi.y
+            ),
+        }
+    }
+}
+
+impl std::error::Error for RenderError {}
+
+/// `Ok` if `ok`, else the error naming `field`.
+fn require(ok: bool, field: &str, requirement: &'static str) -> Result<(), RenderError> {
+    if ok { Ok(()) } else { Err(RenderError::Scene { field: field.to_owned(), requirement }) }
+}
+
+fn finite2(v: &Vector2<f64>) -> bool {
+    v.x.is_finite() && v.y.is_finite()
+}
+
+fn finite3(v: &Vector3<f64>) -> bool {
+    v.x.is_finite() && v.y.is_finite() && v.z.is_finite()
+}
+
+impl Scene {
+    /// Checks every field; the first violation is returned.
+    pub fn validate(&self) -> Result<(), RenderError> {
+        self.intrinsics.validate().map_err(RenderError::Intrinsics)?;
+        require(
+            self.exposure_s.is_finite() && (0.0..=1.0).contains(&self.exposure_s),
+            "exposure_s",
+            "must be in [0, 1] s",
+        )?;
+        require(
+            (1..=MAX_BLUR_SUBFRAMES).contains(&self.blur_subframes),
+            "blur_subframes",
+            "must be in 1..=64",
+        )?;
+        let n = &self.noise;
+        require(
+            n.read_sigma_dn.is_finite() && n.read_sigma_dn >= 0.0,
+            "noise.read_sigma_dn",
+            "must be finite and >= 0",
+        )?;
+        require(n.electrons_per_dn > 0.0, "noise.electrons_per_dn", "must be > 0 (infinity: no shot noise)")?;
+        let l = &self.lighting;
+        require(l.gain.is_finite() && l.gain >= 0.0, "lighting.gain", "must be finite and >= 0")?;
+        require(finite2(&l.gradient), "lighting.gradient", "must be finite")?;
+        require((0.0..=1.0).contains(&l.ambient), "lighting.ambient", "must be in [0, 1]")?;
+        require(
+            finite3(&l.towards_light) && l.towards_light.norm_squared() > 0.0,
+            "lighting.towards_light",
+            "must be finite and nonzero",
+        )?;
+        if let Some(b) = &self.ball {
+            require(b.radius_m.is_finite() && b.radius_m > 0.0, "ball.radius_m", "must be finite and > 0")?;
+            require(finite3(&b.centre_m), "ball.centre_m", "must be finite")?;
+            require(finite3(&b.velocity_m_s), "ball.velocity_m_s", "must be finite")?;
+            require(b.specular.is_finite() && b.specular >= 0.0, "ball.specular", "must be finite and >= 0")?;
+            require(b.shininess >= 1, "ball.shininess", "must be >= 1")?;
+            let outside = subframe_centres(b, self.exposure_s, self.blur_subframes)
+                .all(|p| libm::sqrt(p.norm_squared()) > b.radius_m);
+            require(outside, "ball.centre_m", "the camera must stay outside the ball during the exposure")?;
+        }
+        if let Some(g) = &self.glove {
+            require(finite2(&g.centre_px), "glove.centre_px", "must be finite")?;
+            require(
+                finite2(&g.semi_axes_px) && g.semi_axes_px.x > 0.0 && g.semi_axes_px.y > 0.0,
+                "glove.semi_axes_px",
+                "must be finite and > 0",
+            )?;
+            require(g.angle_rad.is_finite(), "glove.angle_rad", "must be finite")?;
+        }
+        for (i, d) in self.distractors.iter().enumerate() {
+            let ok = match d.shape {
+                Shape::Disc { centre_px, radius_px } => {
+                    finite2(&centre_px) && radius_px.is_finite() && radius_px > 0.0
+                }
+                Shape::Rect { min_px, max_px } => {
+                    finite2(&min_px) && finite2(&max_px) && min_px.x <= max_px.x && min_px.y <= max_px.y
+                }
+            };
+            require(ok, &format!("distractors[{i}].shape"), "must be finite, with radius > 0 or min <= max")?;
+        }
+        Ok(())
+    }
+}
+
+/// The ball's centres at the N sub-frame times t_k = T ((k + ½)/N − ½).
+fn subframe_centres(ball: &BallLook, exposure_s: f64, n: u32) -> impl Iterator<Item = Vector3<f64>> + '_ {
+    (0..n).map(move |k| {
+        let t = exposure_s * ((k as f64 + 0.5) / n as f64 - 0.5);
+        ball.centre_m + ball.velocity_m_s * t
+    })
+}
+
+/// The ball's centre at mid-exposure and where the camera sees it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BallTruth {
+    /// Centre, camera frame, m.
+    pub centre_m: Vector3<f64>,
+    /// Normalized image coordinates s = (x/z, y/z).
+    pub normalized: Vector2<f64>,
+    /// Pixel of s through the true lens, `intrinsics.distort(s)`.
+    pub pixel: Vector2<f64>,
+}
+
+/// The truth of `scene`'s frame; `None` without a ball or with its centre not in front
+/// of the camera.
+pub fn truth(scene: &Scene) -> Option<BallTruth> {
+    let ball = scene.ball.as_ref()?;
+    let p = ball.centre_m;
+    // `p.z > 0` is false for NaN too: an unvalidated scene gets no truth rather than NaN.
+    (p.z > 0.0).then(|| {
+        let normalized = Vector2::new(p.x / p.z, p.y / p.z);
+        BallTruth { centre_m: p, normalized, pixel: scene.intrinsics.distort(&normalized) }
+    })
+}
+
+/// Renders `scene`; `rng` draws the sensor noise (and is not touched without noise).
+pub fn render(scene: &Scene, rng: &mut ChaCha8Rng) -> Result<RgbImage, RenderError> {
+    scene.validate()?;
+    let mut canvas = Canvas::new(scene.intrinsics.width_px, scene.intrinsics.height_px);
+    match scene.background {
+        Background::Indoor { seed } => canvas.paint_indoor(seed),
+        Background::Uniform(c) => canvas.fill(c),
+    }
+    for d in &scene.distractors {
+        canvas.paint_distractor(d);
+    }
+    let glove_in_front = scene.glove.filter(|g| g.in_front_of_ball);
+    if let Some(g) = scene.glove.filter(|g| !g.in_front_of_ball) {
+        canvas.paint_glove(&g);
+    }
+    if let Some(b) = &scene.ball {
+        let painter = BallPainter::new(b, &scene.lighting, scene.exposure_s, scene.blur_subframes);
+        painter.paint(&mut canvas, &scene.intrinsics);
+    }
+    if let Some(g) = glove_in_front {
+        canvas.paint_glove(&g);
+    }
+    Ok(canvas.expose(&scene.lighting, &scene.noise, rng))
+}
+
+/// The scene in linear DN at full light, before lighting and noise.
+struct Canvas {
+    width: u32,
+    height: u32,
+    /// R G B per pixel, row after row.
+    rgb: Vec<f64>,
+}
+
+/// Blends `colour` over `under` with coverage `alpha`.
+fn blend(under: &mut [f64], colour: [f64; 3], alpha: f64) {
+    for (u, c) in under.iter_mut().zip(colour) {
+        *u += alpha * (c - *u);
+    }
+}
+
+fn sq(x: f64) -> f64 {
+    x * x
+}
+
+fn to_f64(c: Rgb) -> [f64; 3] {
+    c.map(f64::from)
+}
+
+/// Value noise for the background's texture: values uniform in [−1, 1] at the corners
+/// of `cell`-px squares, interpolated with smoothstep weights w(t) = t² (3 − 2t). Evaluated
+/// a row at a time: the lattice is first interpolated in y, then each pixel in x, with the
+/// per-column lattice index and weight computed once.
+struct ValueNoise {
+    cell: f64,
+    columns: usize,
+    values: Vec<f64>,
+    /// For each pixel column x: the lattice column left of it and its weight in x.
+    column_weights: Vec<(usize, f64)>,
+}
+
+fn smoothstep(t: f64) -> f64 {
+    t * t * (3.0 - 2.0 * t)
+}
+
+impl ValueNoise {
+    fn new(rng: &mut ChaCha8Rng, width: u32, height: u32, cell: f64) -> Self {
+        let columns = (width as f64 / cell) as usize + 2;
+        let rows = (height as f64 / cell) as usize + 2;
+        let values = (0..columns * rows).map(|_| uniform(rng, -1.0, 1.0)).collect();
+        let column_weights = (0..width)
+            .map(|x| {
+                let gx = x as f64 / cell;
+                let ix = gx as usize;
+                (ix, smoothstep(gx - ix as f64))
+            })
+            .collect();
+        Self { cell, columns, values, column_weights }
+    }
+
+    /// The noise along row `y` at every pixel x = 0, 1, …, `out.len()` − 1.
+    fn row(&self, y: f64, lattice_row: &mut Vec<f64>, out: &mut [f64]) {
+        let gy = y / self.cell;
+        let iy = gy as usize;
+        let fy = smoothstep(gy - iy as f64);
+        let top = self.values.get(iy * self.columns..(iy + 1) * self.columns).unwrap_or(&[]);
+        let bottom = self.values.get((iy + 1) * self.columns..(iy + 2) * self.columns).unwrap_or(&[]);
+        lattice_row.clear();
+        lattice_row.extend(top.iter().zip(bottom).map(|(t, b)| t + fy * (b - t)));
+        for (v, &(ix, fx)) in out.iter_mut().zip(&self.column_weights) {
+            let (a, b) = (
+                lattice_row.get(ix).copied().unwrap_or(0.0),
+                lattice_row.get(ix + 1).copied().unwrap_or(0.0),
+            );
+            *v = a + fx * (b - a);
+        }
+    }
+}
+
+/// A grey with a warm tint: t = 0 neutral, t = 1 beige (HLS saturation ≲ 0.2).
+fn beige(level: f64, tint: f64) -> [f64; 3] {
+    [level, level * (1.0 - 0.06 * tint), level * (1.0 - 0.16 * tint)]
+}
+
+impl Canvas {
+    fn new(width: u32, height: u32) -> Self {
+        Self { width, height, rgb: vec![0.0; 3 * width as usize * height as usize] }
+    }
+
+    fn fill(&mut self, c: Rgb) {
+        let c = to_f64(c);
+        for px in self.rgb.chunks_exact_mut(3) {
+            px.copy_from_slice(&c);
+        }
+    }
+
+    /// The pixel (x, y) as a mutable R G B triple.
+    fn at(&mut self, x: u32, y: u32) -> &mut [f64] {
+        let i = 3 * (y as usize * self.width as usize + x as usize);
+        self.rgb.get_mut(i..i + 3).unwrap_or(&mut [])
+    }
+
+    /// Pixels [x0, x1] × [y0, y1] of a box around (min, max), clamped to the image;
+    /// `None` if none is in it.
+    fn pixel_box(&self, min: Vector2<f64>, max: Vector2<f64>) -> Option<(u32, u32, u32, u32)> {
+        let x0 = libm::floor(min.x).max(0.0);
+        let y0 = libm::floor(min.y).max(0.0);
+        let x1 = libm::ceil(max.x).min(self.width as f64 - 1.0);
+        let y1 = libm::ceil(max.y).min(self.height as f64 - 1.0);
+        (x0 <= x1 && y0 <= y1).then_some((x0 as u32, y0 as u32, x1 as u32, y1 as u32))
+    }
+
+    /// The indoor background: a back wall with a corner, a door with its frame, a
+    /// baseboard, a floor with seams that get wider apart toward the camera; each surface
+    /// a beige-grey with two octaves of value-noise texture (±5 %, ±2.5 %).
+    fn paint_indoor(&mut self, seed: u64) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let (w, h) = (self.width as f64, self.height as f64);
+        let horizon = h * uniform(&mut rng, 0.55, 0.75);
+        let slope = uniform(&mut rng, -0.05, 0.05);
+        let corner_x = w * uniform(&mut rng, 0.15, 0.85);
+        let wall = beige(uniform(&mut rng, 150.0, 190.0), uniform(&mut rng, 0.0, 1.0));
+        let side_shade = uniform(&mut rng, 0.8, 0.92);
+        let floor = beige(uniform(&mut rng, 95.0, 140.0), uniform(&mut rng, 0.3, 1.0));
+        let board = beige(uniform(&mut rng, 60.0, 200.0), 0.0);
+        let board_px = uniform(&mut rng, 6.0, 14.0);
+        let door = beige(uniform(&mut rng, 110.0, 180.0), uniform(&mut rng, 0.0, 1.0));
+        let door_x0 = w * uniform(&mut rng, 0.05, 0.7);
+        let door_x1 = door_x0 + w * uniform(&mut rng, 0.12, 0.22);
+        let door_top = horizon * uniform(&mut rng, 0.1, 0.4);
+        let frame_px = 4.0;
+        // Floor seams s₀ 1.6ᵏ below the horizon: equally spaced planks seen in perspective.
+        let mut seams = vec![uniform(&mut rng, 4.0, 10.0)];
+        while let Some(&last) = seams.last().filter(|&&s| s < h) {
+            seams.push(1.6 * last);
+        }
+        let coarse = ValueNoise::new(&mut rng, self.width, self.height, 32.0);
+        let fine = ValueNoise::new(&mut rng, self.width, self.height, 8.0);
+        let row_len = self.width as usize;
+        let (mut lattice_row, mut coarse_row, mut fine_row) =
+            (Vec::new(), vec![0.0; row_len], vec![0.0; row_len]);
+        for (y, row) in self.rgb.chunks_exact_mut(3 * row_len).enumerate() {
+            let yf = y as f64;
+            coarse.row(yf, &mut lattice_row, &mut coarse_row);
+            fine.row(yf, &mut lattice_row, &mut fine_row);
+            for (x, (px, (c1, c2))) in
+                row.chunks_exact_mut(3).zip(coarse_row.iter().zip(&fine_row)).enumerate()
+            {
+                let xf = x as f64;
+                let floor_y = horizon + slope * (xf - 0.5 * w);
+                let c = if yf >= floor_y {
+                    let below = yf - floor_y;
+                    if seams.iter().any(|s| (below - s).abs() < 0.75) {
+                        floor.map(|v| 0.75 * v)
+                    } else {
+                        floor
+                    }
+                } else if yf >= floor_y - board_px {
+                    board
+                } else if (door_x0..door_x1).contains(&xf) && yf >= door_top {
+                    let inner =
+                        xf >= door_x0 + frame_px && xf < door_x1 - frame_px && yf >= door_top + frame_px;
+                    if inner { door } else { door.map(|v| 0.75 * v) }
+                } else if xf >= corner_x {
+                    wall.map(|v| side_shade * v)
+                } else {
+                    wall
+                };
+                let texture = 1.0 + 0.05 * c1 + 0.025 * c2;
+                for (d, v) in px.iter_mut().zip(c) {
+                    *d = v * texture;
+                }
+            }
+        }
+    }
+
+    /// A flat distractor. Rectangles get their exact pixel coverage; discs the coverage of
+    /// a straight edge at the centre's distance, clamp(r − d + ½, 0, 1).
+    fn paint_distractor(&mut self, d: &Distractor) {
+        let colour = to_f64(d.colour);
+        let (min, max) = match d.shape {
+            Shape::Disc { centre_px, radius_px } => {
+                let r = Vector2::repeat(radius_px + 1.0);
+                (centre_px - r, centre_px + r)
+            }
+            Shape::Rect { min_px, max_px } => (min_px, max_px),
+        };
+        let Some((x0, y0, x1, y1)) = self.pixel_box(min, max) else { return };
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                let (xf, yf) = (x as f64, y as f64);
+                let alpha = match d.shape {
+                    Shape::Disc { centre_px, radius_px } => {
+                        let dist = libm::sqrt(sq(xf - centre_px.x) + sq(yf - centre_px.y));
+                        (radius_px - dist + 0.5).clamp(0.0, 1.0)
+                    }
+                    Shape::Rect { min_px, max_px } => {
+                        let overlap =
+                            |lo: f64, hi: f64, c: f64| ((c + 0.5).min(hi) - (c - 0.5).max(lo)).max(0.0);
+                        overlap(min_px.x, max_px.x, xf) * overlap(min_px.y, max_px.y, yf)
+                    }
+                };
+                if alpha > 0.0 {
+                    blend(self.at(x, y), colour, alpha);
+                }
+            }
+        }
+    }
+
+    /// The glove: an ellipse q(x) = |(x′/a, y′/b)| ≤ 1 in its rotated axes, shaded by
+    /// 0.7 + 0.3 √(1 − q²) (a rounded blob), with edge coverage clamp(½ − (q − 1)/|∇q|, 0, 1).
+    fn paint_glove(&mut self, g: &GloveLook) {
+        let colour = to_f64(g.colour);
+        let (a, b) = (g.semi_axes_px.x, g.semi_axes_px.y);
+        let (sin, cos) = (libm::sin(g.angle_rad), libm::cos(g.angle_rad));
+        let reach = Vector2::repeat(a.max(b) + 1.0);
+        let Some((x0, y0, x1, y1)) = self.pixel_box(g.centre_px - reach, g.centre_px + reach) else { return };
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                let (dx, dy) = (x as f64 - g.centre_px.x, y as f64 - g.centre_px.y);
+                let (u, v) = (cos * dx + sin * dy, -sin * dx + cos * dy);
+                let q = libm::sqrt(sq(u / a) + sq(v / b));
+                let alpha = if q < 0.5 {
+                    1.0
+                } else {
+                    let grad = libm::sqrt(sq(u / (a * a)) + sq(v / (b * b))) / q;
+                    (0.5 - (q - 1.0) / grad).clamp(0.0, 1.0)
+                };
+                if alpha > 0.0 {
+                    let shade = 0.7 + 0.3 * libm::sqrt((1.0 - q * q).max(0.0));
+                    blend(self.at(x, y), colour.map(|c| c * shade), alpha);
+                }
+            }
+        }
+    }
+
+    /// Light, noise, clamping and rounding (half up): the sensor's output.
+    fn expose(self, lighting: &Lighting, noise: &SensorNoise, rng: &mut ChaCha8Rng) -> RgbImage {
+        let columns = lighting.column_terms(self.width);
+        let gaussian = (!noise.is_none()).then(Ziggurat::new);
+        let read_var = noise.read_sigma_dn * noise.read_sigma_dn;
+        let shot = noise.electrons_per_dn.is_finite();
+        let mut data = Vec::with_capacity(self.rgb.len());
+        for (y, row) in (0..self.height).zip(self.rgb.chunks_exact(3 * self.width as usize)) {
+            let row_term = lighting.row_term(y, self.height);
+            for (px, column_term) in row.chunks_exact(3).zip(&columns) {
+                let light = lighting.gain * (1.0 + column_term + row_term).max(0.0);
+                for &v in px {
+                    let mut s = v * light;
+                    if let Some(g) = &gaussian {
+                        let var =
+                            if shot { read_var + s.max(0.0) / noise.electrons_per_dn } else { read_var };
+                        s += libm::sqrt(var) * g.sample(rng);
+                    }
+                    // In [0, 255.5): truncating s + ½ rounds half up.
+                    data.push((s.clamp(0.0, 255.0) + 0.5) as u8);
+                }
+            }
+        }
+        RgbImage { width: self.width, height: self.height, data }
+    }
+}
+
+/// Layers of the [`Ziggurat`].
+const ZIGGURAT_LAYERS: usize = 128;
+/// Where its base layer's tail starts, for 128 layers.
+const ZIGGURAT_R: f64 = 3.442619855899;
+/// The area of each layer, for 128 layers.
+const ZIGGURAT_V: f64 = 9.91256303526217e-3;
+
+/// Standard normal samples by the ziggurat method (Marsaglia & Tsang 2000, in Doornik's
+/// 2005 form "ZIGNOR"): the density f(x) = exp(−x²/2) is covered by 128 layers of equal
+/// area V, x₀ = V / f(R), x₁ = R, xᵢ = √(−2 ln(V / xᵢ₋₁ + f(xᵢ₋₁))). A sample draws a layer
+/// i and u uniform in (−1, 1); u xᵢ is accepted at once when |u| < xᵢ₊₁ / xᵢ (98.8 % of
+/// draws); otherwise the wedge is tested against f exactly, or the base layer samples
+/// the tail beyond R (Marsaglia 1964). Exact in distribution, and about ten times faster
+/// than Box–Muller with libm's logarithm and trigonometry: a frame needs 562 500 samples
+/// and the renderer has a budget of ≲ 10 ms. The table is built with libm, so the
+/// samples are the same on every platform.
+struct Ziggurat {
+    x: [f64; ZIGGURAT_LAYERS + 1],
+    ratio: [f64; ZIGGURAT_LAYERS],
+}
+
+impl Ziggurat {
+    fn new() -> Self {
+        let f = |x: f64| libm::exp(-0.5 * x * x);
+        let mut x = [0.0; ZIGGURAT_LAYERS + 1];
+        x[0] = ZIGGURAT_V / f(ZIGGURAT_R);
+        x[1] = ZIGGURAT_R;
+        for i in 2..ZIGGURAT_LAYERS {
+            x[i] = libm::sqrt(-2.0 * libm::log(ZIGGURAT_V / x[i - 1] + f(x[i - 1])));
+        }
+        let ratio = core::array::from_fn(|i| x[i + 1] / x[i]);
+        Self { x, ratio }
+    }
+
+    /// One sample. The 7 low bits of a 32-bit draw pick the layer and the other 25 make u,
+    /// so u is quantized to 2⁻²⁴: far below what a DN can show.
+    fn sample(&self, rng: &mut ChaCha8Rng) -> f64 {
+        loop {
+            let bits = rng.random::<u32>();
+            let i = (bits & 0x7f) as usize;
+            let u = ((bits >> 7) as f64 + 0.5) * (1.0 / (1u32 << 24) as f64) - 1.0;
+            let (xi, xi1) = (self.x[i], self.x[i + 1]);
+            if u.abs() < self.ratio[i] {
+                return u * xi;
+            }
+            if i == 0 {
+                // The tail beyond R: x = R − ln(U₁)/R, accepted when −2 ln U₂ ≥ (ln U₁ / R)².
+                loop {
+                    let a = libm::log(1.0 - rng.random::<f64>()) / ZIGGURAT_R;
+                    let b = libm::log(1.0 - rng.random::<f64>());
+                    if -2.0 * b >= a * a {
+                        return if u < 0.0 { a - ZIGGURAT_R } else { ZIGGURAT_R - a };
+                    }
+                }
+            }
+            let x = u * xi;
+            let f0 = libm::exp(-0.5 * (xi * xi - x * x));
+            let f1 = libm::exp(-0.5 * (xi1 * xi1 - x * x));
+            if f1 + rng.random::<f64>() * (f0 - f1) < 1.0 {
+                return x;
+            }
+        }
+    }
+}
+
+/// One sub-frame's sphere, with what the ray tests need.
+struct SubSphere {
+    /// Centre, camera frame, m.
+    p: Vector3<f64>,
+    /// |p|.
+    norm: f64,
+    /// |p|² − R²: a ray d hits iff d·p > 0 and (d·p)² ≥ |d|² (|p|² − R²).
+    c2: f64,
+    /// Angular radius α (sin α = R/|p|).
+    alpha: f64,
+}
+
+impl SubSphere {
+    fn hits(&self, d: &Vector3<f64>) -> bool {
+        let q = d.dot(&self.p);
+        q > 0.0 && q * q >= d.norm_squared() * self.c2
+    }
+}
+
+/// A pixel's footprint in normalized coordinates: its four corners (top-left, top-right,
+/// bottom-left, bottom-right), interpolated bilinearly in between.
+#[derive(Clone, Copy)]
+struct Footprint([Vector2<f64>; 4]);
+
+impl Footprint {
+    /// The ray through the point (a, b) ∈ [0, 1]² of the pixel.
+    fn ray(&self, a: f64, b: f64) -> Vector3<f64> {
+        let [c00, c10, c01, c11] = self.0;
+        let s = c00 * ((1.0 - a) * (1.0 - b)) + c10 * (a * (1.0 - b)) + c01 * ((1.0 - a) * b) + c11 * (a * b);
+        Vector3::new(s.x, s.y, 1.0)
+    }
+
+    /// Largest distance from the centre to a corner (and so to any point of the patch, a
+    /// convex combination of the corners), normalized units: a bound on the angle between
+    /// the centre ray and any ray of the pixel.
+    fn radius(&self) -> f64 {
+        let c = self.ray(0.5, 0.5).xy();
+        self.0.iter().map(|k| libm::sqrt((k - c).norm_squared())).fold(0.0, f64::max)
+    }
+}
+
+/// xⁿ by repeated squaring: a fixed sequence of IEEE products, the same everywhere
+/// (unlike `powi`, whose precision the standard library leaves open).
+fn power(mut x: f64, mut n: u32) -> f64 {
+    let mut result = 1.0;
+    while n > 0 {
+        if n & 1 == 1 {
+            result *= x;
+        }
+        x *= x;
+        n >>= 1;
+    }
+    result
+}
+
+/// The ball of one exposure, split into its sub-frames.
+struct BallPainter {
+    albedo: [f64; 3],
+    radius_m: f64,
+    specular: f64,
+    shininess: u32,
+    ambient: f64,
+    /// Unit vector toward the light.
+    light: Vector3<f64>,
+    spheres: Vec<SubSphere>,
+}
+
+impl BallPainter {
+    fn new(ball: &BallLook, lighting: &Lighting, exposure_s: f64, subframes: u32) -> Self {
+        let spheres = subframe_centres(ball, exposure_s, subframes)
+            .map(|p| {
+                let norm = libm::sqrt(p.norm_squared());
+                SubSphere {
+                    p,
+                    norm,
+                    c2: norm * norm - ball.radius_m * ball.radius_m,
+                    alpha: libm::asin(ball.radius_m / norm),
+                }
+            })
+            .collect();
+        let light = lighting.towards_light / libm::sqrt(lighting.towards_light.norm_squared());
+        Self {
+            albedo: to_f64(ball.albedo),
+            radius_m: ball.radius_m,
+            specular: ball.specular,
+            shininess: ball.shininess,
+            ambient: lighting.ambient,
+            light,
+            spheres,
+        }
+    }
+
+    /// The colour where ray `d` meets sphere `s` (it must hit it).
+    fn shade(&self, s: &SubSphere, d: &Vector3<f64>) -> [f64; 3] {
+        if self.ambient >= 1.0 && self.specular == 0.0 {
+            return self.albedo;
+        }
+        let q = d.dot(&s.p);
+        let dd = d.norm_squared();
+        let t = (q - libm::sqrt((q * q - dd * s.c2).max(0.0))) / dd;
+        let n = (d * t - s.p) / self.radius_m;
+        let lambert = n.dot(&self.light).max(0.0);
+        let diffuse = self.ambient + (1.0 - self.ambient) * lambert;
+        let mut highlight = 0.0;
+        if self.specular > 0.0 && lambert > 0.0 {
+            let half = self.light - d / libm::sqrt(dd);
+            let cos_h = n.dot(&half) / libm::sqrt(half.norm_squared());
+            highlight = 255.0 * self.specular * power(cos_h.max(0.0), self.shininess);
+        }
+        self.albedo.map(|c| c * diffuse + highlight)
+    }
+
+    /// Premultiplied colour and coverage of sphere `s` over a pixel: the coverage from a
+    /// regular grid of [`SUPERSAMPLING`]² rays, the colour shaded once, along the mean of
+    /// the rays that hit (it hits too: the silhouette is convex). Shading varies little
+    /// across one pixel; coverage is what places the ball's edge.
+    fn supersampled(&self, s: &SubSphere, f: &Footprint) -> ([f64; 3], f64) {
+        let mut sum = Vector3::zeros();
+        let mut hits = 0usize;
+        for j in 0..SUPERSAMPLING {
+            let b = (j as f64 + 0.5) / SUPERSAMPLING as f64;
+            for i in 0..SUPERSAMPLING {
+                let a = (i as f64 + 0.5) / SUPERSAMPLING as f64;
+                let d = f.ray(a, b);
+                if s.hits(&d) {
+                    hits += 1;
+                    sum += d;
+                }
+            }
+        }
+        if hits == 0 {
+            return ([0.0; 3], 0.0);
+        }
+        let coverage = hits as f64 / (SUPERSAMPLING * SUPERSAMPLING) as f64;
+        (self.shade(s, &(sum / hits as f64)).map(|c| c * coverage), coverage)
+    }
+
+    /// Premultiplied colour and coverage of the whole exposure over one pixel.
+    /// `cos_inside[k]` and `cos_outside[k]` are cos(α_k − δ) and cos(α_k + δ) for sub-frame
+    /// k, with δ a bound on every pixel's [`Footprint::radius`] (the angle clamped to π;
+    /// +∞ if α_k ≤ δ, when no pixel lies wholly inside).
+    fn pixel(&self, f: &Footprint, cos_inside: &[f64], cos_outside: &[f64]) -> ([f64; 3], f64) {
+        let d = f.ray(0.5, 0.5);
+        let d_norm = libm::sqrt(d.norm_squared());
+        let weight = 1.0 / self.spheres.len() as f64;
+        let mut colour = [0.0; 3];
+        let mut coverage = 0.0;
+        for ((s, &cos_in), &cos_out) in self.spheres.iter().zip(cos_inside).zip(cos_outside) {
+            let cos_gamma = d.dot(&s.p) / (d_norm * s.norm);
+            let (c, a) = if cos_gamma >= cos_in {
+                (self.shade(s, &d), 1.0)
+            } else if cos_gamma > cos_out {
+                self.supersampled(s, f)
+            } else {
+                continue;
+            };
+            for (acc, c) in colour.iter_mut().zip(c) {
+                *acc += weight * c;
+            }
+            coverage += weight * a;
+        }
+        (colour, coverage)
+    }
+
+    /// The pixels the ball may cover: the silhouette of every sub-frame sampled at
+    /// [`BOUNDARY_SAMPLES`] rays d(φ) = cos α p̂ + sin α (cos φ e₁ + sin φ e₂), projected,
+    /// distorted, and boxed with a [`BOX_MARGIN_PX`] margin. A point beyond the lens's
+    /// field (radius `field`, normalized) is first pulled in radially to 1.05 × `field`:
+    /// what lies beyond cannot be in the image, and what lies within stays inside the hull
+    /// (each visible point lies on a ray from the origin between two boundary points, the
+    /// farther one moved out no nearer than it). The whole image if a silhouette ray is
+    /// nearly parallel to the image plane.
+    fn pixel_box(&self, intrinsics: &Intrinsics, field: f64) -> (Vector2<f64>, Vector2<f64>) {
+        let whole =
+            (Vector2::new(-1.0, -1.0), Vector2::new(intrinsics.width_px as f64, intrinsics.height_px as f64));
+        let mut min = Vector2::repeat(f64::INFINITY);
+        let mut max = Vector2::repeat(f64::NEG_INFINITY);
+        for s in &self.spheres {
+            let axis = s.p / s.norm;
+            let helper = if axis.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+            let e1 = axis.cross(&helper).normalize();
+            let e2 = axis.cross(&e1);
+            let (sin_a, cos_a) = (libm::sin(s.alpha), libm::cos(s.alpha));
+            for k in 0..BOUNDARY_SAMPLES {
+                let phi = 2.0 * core::f64::consts::PI * k as f64 / BOUNDARY_SAMPLES as f64;
+                let d = axis * cos_a + (e1 * libm::cos(phi) + e2 * libm::sin(phi)) * sin_a;
+                if d.z < MIN_BOUNDARY_DZ {
+                    return whole;
+                }
+                let mut n = Vector2::new(d.x / d.z, d.y / d.z);
+                let r = libm::sqrt(n.norm_squared());
+                if r > 1.05 * field {
+                    n *= 1.05 * field / r;
+                }
+                let uv = intrinsics.distort(&n);
+                min = min.inf(&uv);
+                max = max.sup(&uv);
+            }
+        }
+        let margin = Vector2::repeat(BOX_MARGIN_PX);
+        (min - margin, max + margin)
+    }
+
+    /// Composites the ball over `canvas`.
+    fn paint(&self, canvas: &mut Canvas, intrinsics: &Intrinsics) {
+        // Entirely behind the camera's plane in every sub-frame: no ray reaches it.
+        if self.spheres.iter().all(|s| s.p.z <= -self.radius_m) {
+            return;
+        }
+        let (min, max) = self.pixel_box(intrinsics, lens_field(intrinsics));
+        let Some((x0, y0, x1, y1)) = canvas.pixel_box(min, max) else { return };
+        // Pixel corners (x − ½, y − ½), undistorted once each; `None` where the lens
+        // model has no inverse (such pixels see no ball).
+        let columns = (x1 - x0 + 2) as usize;
+        let corners: Vec<Option<Vector2<f64>>> = (y0..=y1 + 1)
+            .flat_map(|y| {
+                (x0..=x1 + 1)
+                    .map(move |x| intrinsics.undistort(&Vector2::new(x as f64 - 0.5, y as f64 - 0.5)).ok())
+            })
+            .collect();
+        let footprint = |x: u32, y: u32| -> Option<Footprint> {
+            let i = (y - y0) as usize * columns + (x - x0) as usize;
+            let get = |k: usize| corners.get(k).copied().flatten();
+            Some(Footprint([get(i)?, get(i + 1)?, get(i + columns)?, get(i + columns + 1)?]))
+        };
+        let mut delta: f64 = 0.0;
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                if let Some(f) = footprint(x, y) {
+                    delta = delta.max(f.radius());
+                }
+            }
+        }
+        let pi = core::f64::consts::PI;
+        let cos_inside: Vec<f64> = self
+            .spheres
+            .iter()
+            .map(|s| if s.alpha > delta { libm::cos(s.alpha - delta) } else { f64::INFINITY })
+            .collect();
+        let cos_outside: Vec<f64> =
+            self.spheres.iter().map(|s| libm::cos((s.alpha + delta).min(pi))).collect();
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                let Some(f) = footprint(x, y) else { continue };
+                let (colour, coverage) = self.pixel(&f, &cos_inside, &cos_outside);
+                if coverage > 0.0 {
+                    let px = canvas.at(x, y);
+                    for (u, c) in px.iter_mut().zip(colour) {
+                        *u = c + (1.0 - coverage) * *u;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The largest normalized radius the sensor sees: its border's pixels undistorted (the
+/// pinhole radius where the lens has no inverse), the maximum over 64 points per side.
+fn lens_field(intrinsics: &Intrinsics) -> f64 {
+    let (w, h) = (intrinsics.width_px as f64, intrinsics.height_px as f64);
+    let mut field: f64 = 0.0;
+    for k in 0..=64 {
+        let t = k as f64 / 64.0;
+        for (u, v) in
+            [(t * w - 0.5, -0.5), (t * w - 0.5, h - 0.5), (-0.5, t * h - 0.5), (w - 0.5, t * h - 0.5)]
+        {
+            let pinhole = Vector2::new(
+                (u - intrinsics.cx_px) / intrinsics.fx_px,
+                (v - intrinsics.cy_px) / intrinsics.fy_px,
+            );
+            let s = intrinsics.undistort(&Vector2::new(u, v)).unwrap_or(pinhole);
+            field = field.max(libm::sqrt(s.norm_squared())).max(libm::sqrt(pinhole.norm_squared()));
+        }
+    }
+    field
+}
+
+/// A region of interest in a camera's byte format, with everything [`Frame::new`] needs.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct EncodedFrame {
+    /// The bytes, `stride` per row.
+    pub data: Vec<u8>,
+    /// Width, px.
+    pub width: u32,
+    /// Height, px.
+    pub height: u32,
+    /// Bytes per row.
+    pub stride: usize,
+    /// The encoding (a Bayer pattern is the sensor's, at sensor pixel (0, 0)).
+    pub format: PixelFormat,
+    /// Sensor pixel of the frame's (0, 0).
+    pub offset: (u32, u32),
+    /// Sensor size (width, height), px.
+    pub sensor: (u32, u32),
+}
+
+impl EncodedFrame {
+    /// The firmware's checked view of these bytes, exposed at `t_mid_exposure_ns`.
+    pub fn frame(&self, t_mid_exposure_ns: u64) -> Result<Frame<'_>, FrameError> {
+        Frame::new(
+            &self.data,
+            self.width,
+            self.height,
+            self.stride,
+            self.format,
+            self.offset,
+            self.sensor,
+            t_mid_exposure_ns,
+        )
+    }
+}
+
+/// BT.601 limited range, 8 bit: Y = 16 + (65.481 R + 128.553 G + 24.966 B)/255 and
+/// Cb, Cr = 128 + (…)/255 with R, G, B in DN; returns (Y, Cb, Cr) unrounded.
+fn ycbcr(c: &[u8]) -> (f64, f64, f64) {
+    let [r, g, b] = [0, 1, 2].map(|i| c.get(i).copied().map_or(0.0, f64::from) / 255.0);
+    (
+        16.0 + 65.481 * r + 128.553 * g + 24.966 * b,
+        128.0 - 37.797 * r - 74.203 * g + 112.0 * b,
+        128.0 + 112.0 * r - 93.786 * g - 18.214 * b,
+    )
+}
+
+fn byte(v: f64) -> u8 {
+    libm::round(v.clamp(0.0, 255.0)) as u8
+}
+
+/// The channel (0 R, 1 G, 2 B) of sensor pixel (x, y) under `pattern`, named by its
+/// top-left 2×2 cell: R G / G B for `Rggb`, and so on.
+fn bayer_channel(pattern: BayerPattern, x: u32, y: u32) -> usize {
+    // Red's place in the cell; blue is diagonal to it; the other two are green.
+    let red = match pattern {
+        BayerPattern::Rggb => (0, 0),
+        BayerPattern::Grbg => (1, 0),
+        BayerPattern::Gbrg => (0, 1),
+        BayerPattern::Bggr => (1, 1),
+    };
+    match ((x % 2 == red.0), (y % 2 == red.1)) {
+        (true, true) => 0,
+        (false, false) => 2,
+        _ => 1,
+    }
+}
+
+/// Crops `roi` out of `image` (the full sensor) and encodes it as a camera delivers it:
+/// RGB8, BGR8, YUYV (BT.601 limited range; the two pixels of a pair share the average of
+/// their chroma) or Bayer8, where the pattern is the sensor's at sensor pixel (0, 0), so a
+/// crop at an odd offset starts on another phase ([`BayerPattern::shifted`]).
+pub fn encode(image: &RgbImage, format: PixelFormat, roi: Roi) -> Result<EncodedFrame, RenderError> {
+    let right = roi.x.checked_add(roi.width);
+    let bottom = roi.y.checked_add(roi.height);
+    let inside = matches!((right, bottom), (Some(r), Some(b)) if r <= image.width && b <= image.height);
+    if roi.width == 0 || roi.height == 0 || !inside {
+        return Err(RenderError::Roi { roi, width: image.width, height: image.height });
+    }
+    if format == PixelFormat::Yuyv && (roi.x % 2 == 1 || roi.width % 2 == 1) {
+        return Err(RenderError::OddYuyv { roi });
+    }
+    let stride = format.row_bytes(roi.width);
+    let mut data = Vec::with_capacity(stride * roi.height as usize);
+    for y in roi.y..roi.y + roi.height {
+        let row = image.row(y);
+        let pixels = row.get(3 * roi.x as usize..3 * (roi.x + roi.width) as usize).unwrap_or(&[]);
+        match format {
+            PixelFormat::Rgb8 => data.extend_from_slice(pixels),
+            PixelFormat::Bgr8 => {
+                for p in pixels.chunks_exact(3) {
+                    data.extend(p.iter().rev());
+                }
+            }
+            PixelFormat::Yuyv => {
+                for pair in pixels.chunks_exact(6) {
+                    let (y0, cb0, cr0) = ycbcr(&pair[..3]);
+                    let (y1, cb1, cr1) = ycbcr(&pair[3..]);
+                    data.extend([byte(y0), byte(0.5 * (cb0 + cb1)), byte(y1), byte(0.5 * (cr0 + cr1))]);
+                }
+            }
+            PixelFormat::Bayer8(pattern) => {
+                for (p, x) in pixels.chunks_exact(3).zip(roi.x..) {
+                    data.push(p.get(bayer_channel(pattern, x, y)).copied().unwrap_or(0));
+                }
+            }
+        }
+    }
+    Ok(EncodedFrame {
+        data,
+        width: roi.width,
+        height: roi.height,
+        stride,
+        format,
+        offset: (roi.x, roi.y),
+        sensor: (image.width, image.height),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::RngExt;
+
+    const GREY: Rgb = [40, 40, 40];
+
+    /// A ball on a uniform grey, unshaded, noise-free and still: what centroid tests need.
+    fn flat_scene(intrinsics: Intrinsics, centre_m: Vector3<f64>) -> Scene {
+        Scene {
+            intrinsics,
+            ball: Some(BallLook { centre_m, specular: 0.0, ..Default::default() }),
+            lighting: Lighting::flat(),
+            background: Background::Uniform(GREY),
+            noise: SensorNoise::NONE,
+            blur_subframes: 1,
+            ..Default::default()
+        }
+    }
+
+    fn render_quiet(scene: &Scene) -> RgbImage {
+        render(scene, &mut ChaCha8Rng::seed_from_u64(0)).unwrap()
+    }
+
+    /// Coverage α of every pixel, by least squares over the channels of
+    /// pixel = grey + α (ball − grey); and its total and weighted centroid, px.
+    fn coverage_moments(image: &RgbImage, ball: Rgb) -> (f64, Vector2<f64>, Vector2<f64>) {
+        let contrast: [f64; 3] = core::array::from_fn(|c| ball[c] as f64 - GREY[c] as f64);
+        let norm2: f64 = contrast.iter().map(|c| c * c).sum();
+        let (mut total, mut first, mut second) = (0.0, Vector2::zeros(), Vector2::zeros());
+        for y in 0..image.height() {
+            for x in 0..image.width() {
+                let p = image.pixel(x, y).unwrap();
+                let alpha: f64 =
+                    (0..3).map(|c| (p[c] as f64 - GREY[c] as f64) * contrast[c]).sum::<f64>() / norm2;
+                let xy = Vector2::new(x as f64, y as f64);
+                total += alpha;
+                first += xy * alpha;
+                second += xy.component_mul(&xy) * alpha;
+            }
+        }
+        let mean = first / total;
+        (total, mean, second / total - mean.component_mul(&mean))
+    }
+
+    /// The silhouette of a sphere of radius r at p, in normalized coordinates: its centre
+    /// ρ(1 + B²) along p's direction and its semi-axes (A radial, B across), from
+    /// tan θ = ρ, sin α = r/|p|: A = sin α cos α / (cos²θ − sin²α), B² = sin²α / (cos²θ − sin²α).
+    fn silhouette(p: &Vector3<f64>, r: f64) -> (Vector2<f64>, f64, f64) {
+        let s = Vector2::new(p.x / p.z, p.y / p.z);
+        let rho2 = s.norm_squared();
+        let cos2_theta = 1.0 / (1.0 + rho2);
+        let sin2_alpha = r * r / p.norm_squared();
+        let denominator = cos2_theta - sin2_alpha;
+        let b2 = sin2_alpha / denominator;
+        let a = (sin2_alpha * (1.0 - sin2_alpha)).sqrt() / denominator;
+        (s * (1.0 + b2), a, b2.sqrt())
+    }
+
+    #[test]
+    fn an_on_axis_ball_is_centred_on_its_truth_to_a_fiftieth_of_a_pixel() {
+        for (cx, cy, fy) in [(249.5, 187.0, 400.0), (250.13, 186.71, 400.0), (249.77, 187.38, 402.0)] {
+            for z in [0.5, 1.0, 3.0] {
+                let intrinsics = Intrinsics { cx_px: cx, cy_px: cy, fy_px: fy, ..Default::default() };
+                let scene = flat_scene(intrinsics, Vector3::new(0.0, 0.0, z));
+                let truth = truth(&scene).unwrap();
+                assert_eq!(truth.pixel, Vector2::new(cx, cy));
+                let (area, centroid, _) = coverage_moments(&render_quiet(&scene), BALL_ORANGE);
+                let error = (centroid - truth.pixel).norm();
+                assert!(error < 0.02, "principal point ({cx}, {cy}), z {z}: {error} px");
+                let (_, a, b) = silhouette(&Vector3::new(0.0, 0.0, z), 0.035);
+                let analytic = core::f64::consts::PI * a * b * 400.0 * fy;
+                // The 8 × 8 ray lattice miscounts a few rays along the edge (Gauss's circle
+                // problem): 0.2 % of the area of a 5 px ball, no bias in its centroid.
+                assert!((area / analytic - 1.0).abs() < 5e-3, "z {z}: area {area} against {analytic}");
+            }
+        }
+    }
+
+    #[test]
+    fn an_off_axis_ball_is_the_ellipse_of_true_perspective() {
+        let p = Vector3::new(0.09, 0.06, 0.3);
+        let intrinsics = Intrinsics::default();
+        let scene = flat_scene(intrinsics, p);
+        let (area, centroid, _) = coverage_moments(&render_quiet(&scene), BALL_ORANGE);
+        let (centre, a, b) = silhouette(&p, 0.035);
+        let f = intrinsics.fx_px;
+        let expected = intrinsics.distort(&centre);
+        let truth = truth(&scene).unwrap().pixel;
+        // The ellipse's centre is well outward of the projected centre ...
+        let offset = (expected - truth).norm();
+        assert!(offset > 1.5, "{offset}");
+        // ... and the render puts it there.
+        let error = (centroid - expected).norm();
+        assert!(error < 0.02, "{error} px (ellipse centre {offset} px from the projection)");
+        let analytic = core::f64::consts::PI * a * b * f * f;
+        assert!((area / analytic - 1.0).abs() < 1e-3, "area {area} against {analytic}");
+    }
+
+    #[test]
+    fn through_a_distorting_lens_the_ball_sits_where_the_lens_puts_it() {
+        let lens = Intrinsics { k1: -0.28, k2: 0.09, p1: 1e-3, p2: -5e-4, k3: -0.01, ..Default::default() };
+        // Far, toward the distorted corner; and near, off-axis, where perspective moves the
+        // image outward and barrel distortion's shrinking area scale pulls it back in.
+        for (p, min_shift_px) in [(Vector3::new(0.7, 0.5, 2.0), 0.0), (Vector3::new(-0.12, 0.1, 0.4), 0.05)] {
+            let scene = flat_scene(lens, p);
+            let (area, centroid, _) = coverage_moments(&render_quiet(&scene), BALL_ORANGE);
+            // The expected image, integrated in normalized coordinates instead of pixels:
+            // the analytic silhouette s = c + A u ê_r + B v ê_t (u² + v² ≤ 1) mapped
+            // through the lens, each point weighted by the lens's area scale det ∂(u,v)/∂s.
+            let (c, a, b) = silhouette(&p, 0.035);
+            let (e_r, e_t) = (c.normalize(), Vector2::new(-c.y, c.x).normalize());
+            let h = 1e-6;
+            let (mut weight, mut sum) = (0.0, Vector2::zeros());
+            let n = 300;
+            for i in 0..n {
+                for j in 0..n {
+                    let (u, v) =
+                        ((i as f64 + 0.5) / n as f64 * 2.0 - 1.0, (j as f64 + 0.5) / n as f64 * 2.0 - 1.0);
+                    if u * u + v * v > 1.0 {
+                        continue;
+                    }
+                    let s = c + e_r * (a * u) + e_t * (b * v);
+                    let du = (lens.distort(&(s + Vector2::x() * h)) - lens.distort(&(s - Vector2::x() * h)))
+                        / (2.0 * h);
+                    let dv = (lens.distort(&(s + Vector2::y() * h)) - lens.distort(&(s - Vector2::y() * h)))
+                        / (2.0 * h);
+                    let det = du.x * dv.y - du.y * dv.x;
+                    weight += det;
+                    sum += lens.distort(&s) * det;
+                }
+            }
+            let expected = sum / weight;
+            // ds = A B du dv, and each grid cell is (2/n)².
+            let expected_area = weight * a * b * 4.0 / (n * n) as f64;
+            let error = (centroid - expected).norm();
+            assert!(error < 0.02, "{p}: {error} px");
+            assert!((area / expected_area - 1.0).abs() < 5e-3, "{p}: area {area} against {expected_area}");
+            // Perspective and the lens's area scale move the image off the projected centre.
+            let shift = (expected - truth(&scene).unwrap().pixel).norm();
+            assert!(shift >= min_shift_px, "{shift} px");
+        }
+    }
+
+    #[test]
+    fn bilinear_corners_match_the_exact_inverse_lens_to_a_thousandth_of_a_pixel() {
+        let lens = Intrinsics { k1: -0.28, k2: 0.09, p1: 1e-3, p2: -5e-4, k3: -0.01, ..Default::default() };
+        let mut worst: f64 = 0.0;
+        for (x, y) in [(0.0, 0.0), (499.0, 374.0), (499.0, 0.0), (250.0, 187.0), (120.0, 300.0)] {
+            let corner =
+                |dx: f64, dy: f64| lens.undistort(&Vector2::new(x - 0.5 + dx, y - 0.5 + dy)).unwrap();
+            let f = Footprint([corner(0.0, 0.0), corner(1.0, 0.0), corner(0.0, 1.0), corner(1.0, 1.0)]);
+            for (a, b) in [(0.5, 0.5), (0.25, 0.75), (0.1, 0.3), (0.9, 0.9)] {
+                let exact = corner(a, b);
+                let pixels = (f.ray(a, b).xy() - exact).norm() * lens.fx_px;
+                worst = worst.max(pixels);
+            }
+        }
+        assert!(worst < 1e-3, "{worst} px");
+    }
+
+    #[test]
+    fn the_shortcuts_change_nothing_against_supersampling_every_pixel() {
+        // A small sensor so that the brute-force reference stays cheap in debug builds.
+        let intrinsics = Intrinsics {
+            width_px: 100,
+            height_px: 75,
+            fx_px: 80.0,
+            fy_px: 81.0,
+            cx_px: 50.3,
+            cy_px: 37.1,
+            k1: -0.3,
+            k2: 0.1,
+            p1: 1e-3,
+            p2: -1e-3,
+            k3: -0.01,
+        };
+        let (w, h) = (intrinsics.width_px, intrinsics.height_px);
+        let corner =
+            |x: u32, y: u32| intrinsics.undistort(&Vector2::new(x as f64 - 0.5, y as f64 - 0.5)).unwrap();
+        let corners: Vec<Vec<Vector2<f64>>> =
+            (0..=h).map(|y| (0..=w).map(|x| corner(x, y)).collect()).collect();
+        for (centre, velocity) in [
+            (Vector3::new(0.12, -0.05, 0.35), Vector3::new(-6.0, 4.0, -3.0)),
+            (Vector3::new(0.0, 0.0, 2.0), Vector3::zeros()),
+            (Vector3::new(0.6, 0.4, 0.8), Vector3::new(0.0, 0.0, 10.0)),
+        ] {
+            let ball = BallLook {
+                centre_m: centre,
+                velocity_m_s: velocity,
+                albedo: [255; 3],
+                specular: 0.0,
+                ..Default::default()
+            };
+            let painter = BallPainter::new(&ball, &Lighting::flat(), 0.002, 8);
+            let mut canvas = Canvas::new(w, h);
+            painter.paint(&mut canvas, &intrinsics);
+            let mut covered = 0.0;
+            for y in 0..h as usize {
+                for x in 0..w as usize {
+                    let f = Footprint([
+                        corners[y][x],
+                        corners[y][x + 1],
+                        corners[y + 1][x],
+                        corners[y + 1][x + 1],
+                    ]);
+                    let reference: f64 =
+                        painter.spheres.iter().map(|s| painter.supersampled(s, &f).1).sum::<f64>() / 8.0;
+                    let rendered = canvas.at(x as u32, y as u32)[0] / 255.0;
+                    assert!(
+                        (rendered - reference).abs() < 1e-12,
+                        "({x}, {y}): {rendered} against {reference}"
+                    );
+                    covered += reference;
+                }
+            }
+            assert!(covered > 3.0, "the ball must be in view: {covered} px");
+        }
+    }
+
+    #[test]
+    fn motion_blur_smears_the_ball_around_its_mid_exposure_position() {
+        let still = flat_scene(Intrinsics::default(), Vector3::new(0.0, 0.0, 1.0));
+        let mut moving = still.clone();
+        moving.blur_subframes = 8;
+        if let Some(b) = &mut moving.ball {
+            // 1 cm during the 2 ms exposure: 4 px at 1 m.
+            b.velocity_m_s = Vector3::new(5.0, 0.0, 0.0);
+        }
+        let (area0, c0, var0) = coverage_moments(&render_quiet(&still), BALL_ORANGE);
+        let (area1, c1, var1) = coverage_moments(&render_quiet(&moving), BALL_ORANGE);
+        let truth = truth(&moving).unwrap().pixel;
+        assert!((c1 - truth).norm() < 0.02, "{}", (c1 - truth).norm());
+        assert!((c0 - truth).norm() < 0.02);
+        assert!((area1 / area0 - 1.0).abs() < 2e-3, "{area0} {area1}");
+        // Eight positions 0.5 px apart add (L/N)² (N² − 1)/12 to the variance along x.
+        let added = 0.5 * 0.5 * 63.0 / 12.0;
+        // (The ray lattice's miscount along the edge moves second moments by ~0.1 px².)
+        assert!(((var1.x - var0.x) / added - 1.0).abs() < 0.05, "{} against {added}", var1.x - var0.x);
+        assert!((var1.y - var0.y).abs() < 0.02, "{}", var1.y - var0.y);
+    }
+
+    #[test]
+    fn a_shaded_ball_is_orange_and_brightest_toward_the_light() {
+        let mut scene = Scene { noise: SensorNoise::NONE, ..Default::default() };
+        scene.lighting.gradient = Vector2::zeros();
+        let image = render_quiet(&scene);
+        let t = truth(&scene).unwrap().pixel;
+        let (x, y) = (t.x.round() as u32, t.y.round() as u32);
+        // The light is above: the top of the ball is brighter than its bottom.
+        let top = image.pixel(x, y - 10).unwrap();
+        let bottom = image.pixel(x, y + 10).unwrap();
+        assert!(top[0] > bottom[0] + 40, "{top:?} {bottom:?}");
+        for p in [top, bottom, image.pixel(x, y).unwrap()] {
+            assert!(p[0] > p[1] && p[1] > p[2], "{p:?} is not orange");
+        }
+    }
+
+    /// HLS saturation of a colour.
+    fn saturation(p: Rgb) -> f64 {
+        let max = *p.iter().max().unwrap() as f64 / 255.0;
+        let min = *p.iter().min().unwrap() as f64 / 255.0;
+        let denominator = 1.0 - (max + min - 1.0).abs();
+        if denominator <= 0.0 { 0.0 } else { (max - min) / denominator }
+    }
+
+    #[test]
+    fn the_indoor_background_is_unsaturated_and_depends_only_on_its_seed() {
+        let scene = |seed| Scene {
+            ball: None,
+            background: Background::Indoor { seed },
+            noise: SensorNoise::NONE,
+            ..Default::default()
+        };
+        for seed in 0..4 {
+            let image = render_quiet(&scene(seed));
+            let worst =
+                image.data().chunks_exact(3).map(|p| saturation([p[0], p[1], p[2]])).fold(0.0, f64::max);
+            assert!(worst < 0.3, "seed {seed}: saturation {worst}");
+            // Walls, floor and edges: not a flat image.
+            let levels: std::collections::BTreeSet<u8> = image.data().iter().copied().collect();
+            assert!(levels.len() > 60, "seed {seed}: {} levels", levels.len());
+        }
+        assert_eq!(render_quiet(&scene(3)), render_quiet(&scene(3)));
+        assert_ne!(render_quiet(&scene(3)), render_quiet(&scene(4)));
+    }
+
+    #[test]
+    fn sensor_noise_has_the_requested_statistics() {
+        let base = Scene {
+            ball: None,
+            lighting: Lighting::flat(),
+            background: Background::Uniform([100, 100, 100]),
+            ..Default::default()
+        };
+        for (noise, variance) in [
+            (SensorNoise { read_sigma_dn: 3.0, electrons_per_dn: f64::INFINITY }, 9.0),
+            (SensorNoise { read_sigma_dn: 3.0, electrons_per_dn: 10.0 }, 9.0 + 100.0 / 10.0),
+        ] {
+            let image = render(&Scene { noise, ..base.clone() }, &mut ChaCha8Rng::seed_from_u64(5)).unwrap();
+            let values: Vec<f64> = image.data().iter().map(|&v| v as f64).collect();
+            let n = values.len() as f64;
+            let mean = values.iter().sum::<f64>() / n;
+            let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
+            // Rounding to integers adds 1/12 DN².
+            let expected = (variance + 1.0 / 12.0_f64).sqrt();
+            assert!((mean - 100.0).abs() < 0.05, "{mean}");
+            assert!((var.sqrt() / expected - 1.0).abs() < 0.01, "σ {} against {expected}", var.sqrt());
+        }
+    }
+
+    #[test]
+    fn a_seed_gives_the_same_frame_and_a_noiseless_render_draws_nothing() {
+        let scene = Scene::default();
+        let a = render(&scene, &mut ChaCha8Rng::seed_from_u64(9)).unwrap();
+        let b = render(&scene, &mut ChaCha8Rng::seed_from_u64(9)).unwrap();
+        let c = render(&scene, &mut ChaCha8Rng::seed_from_u64(10)).unwrap();
+        assert_eq!(a, b);
+        assert_ne!(a, c);
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        render(&Scene { noise: SensorNoise::NONE, ..scene }, &mut rng).unwrap();
+        assert_eq!(rng.random::<u64>(), ChaCha8Rng::seed_from_u64(9).random::<u64>());
+    }
+
+    #[test]
+    fn lighting_scales_everything_and_varies_across_the_image() {
+        let scene = |gain: f64, gradient: Vector2<f64>| Scene {
+            ball: None,
+            lighting: Lighting { gain, gradient, ..Lighting::flat() },
+            background: Background::Uniform([100, 150, 200]),
+            noise: SensorNoise::NONE,
+            ..Default::default()
+        };
+        assert_eq!(render_quiet(&scene(1.2, Vector2::zeros())).pixel(7, 9), Some([120, 180, 240]));
+        assert_eq!(render_quiet(&scene(0.8, Vector2::zeros())).pixel(7, 9), Some([80, 120, 160]));
+        // 20 % across the width: the left edge at 0.9, the right edge at 1.1 − 0.2/500.
+        let image = render_quiet(&scene(1.0, Vector2::new(0.2, 0.0)));
+        assert_eq!(image.pixel(0, 100), Some([90, 135, 180]));
+        assert_eq!(image.pixel(499, 100), Some([110, 165, 220]));
+    }
+
+    #[test]
+    fn the_glove_hides_the_ball_only_when_it_is_in_front() {
+        let mut scene = flat_scene(Intrinsics::default(), Vector3::new(0.0, 0.0, 1.0));
+        let centre = truth(&scene).unwrap().pixel;
+        let glove = GloveLook {
+            centre_px: centre + Vector2::new(0.0, 12.0),
+            semi_axes_px: Vector2::new(30.0, 18.0),
+            angle_rad: 0.3,
+            colour: GLOVE_BLUE,
+            in_front_of_ball: false,
+        };
+        scene.glove = Some(glove);
+        let (x, y) = (centre.x as u32, centre.y as u32 + 6);
+        assert_eq!(render_quiet(&scene).pixel(x, y), Some(BALL_ORANGE));
+        // The glove's rim, outside the ball, is blue and darker than its middle.
+        let behind = render_quiet(&scene);
+        let rim = behind.pixel(x, y + 23).unwrap();
+        assert!(rim[2] > rim[0] && rim[2] < GLOVE_BLUE[2], "{rim:?}");
+        scene.glove = Some(GloveLook { in_front_of_ball: true, ..glove });
+        let front = render_quiet(&scene).pixel(x, y).unwrap();
+        assert!(front[2] > 150 && front[0] < 60, "{front:?}");
+    }
+
+    #[test]
+    fn distractors_are_drawn_with_their_coverage() {
+        let scene = Scene {
+            ball: None,
+            distractors: vec![
+                Distractor {
+                    shape: Shape::Rect { min_px: Vector2::new(9.5, 9.5), max_px: Vector2::new(20.0, 20.5) },
+                    colour: DISTRACTOR_RED,
+                },
+                Distractor {
+                    shape: Shape::Disc { centre_px: Vector2::new(100.0, 50.0), radius_px: 8.0 },
+                    colour: DISTRACTOR_YELLOW,
+                },
+            ],
+            lighting: Lighting::flat(),
+            background: Background::Uniform(GREY),
+            noise: SensorNoise::NONE,
+            ..Default::default()
+        };
+        let image = render_quiet(&scene);
+        assert_eq!(image.pixel(15, 15), Some(DISTRACTOR_RED));
+        // Column 20 is half covered: (200 + 40)/2, (30 + 40)/2.
+        assert_eq!(image.pixel(20, 15), Some([120, 35, 35]));
+        assert_eq!(image.pixel(21, 15), Some(GREY));
+        assert_eq!(image.pixel(100, 50), Some(DISTRACTOR_YELLOW));
+        assert_eq!(image.pixel(108, 50), Some([135, 120, 40]));
+        assert_eq!(image.pixel(110, 50), Some(GREY));
+    }
+
+    #[test]
+    fn bayer_crops_at_odd_offsets_keep_the_sensor_phase() {
+        let image = render(&Scene::default(), &mut ChaCha8Rng::seed_from_u64(1)).unwrap();
+        // Where red sits in the 2 × 2 cell each pattern is named by.
+        let red_at = |p: BayerPattern| match p {
+            BayerPattern::Rggb => (0, 0),
+            BayerPattern::Grbg => (1, 0),
+            BayerPattern::Gbrg => (0, 1),
+            BayerPattern::Bggr => (1, 1),
+        };
+        for pattern in [BayerPattern::Rggb, BayerPattern::Bggr, BayerPattern::Grbg, BayerPattern::Gbrg] {
+            for (ox, oy) in [(0, 0), (1, 0), (0, 1), (1, 1), (241, 170)] {
+                let roi = Roi { x: ox, y: oy, width: 9, height: 7 };
+                let encoded = encode(&image, PixelFormat::Bayer8(pattern), roi).unwrap();
+                let frame = encoded.frame(123).unwrap();
+                assert_eq!((frame.width(), frame.height(), frame.offset()), (9, 7, (ox, oy)));
+                // The frame's own phase, by the firmware's convention.
+                let (rx, ry) = red_at(pattern.shifted(ox, oy));
+                for y in 0..roi.height {
+                    for x in 0..roi.width {
+                        let rgb = image.pixel(ox + x, oy + y).unwrap();
+                        let channel = match (x % 2 == rx, y % 2 == ry) {
+                            (true, true) => 0,
+                            (false, false) => 2,
+                            _ => 1,
+                        };
+                        let byte = encoded.data[(y * encoded.stride as u32 + x) as usize];
+                        assert_eq!(byte, rgb[channel], "{pattern:?} at offset ({ox}, {oy}), ({x}, {y})");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn rgb_and_bgr_crops_copy_the_pixels() {
+        let image = render(&Scene::default(), &mut ChaCha8Rng::seed_from_u64(2)).unwrap();
+        let roi = Roi { x: 201, y: 133, width: 150, height: 150 };
+        let rgb = encode(&image, PixelFormat::Rgb8, roi).unwrap();
+        let bgr = encode(&image, PixelFormat::Bgr8, roi).unwrap();
+        assert_eq!((rgb.stride, rgb.data.len(), rgb.sensor), (450, 450 * 150, (500, 375)));
+        for (x, y) in [(0, 0), (149, 0), (77, 149)] {
+            let p = image.pixel(roi.x + x, roi.y + y).unwrap();
+            let i = (y * 450 + 3 * x) as usize;
+            assert_eq!(rgb.data[i..i + 3], p);
+            assert_eq!(bgr.data[i..i + 3], [p[2], p[1], p[0]]);
+        }
+        assert!(rgb.frame(0).is_ok() && bgr.frame(0).is_ok());
+        let full = encode(&image, PixelFormat::Rgb8, Roi::full(&image)).unwrap();
+        assert_eq!(full.data, image.data());
+    }
+
+    /// BT.601 limited range back to RGB, by inverting the forward matrix.
+    fn rgb_of(y: u8, cb: u8, cr: u8) -> [f64; 3] {
+        let m = nalgebra::Matrix3::new(
+            65.481, 128.553, 24.966, //
+            -37.797, -74.203, 112.0, //
+            112.0, -93.786, -18.214,
+        ) / 255.0;
+        let rgb =
+            m.try_inverse().unwrap() * Vector3::new(y as f64 - 16.0, cb as f64 - 128.0, cr as f64 - 128.0);
+        [rgb.x, rgb.y, rgb.z]
+    }
+
+    #[test]
+    fn yuyv_is_bt601_limited_range_with_shared_chroma() {
+        let pair = |a: Rgb, b: Rgb| {
+            let image = RgbImage::from_raw(2, 1, [a, b].concat()).unwrap();
+            encode(&image, PixelFormat::Yuyv, Roi::full(&image)).unwrap().data
+        };
+        assert_eq!(pair([255; 3], [0; 3]), [235, 128, 16, 128]);
+        assert_eq!(pair([255, 0, 0], [255, 0, 0]), [81, 90, 81, 240]);
+        // Chroma is the pair's average: red and blue share (Cb, Cr) = ((90 + 240)/2, (240 + 110)/2).
+        assert_eq!(pair([255, 0, 0], [0, 0, 255]), [81, 165, 41, 175]);
+
+        // A noise-free scene round-trips within rounding wherever a pair is one colour.
+        let scene = Scene { noise: SensorNoise::NONE, ..Default::default() };
+        let image = render_quiet(&scene);
+        let roi = Roi { x: 100, y: 80, width: 300, height: 200 };
+        let yuyv = encode(&image, PixelFormat::Yuyv, roi).unwrap();
+        assert_eq!(yuyv.stride, 600);
+        assert!(yuyv.frame(0).is_ok());
+        let mut worst: f64 = 0.0;
+        for y in 0..roi.height {
+            for x in (0..roi.width).step_by(2) {
+                let a = image.pixel(roi.x + x, roi.y + y).unwrap();
+                let b = image.pixel(roi.x + x + 1, roi.y + y).unwrap();
+                if a != b {
+                    continue;
+                }
+                let i = (y as usize) * yuyv.stride + 2 * x as usize;
+                let q = &yuyv.data[i..i + 4];
+                for (yy, p) in [(q[0], a), (q[2], b)] {
+                    let back = rgb_of(yy, q[1], q[3]);
+                    for c in 0..3 {
+                        worst = worst.max((back[c] - p[c] as f64).abs());
+                    }
+                }
+            }
+        }
+        assert!(worst <= 2.0, "{worst} DN");
+    }
+
+    #[test]
+    fn bad_scenes_and_regions_are_named() {
+        let mut scene = Scene::default();
+        if let Some(b) = &mut scene.ball {
+            b.radius_m = 0.0;
+        }
+        let e = render_quiet_err(&scene);
+        assert_eq!(e.to_string(), "scene field `ball.radius_m`: must be finite and > 0");
+        let inside = flat_scene(Intrinsics::default(), Vector3::new(0.0, 0.0, 0.03));
+        assert!(
+            matches!(render_quiet_err(&inside), RenderError::Scene { field, .. } if field == "ball.centre_m")
+        );
+        let scene = Scene {
+            distractors: vec![
+                Distractor {
+                    shape: Shape::Disc { centre_px: Vector2::zeros(), radius_px: 1.0 },
+                    colour: WOOD_BROWN,
+                },
+                Distractor {
+                    shape: Shape::Disc { centre_px: Vector2::zeros(), radius_px: -1.0 },
+                    colour: SKIN_DARK,
+                },
+            ],
+            ..Default::default()
+        };
+        assert!(render_quiet_err(&scene).to_string().starts_with("scene field `distractors[1].shape`"));
+        let scene =
+            Scene { intrinsics: Intrinsics { fx_px: 0.0, ..Default::default() }, ..Default::default() };
+        assert_eq!(
+            render_quiet_err(&scene).to_string(),
+            "scene intrinsics: config field `camera.fx_px`: must be finite and > 0"
+        );
+        let scene = Scene { blur_subframes: 0, ..Default::default() };
+        assert!(render_quiet_err(&scene).to_string().contains("blur_subframes"));
+
+        let image = RgbImage::from_raw(4, 2, vec![0; 24]).unwrap();
+        let e = encode(&image, PixelFormat::Rgb8, Roi { x: 3, y: 0, width: 2, height: 2 }).unwrap_err();
+        assert_eq!(e.to_string(), "region of interest 2×2 at (3, 0) is empty or not inside the 4×2 image");
+        assert!(encode(&image, PixelFormat::Rgb8, Roi { x: 0, y: 0, width: 0, height: 1 }).is_err());
+        assert!(encode(&image, PixelFormat::Rgb8, Roi { x: u32::MAX, y: 0, width: 2, height: 1 }).is_err());
+        let e = encode(&image, PixelFormat::Yuyv, Roi { x: 1, y: 0, width: 2, height: 2 }).unwrap_err();
+        assert!(matches!(e, RenderError::OddYuyv { .. }), "{e}");
+        assert!(RgbImage::from_raw(4, 2, vec![0; 23]).is_none());
+        assert!(RgbImage::from_raw(0, 2, vec![]).is_none());
+    }
+
+    fn render_quiet_err(scene: &Scene) -> RenderError {
+        render(scene, &mut ChaCha8Rng::seed_from_u64(0)).unwrap_err()
+    }
+
+    #[test]
+    fn the_truth_is_the_centre_at_mid_exposure_through_the_true_lens() {
+        let intrinsics = Intrinsics { k1: -0.2, ..Default::default() };
+        let mut scene = flat_scene(intrinsics, Vector3::new(0.3, -0.2, 1.5));
+        let t = truth(&scene).unwrap();
+        assert!((t.normalized - Vector2::new(0.2, -0.2 / 1.5)).norm() < 1e-15);
+        assert_eq!(t.pixel, intrinsics.distort(&t.normalized));
+        scene.ball = Some(BallLook { centre_m: Vector3::new(0.0, 0.0, -1.0), ..Default::default() });
+        assert!(truth(&scene).is_none());
+        // Behind the camera it is not drawn either.
+        assert!(render_quiet(&scene).data().chunks_exact(3).all(|p| p == GREY));
+        scene.ball = None;
+        assert!(truth(&scene).is_none());
+    }
+
+    #[test]
+    fn ziggurat_samples_are_standard_normal() {
+        let g = Ziggurat::new();
+        // The table closes at the top: the last layer ends near the density's peak.
+        assert!(
+            g.x[ZIGGURAT_LAYERS - 1] > 0.0 && g.x[ZIGGURAT_LAYERS - 1] < 0.3,
+            "{}",
+            g.x[ZIGGURAT_LAYERS - 1]
+        );
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let n = 400_000;
+        let (mut m1, mut m2, mut m4) = (0.0, 0.0, 0.0);
+        let mut beyond = [0usize; 4];
+        for _ in 0..n {
+            let z = g.sample(&mut rng);
+            m1 += z;
+            m2 += z * z;
+            m4 += z * z * z * z;
+            for (k, count) in beyond.iter_mut().enumerate() {
+                if z.abs() > (k + 1) as f64 {
+                    *count += 1;
+                }
+            }
+        }
+        let nf = n as f64;
+        assert!((m1 / nf).abs() < 0.005, "mean {}", m1 / nf);
+        assert!((m2 / nf - 1.0).abs() < 0.01, "variance {}", m2 / nf);
+        assert!((m4 / nf - 3.0).abs() < 0.05, "fourth moment {}", m4 / nf);
+        // P(|z| > k) for k = 1…4, and ±4σ of each count's binomial spread.
+        for (count, p) in beyond.iter().zip([0.317_310_5, 0.045_500_3, 0.002_699_8, 0.000_063_3]) {
+            let expected = p * nf;
+            assert!(
+                (*count as f64 - expected).abs() < 4.0 * expected.sqrt() + 1.0,
+                "{count} against {expected}"
+            );
+        }
+    }
+}
