@@ -38,6 +38,13 @@ pub enum Command {
     Detect(DetectArgs),
     /// Print the complete default configuration as TOML.
     Config,
+    /// Import a ROS camera_info or OpenCV calibration file and print it as the `[camera]`
+    /// table of a config file.
+    Camera {
+        /// The calibration file (YAML).
+        #[arg(value_name = "CALIBRATION.yaml")]
+        file: PathBuf,
+    },
 }
 
 /// Arguments of `eyecatch demo`.
@@ -109,6 +116,11 @@ pub fn run(cli: Cli, stdout: &mut impl Write) -> Result<(), CliError> {
             },
             stdout,
         ),
+        Some(Command::Camera { file }) => {
+            let intrinsics = crate::calibration::load_calibration(&file).map_err(CliError::Calibration)?;
+            let text = crate::calibration::camera_toml(&intrinsics).map_err(CliError::Toml)?;
+            stdout.write_all(text.as_bytes()).map_err(CliError::Stdout)
+        }
         Some(Command::Config) => {
             let text = to_toml(&ConfigFile::default()).map_err(CliError::Toml)?;
             stdout.write_all(text.as_bytes()).map_err(CliError::Stdout)

@@ -161,3 +161,97 @@ fn without_a_subcommand_the_demo_runs_into_out() {
     }
     assert!(String::from_utf8(out.stdout).unwrap().contains("out/demo_estimate.json"));
 }
+
+/// A rendered frame with the ball at a known place, written as PNG.
+fn ball_png(dir: &TempDir, name: &str, centre_m: [f64; 3]) -> (PathBuf, [f64; 2]) {
+    use host_sim::world::render::{self, BallLook, Scene};
+    use nalgebra::Vector3;
+    use rand::SeedableRng;
+    let scene = Scene {
+        ball: Some(BallLook { centre_m: Vector3::from(centre_m), ..BallLook::default() }),
+        ..Scene::default()
+    };
+    let image = render::render(&scene, &mut rand_chacha::ChaCha8Rng::seed_from_u64(1)).unwrap();
+    let path = dir.path(name);
+    host_sim::image_io::write_png(&path, &image).unwrap();
+    let truth = render::truth(&scene).unwrap();
+    (path, [truth.normalized.x, truth.normalized.y])
+}
+
+#[test]
+fn detect_reports_each_frame_as_a_json_line() {
+    let dir = TempDir::new("detect");
+    let (ball, truth) = ball_png(&dir, "ball.png", [0.2, -0.1, 1.2]);
+    let (empty, _) = {
+        use host_sim::world::render::{self, Scene};
+        use rand::SeedableRng;
+        let image = render::render(
+            &Scene { ball: None, ..Scene::default() },
+            &mut rand_chacha::ChaCha8Rng::seed_from_u64(2),
+        )
+        .unwrap();
+        let path = dir.path("empty.png");
+        host_sim::image_io::write_png(&path, &image).unwrap();
+        (path, ())
+    };
+    let out = eyecatch(&["detect", ball.to_str().unwrap(), empty.to_str().unwrap()], &dir.0);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let lines: Vec<Value> =
+        String::from_utf8(out.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 2);
+    assert_eq!(lines[0]["found"], true);
+    let (x, y) = (lines[0]["X"].as_f64().unwrap(), lines[0]["Y"].as_f64().unwrap());
+    assert!(((x - truth[0]).powi(2) + (y - truth[1]).powi(2)).sqrt() * 400.0 < 0.5, "{x} {y} vs {truth:?}");
+    assert!(
+        lines[0]["u"].is_number() && lines[0]["v"].is_number() && lines[0]["area"].as_u64().unwrap() > 100
+    );
+    assert_eq!(lines[1]["found"], false);
+    assert!(lines[1]["reason"].is_string());
+
+    // A RoI that misses the ball: not found; one around it: found.
+    let u = lines[0]["u"].as_f64().unwrap() as i64;
+    let out = eyecatch(&["detect", "--roi", "0,0,60,60", ball.to_str().unwrap()], &dir.0);
+    let line: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(line["found"], false);
+    let roi = format!("{},{},150,150", (u - 75).max(0), 60);
+    let out = eyecatch(&["detect", "--roi", &roi, ball.to_str().unwrap()], &dir.0);
+    let line: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(line["found"], true, "{line}");
+
+    // A file that is not a PNG gets its own line and a non-zero exit, after the others.
+    fs::write(dir.path("junk.png"), b"not an image").unwrap();
+    let out = eyecatch(&["detect", "junk.png", ball.to_str().unwrap()], &dir.0);
+    assert_eq!(out.status.code(), Some(2));
+    let lines: Vec<Value> =
+        String::from_utf8(out.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(
+        (lines[0]["found"].clone(), lines[1]["found"].clone()),
+        (Value::Bool(false), Value::Bool(true))
+    );
+    assert!(lines[0]["reason"].as_str().unwrap().contains("unreadable"));
+}
+
+#[test]
+fn a_ros_calibration_becomes_the_camera_table_and_drives_detection() {
+    let dir = TempDir::new("camera");
+    let yaml = "image_width: 500\nimage_height: 375\ncamera_name: hand\ncamera_matrix:\n  rows: 3\n  cols: 3\n  data: [400.0, 0.0, 249.5, 0.0, 400.0, 187.0, 0.0, 0.0, 1.0]\ndistortion_model: plumb_bob\ndistortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [0.0, 0.0, 0.0, 0.0, 0.0]\n";
+    fs::write(dir.path("hand.yaml"), yaml).unwrap();
+    let out = eyecatch(&["camera", "hand.yaml"], &dir.0);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let table = String::from_utf8(out.stdout).unwrap();
+    assert!(table.contains("[camera]") && table.contains("fx_px = 400.0"), "{table}");
+    // The printed table is a config file.
+    fs::write(dir.path("camera.toml"), &table).unwrap();
+    let (ball, _) = ball_png(&dir, "ball.png", [-0.1, 0.05, 1.0]);
+    for args in [["--camera", "hand.yaml"], ["--config", "camera.toml"]] {
+        let out = eyecatch(&["detect", args[0], args[1], ball.to_str().unwrap()], &dir.0);
+        assert!(out.status.success(), "{}", stderr(&out));
+        let line: Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(line["found"], true);
+    }
+    // A calibration for another image size is refused, naming both sizes.
+    fs::write(dir.path("vga.yaml"), yaml.replace("500", "640").replace("375", "480")).unwrap();
+    let out = eyecatch(&["detect", "--camera", "vga.yaml", ball.to_str().unwrap()], &dir.0);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("500×375") && stderr(&out).contains("640×480"), "{}", stderr(&out));
+}

@@ -139,12 +139,15 @@ fn wrap_deg(d: f64) -> f64 {
 struct AdaptiveHue {
     class: ColourClass,
     centre_deg: f64,
+    /// The test, built for a centre within `HUE_REBUILD_DEG` of `centre_deg`.
     test: ColourTest,
+    test_centre_deg: f64,
 }
 
 impl AdaptiveHue {
     fn new(class: ColourClass) -> Self {
-        Self { class, centre_deg: class.hue_deg, test: ColourTest::new(&class, class.hue_deg, 0.0) }
+        let c = class.hue_deg;
+        Self { class, centre_deg: c, test: ColourTest::new(&class, c, 0.0), test_centre_deg: c }
     }
 
     /// Moves the centre toward the mean hue of the class's pixels in `window` — those
@@ -169,11 +172,11 @@ impl AdaptiveHue {
             let moved = self.centre_deg + self.class.hue_adapt_rate * sum / f64::from(n);
             let offset = wrap_deg(moved - self.class.hue_deg)
                 .clamp(-self.class.max_hue_shift_deg, self.class.max_hue_shift_deg);
-            let centre = libm::fmod(self.class.hue_deg + offset + 360.0, 360.0);
+            self.centre_deg = libm::fmod(self.class.hue_deg + offset + 360.0, 360.0);
             // The tables are only worth rebuilding for a visible move.
-            if libm::fabs(wrap_deg(centre - self.centre_deg)) >= HUE_REBUILD_DEG {
-                self.centre_deg = centre;
+            if libm::fabs(wrap_deg(self.centre_deg - self.test_centre_deg)) >= HUE_REBUILD_DEG {
                 self.test = ColourTest::new(&self.class, self.centre_deg, 0.0);
+                self.test_centre_deg = self.centre_deg;
             }
         }
     }
@@ -453,4 +456,67 @@ fn select_ball(
         .min_by(|(_, a), (_, b)| distance(a).total_cmp(&distance(b)).then(b.area.cmp(&a.area)))
         .map(|(i, _)| i)
         .ok_or(Miss::NoBallLikeBlob)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const W: u32 = 160;
+    const H: u32 = 120;
+
+    /// A flat disc of hue `hue_deg` (sector 0: red to yellow), S = 0.9, V = 230, radius
+    /// 14 px at (80.3, 60.6) on mid grey.
+    fn disc_frame(hue_deg: f64) -> [u8; (W * H * 3) as usize] {
+        let (max, min) = (230.0, 23.0);
+        let mid = min + (max - min) * hue_deg / 60.0;
+        let ball = [max as u8, libm::round(mid) as u8, min as u8];
+        let mut data = [0u8; (W * H * 3) as usize];
+        for y in 0..H {
+            for x in 0..W {
+                let (dx, dy) = (f64::from(x) - 80.3, f64::from(y) - 60.6);
+                let px = if dx * dx + dy * dy <= 14.0 * 14.0 { ball } else { [120, 118, 115] };
+                let i = ((y * W + x) * 3) as usize;
+                data[i..i + 3].copy_from_slice(&px);
+            }
+        }
+        data
+    }
+
+    fn detector() -> Detector {
+        let intrinsics =
+            Intrinsics { width_px: W, height_px: H, cx_px: 79.5, cy_px: 59.5, ..Intrinsics::default() };
+        Detector::new(&VisionConfig::default(), &intrinsics).unwrap()
+    }
+
+    #[test]
+    fn the_hue_window_follows_the_ball_but_never_beyond_its_bound() {
+        let nominal = ColourClass::ORANGE_BALL.hue_deg;
+        for (offset, want) in [(3.0, 3.0), (10.0, ColourClass::ORANGE_BALL.max_hue_shift_deg)] {
+            let data = disc_frame(nominal + offset);
+            let frame =
+                Frame::new(&data, W, H, (3 * W) as usize, PixelFormat::Rgb8, (0, 0), (W, H), 0).unwrap();
+            let mut d = detector();
+            for _ in 0..80 {
+                assert!(d.detect(&frame, None).unwrap().ball.is_ok());
+            }
+            let shift = d.hue_centres_deg().0 - nominal;
+            assert!((shift - want).abs() < 0.3, "ball at +{offset}°: window moved {shift:.2}°");
+        }
+    }
+
+    #[test]
+    fn a_flat_disc_is_measured_at_its_centre() {
+        let data = disc_frame(25.0);
+        let frame = Frame::new(&data, W, H, (3 * W) as usize, PixelFormat::Rgb8, (0, 0), (W, H), 0).unwrap();
+        let report = detector().detect(&frame, None).unwrap();
+        let ball = report.ball.unwrap();
+        // A binary disc of radius 14: its pixel quantization moves the centroid < 0.1 px.
+        assert!((ball.u_px - 80.3).abs() < 0.1 && (ball.v_px - 60.6).abs() < 0.1, "{ball:?}");
+        // s = s_e / (1 + B²) with B = 14 / 400.
+        let b = ball.semi_axes_px.1 / 400.0;
+        let s_e = Vector2::new((ball.u_px - 79.5) / 400.0, (ball.v_px - 59.5) / 400.0);
+        assert!((ball.s - s_e / (1.0 + b * b)).norm() < 1e-12);
+        assert!((ball.semi_axes_px.1 - 14.0).abs() < 0.3);
+    }
 }
