@@ -269,7 +269,8 @@ fn yuv_to_rgb(y: u8, u: u8, v: u8) -> [u8; 3] {
 
 /// Bilinear demosaic of one row: each missing colour is the mean of the nearest sites of
 /// that colour (2 or 4 of them), with the frame's edges mirrored. The site's colour
-/// follows from the parities of x and y against the red site's.
+/// follows from the parities of x and y against the red site's. Interior pixels take a
+/// fast path over 3×3 windows; the two edge columns take the general one.
 fn demosaic_row(pattern: BayerPattern, y: u32, rows: [&[u8]; 3], x0: usize, out: &mut [[u8; 3]]) {
     let [up, mid, down] = rows;
     let n = mid.len();
@@ -285,25 +286,43 @@ fn demosaic_row(pattern: BayerPattern, y: u32, rows: [&[u8]; 3], x0: usize, out:
         BayerPattern::Bggr => (1, 1),
     };
     let red_row = y as usize % 2 == red_y;
+    // The colour at a site from its 3×3 neighbourhood [up, mid, down] × [left, here, right].
+    let site = |x: usize, u: [u16; 3], m: [u16; 3], d: [u16; 3]| -> [u8; 3] {
+        let here = m[1];
+        let horizontal = (m[0] + m[2]).div_ceil(2);
+        let vertical = (u[1] + d[1]).div_ceil(2);
+        let cross = (u[1] + d[1] + m[0] + m[2] + 2) / 4;
+        let diagonal = (u[0] + u[2] + d[0] + d[2] + 2) / 4;
+        let [r, g, b] = match (red_row, x % 2 == red_x) {
+            (true, true) => [here, cross, diagonal],
+            (false, false) => [diagonal, cross, here],
+            // A green site on a red row has red left and right, blue above and below.
+            (true, false) => [horizontal, here, vertical],
+            (false, true) => [vertical, here, horizontal],
+        };
+        [r as u8, g as u8, b as u8]
+    };
     let last = n - 1;
-    for (i, px) in out.iter_mut().enumerate() {
-        let x = x0 + i;
+    let end = x0 + out.len();
+    let (lo, hi) = (x0.max(1).min(end), end.min(last).max(x0.max(1).min(end)));
+    // Edge columns: neighbours mirrored about the edge pixel.
+    let general = |x: usize| {
         let l = if x > 0 { x - 1 } else { 1.min(last) };
         let r = if x < last { x + 1 } else { x.saturating_sub(1) };
-        let v = |row: &[u8], k: usize| u16::from(row[k]);
-        let here = v(mid, x);
-        let horizontal = || (v(mid, l) + v(mid, r)).div_ceil(2);
-        let vertical = || (v(up, x) + v(down, x)).div_ceil(2);
-        let cross = || (v(up, x) + v(down, x) + v(mid, l) + v(mid, r) + 2) / 4;
-        let diagonal = || (v(up, l) + v(up, r) + v(down, l) + v(down, r) + 2) / 4;
-        let [rd, g, b] = match (red_row, x % 2 == red_x) {
-            (true, true) => [here, cross(), diagonal()],
-            (false, false) => [diagonal(), cross(), here],
-            // A green site on a red row has red left and right, blue above and below.
-            (true, false) => [horizontal(), here, vertical()],
-            (false, true) => [vertical(), here, horizontal()],
-        };
-        *px = [rd as u8, g as u8, b as u8];
+        let at = |row: &[u8]| [row[l], row[x], row[r]].map(u16::from);
+        site(x, at(up), at(mid), at(down))
+    };
+    for x in (x0..lo).chain(hi..end) {
+        out[x - x0] = general(x);
+    }
+    if lo < hi {
+        let span = lo - 1..hi + 1;
+        let neighbourhoods =
+            up[span.clone()].windows(3).zip(mid[span.clone()].windows(3)).zip(down[span].windows(3));
+        for (k, (px, ((u, m), d))) in out[lo - x0..hi - x0].iter_mut().zip(neighbourhoods).enumerate() {
+            let w = |s: &[u8]| [u16::from(s[0]), u16::from(s[1]), u16::from(s[2])];
+            *px = site(lo + k, w(u), w(m), w(d));
+        }
     }
 }
 
@@ -421,6 +440,72 @@ mod tests {
         );
         for (got, want) in [(r, fr), (g, fg), (b, fb)] {
             assert!((f64::from(got) - want.clamp(0.0, 255.0)).abs() <= 1.5, "{got} vs {want}");
+        }
+    }
+
+    /// The plain per-pixel bilinear demosaic, mirrored edges: the fast path's reference.
+    fn reference_demosaic(
+        pattern: BayerPattern,
+        mosaic: &[u8],
+        w: usize,
+        h: usize,
+        x: usize,
+        y: usize,
+    ) -> [u8; 3] {
+        let mirror = |i: isize, n: usize| -> usize {
+            if i < 0 {
+                (-i) as usize
+            } else if i as usize >= n {
+                2 * (n - 1) - i as usize
+            } else {
+                i as usize
+            }
+        };
+        let at = |dx: isize, dy: isize| {
+            u16::from(mosaic[mirror(y as isize + dy, h) * w + mirror(x as isize + dx, w)])
+        };
+        let mean = |pts: &[(isize, isize)]| {
+            let n = pts.len() as u16;
+            (pts.iter().map(|&(dx, dy)| at(dx, dy)).sum::<u16>() + n / 2) / n
+        };
+        let cross = mean(&[(0, -1), (0, 1), (-1, 0), (1, 0)]);
+        let diagonal = mean(&[(-1, -1), (1, -1), (-1, 1), (1, 1)]);
+        let (horizontal, vertical) = (mean(&[(-1, 0), (1, 0)]), mean(&[(0, -1), (0, 1)]));
+        let here = at(0, 0);
+        let [r, g, b] = match pattern.channel(x as u32, y as u32) {
+            Channel::Red => [here, cross, diagonal],
+            Channel::Blue => [diagonal, cross, here],
+            Channel::Green if pattern.channel(x as u32 + 1, y as u32) == Channel::Red => {
+                [horizontal, here, vertical]
+            }
+            Channel::Green => [vertical, here, horizontal],
+        };
+        [r as u8, g as u8, b as u8]
+    }
+
+    #[test]
+    fn the_fast_demosaic_matches_the_reference_everywhere() {
+        let (w, h) = (37usize, 9usize);
+        let mut state = 21;
+        let mosaic: heapless::Vec<u8, 333> = (0..w * h).map(|_| lcg(&mut state)).collect();
+        for pattern in [BayerPattern::Rggb, BayerPattern::Bggr, BayerPattern::Grbg, BayerPattern::Gbrg] {
+            let frame =
+                Frame::new(&mosaic, w as u32, h as u32, w, PixelFormat::Bayer8(pattern), (0, 0), (37, 9), 0)
+                    .unwrap();
+            for y in 0..h {
+                for (x0, n) in [(0, w), (0, 1), (5, 20), (36, 1), (1, 36)] {
+                    let mut out = [[0u8; 3]; 37];
+                    row_rgb(&frame, y as u32, x0 as u32, &mut out[..n]);
+                    for i in 0..n {
+                        assert_eq!(
+                            out[i],
+                            reference_demosaic(pattern, &mosaic, w, h, x0 + i, y),
+                            "{pattern:?} ({}, {y})",
+                            x0 + i
+                        );
+                    }
+                }
+            }
         }
     }
 
