@@ -248,7 +248,7 @@ fn push_runs(mask: &Mask, y: usize, runs: &mut Vec<Run, MAX_RUNS>) -> Result<(),
 
 /// The first position ≥ `from` whose bit differs from `set` (i.e. the end of a run of
 /// `set` bits), or the row's bit length.
-fn scan(row: &[u64], from: usize, set: bool) -> usize {
+pub(crate) fn scan(row: &[u64], from: usize, set: bool) -> usize {
     let bits = |j: usize| row.get(j).map_or(!0, |w| if set { !w } else { *w });
     let mut j = from / 64;
     let mut word = bits(j) & (!0u64 << (from % 64));
@@ -305,7 +305,7 @@ mod tests {
     }
 
     fn mask_of(grid: &[[bool; 130]; 40]) -> Mask {
-        let mut m = Mask::new();
+        let mut m: Mask = Mask::new();
         assert!(m.reset(130, 40));
         for (y, row) in grid.iter().enumerate() {
             for (x, &on) in row.iter().enumerate() {
@@ -389,7 +389,7 @@ mod tests {
     fn too_many_runs_is_an_error() {
         // A checkerboard of 130 × 40 has 65 runs per row: 2600 < 4096; 2 px stripes of a
         // 512 × 128 mask would have 128 per row: 16384 > 4096.
-        let mut m = Mask::new();
+        let mut m: Mask = Mask::new();
         assert!(m.reset(512, 128));
         for y in 0..128 {
             for w in m.row_mut(y) {

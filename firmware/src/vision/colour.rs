@@ -10,10 +10,10 @@
 //! position inside it. A hue window becomes, per sector, bounds lo_k ≤ f ≤ hi_k, tested as
 //! lo_k·d ≤ SCALE·num ≤ hi_k·d; the saturation band is tested the same way.
 
-use super::config::ColourClass;
-#[cfg(test)]
-use super::frame::Channel;
-use super::frame::{BayerPattern, Frame, PixelFormat};
+use super::config::{ColourClass, MAX_WINDOW_WIDTH};
+use super::frame::{BayerPattern, Channel, Frame, PixelFormat};
+use super::mask::{CELL_WORDS, Mask};
+use super::roi::Window;
 
 /// Fixed-point scale of a sector fraction.
 const SCALE: i32 = 4096;
@@ -86,6 +86,8 @@ pub(crate) struct ColourTest {
     /// both linear in d for a given max — tabulated so a pixel costs two compares;
     /// empty is (255, 0).
     chroma: [(u8, u8); 256],
+    /// SCALE · S_min.
+    saturation_min: i32,
 }
 
 impl ColourTest {
@@ -119,7 +121,7 @@ impl ColourTest {
                 *range = (lo as u8, hi as u8);
             }
         }
-        Self { sector_bounds, chroma }
+        Self { sector_bounds, chroma, saturation_min: s_min }
     }
 
     /// Whether the pixel's lightness and saturation are in the class (needs only
@@ -168,8 +170,14 @@ impl<'t> Classifier<'t> {
     /// Sets bit x of `ball` and `glove` (window rows of whole words) for each pixel of
     /// `pixels` in the class.
     #[inline]
-    fn classify(&self, pixels: impl Iterator<Item = [u8; 3]>, ball: &mut [u64], glove: &mut [u64]) {
-        for (x, [r, g, b]) in pixels.enumerate() {
+    fn classify(
+        &self,
+        pixels: impl Iterator<Item = [u8; 3]>,
+        x_start: usize,
+        ball: &mut [u64],
+        glove: &mut [u64],
+    ) {
+        for (x, [r, g, b]) in (x_start..).zip(pixels) {
             let (max, min) = (r.max(g).max(b), r.min(g).min(b));
             let d = u16::from(max - min);
             // max ≤ 255: always in the table.
@@ -190,32 +198,124 @@ impl<'t> Classifier<'t> {
 
     /// Classifies pixels x0..x0 + n of frame row `y` into the two mask rows, reading RGB
     /// and BGR rows in place and converting the other formats through `scratch` (n px).
+    /// For a Bayer frame, `cells` (from [`Self::bayer_cells`]) limits the demosaic to the
+    /// marked 2×2 cells of the window.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn classify_row(
         &self,
         frame: &Frame<'_>,
         y: u32,
         x0: u32,
         scratch: &mut [[u8; 3]],
+        cells: Option<&[u64]>,
         ball: &mut [u64],
         glove: &mut [u64],
     ) {
         let n = scratch.len();
         let start = 3 * x0 as usize;
         let bytes = frame.row(y).get(start..start + 3 * n).unwrap_or(&[]);
-        match frame.format() {
-            PixelFormat::Rgb8 => {
-                self.classify(bytes.chunks_exact(3).map(|c| [c[0], c[1], c[2]]), ball, glove)
+        match (frame.format(), cells) {
+            (PixelFormat::Rgb8, _) => {
+                self.classify(bytes.chunks_exact(3).map(|c| [c[0], c[1], c[2]]), 0, ball, glove)
             }
-            PixelFormat::Bgr8 => {
-                self.classify(bytes.chunks_exact(3).map(|c| [c[2], c[1], c[0]]), ball, glove)
+            (PixelFormat::Bgr8, _) => {
+                self.classify(bytes.chunks_exact(3).map(|c| [c[2], c[1], c[0]]), 0, ball, glove)
             }
-            PixelFormat::Yuyv | PixelFormat::Bayer8(_) => {
+            (PixelFormat::Bayer8(_), Some(cells)) => {
+                // Spans of marked cells, 2 px each.
+                let mut c = 0;
+                let cell_count = n.div_ceil(2);
+                while c < cell_count {
+                    let first = super::blobs::scan(cells, c, false);
+                    if first >= cell_count {
+                        break;
+                    }
+                    let end = super::blobs::scan(cells, first, true).min(cell_count);
+                    let (px0, px1) = (2 * first, (2 * end).min(n));
+                    let span = &mut scratch[px0..px1];
+                    row_rgb(frame, y, x0 + px0 as u32, span);
+                    self.classify(span.iter().copied(), px0, ball, glove);
+                    c = end;
+                }
+            }
+            (PixelFormat::Yuyv | PixelFormat::Bayer8(_), _) => {
                 row_rgb(frame, y, x0, scratch);
-                self.classify(scratch.iter().copied(), ball, glove)
+                self.classify(scratch.iter().copied(), 0, ball, glove)
             }
         }
     }
+
+    /// Marks in `cells` the 2×2 cells of the window `local` (frame coordinates) of a Bayer
+    /// frame that may hold a pixel of either class — those whose own
+    /// mean colour (its red, mean green and blue sites) has a saturation d/max of at least
+    /// `CELL_SATURATION_FACTOR` times the lower of the classes' S_min — grown by one cell,
+    /// since a demosaiced pixel draws on its neighbours. Background cells, most of a
+    /// scene, then cost a quarter of a pixel's test and no demosaic.
+    pub(crate) fn bayer_cells(
+        &self,
+        frame: &Frame<'_>,
+        local: &Window,
+        cells: &mut Mask<CELL_WORDS>,
+        scratch: &mut Mask<CELL_WORDS>,
+    ) -> bool {
+        let PixelFormat::Bayer8(sensor) = frame.format() else { return false };
+        let (x0, y0, width, height) = (local.x, local.y, local.width as usize, local.height as usize);
+        let (cw, ch) = (width.div_ceil(2), height.div_ceil(2));
+        if !cells.reset(cw, ch) {
+            return false;
+        }
+        let (ox, oy) = frame.offset();
+        let pattern = sensor.shifted(ox, oy);
+        let threshold = (self.tests[0].saturation_min.min(self.tests[1].saturation_min)
+            * CELL_SATURATION_FACTOR_PERCENT)
+            / 100;
+        // Every whole cell of a row has the same layout: the positions (dx, dy) ∈ {0, 1}²
+        // of its red and blue sites (the other two are green) follow from the parities.
+        let site_of = |c: Channel| {
+            let mut at = (0, 0);
+            for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                if pattern.channel(x0 + dx, y0 + dy) == c {
+                    at = (dx as usize, dy as usize);
+                }
+            }
+            at
+        };
+        let (red, blue) = (site_of(Channel::Red), site_of(Channel::Blue));
+        let (green_a, green_b) = ((red.0, blue.1), (blue.0, red.1));
+        let whole_cols = width / 2;
+        for j in 0..ch {
+            let mut bits = [0u64; MAX_CELL_WORDS];
+            let y = y0 as usize + 2 * j;
+            if 2 * j + 1 < height {
+                let rows = [frame.row(y as u32), frame.row(y as u32 + 1)];
+                let at = |(dx, dy): (usize, usize), x: usize| {
+                    i32::from(rows[dy].get(x + dx).copied().unwrap_or(0))
+                };
+                for i in 0..whole_cols {
+                    let x = x0 as usize + 2 * i;
+                    let (r, b) = (at(red, x), at(blue, x));
+                    let g = (at(green_a, x) + at(green_b, x) + 1) / 2;
+                    let (max, min) = (r.max(g).max(b), r.min(g).min(b));
+                    let keep = max > min && SCALE * (max - min) >= threshold * max;
+                    bits[i / 64] |= u64::from(keep) << (i % 64);
+                }
+            }
+            // A cell clipped by the window's last row or column lacks a colour: keep it.
+            for i in (if 2 * j + 1 < height { whole_cols } else { 0 })..cw {
+                bits[i / 64] |= 1 << (i % 64);
+            }
+            cells.row_mut(j).copy_from_slice(&bits[..cw.div_ceil(64)]);
+        }
+        cells.dilate(scratch);
+        true
+    }
 }
+
+/// The relaxed saturation of the Bayer cell pre-test, percent of the classes' S_min.
+const CELL_SATURATION_FACTOR_PERCENT: i32 = 60;
+
+/// Words of a row of cells.
+const MAX_CELL_WORDS: usize = (MAX_WINDOW_WIDTH / 2).div_ceil(64);
 
 /// Writes the RGB of frame pixels x0..x0+n of row `y` (frame coordinates) into `out`.
 /// Bayer mosaics are demosaiced bilinearly, replicating the frame's edge pixels.
@@ -418,11 +518,82 @@ mod tests {
                 *p = [lcg(&mut state), lcg(&mut state), lcg(&mut state)];
             }
             let (mut bm, mut gm) = ([0u64; 3], [0u64; 3]);
-            classifier.classify(pixels.iter().copied(), &mut bm, &mut gm);
+            classifier.classify(pixels.iter().copied(), 0, &mut bm, &mut gm);
             for (x, &[r, g, b]) in pixels.iter().enumerate() {
                 let p = HlsPixel::new(r, g, b);
                 assert_eq!(bm[x / 64] >> (x % 64) & 1 == 1, tb.contains(&p), "ball ({r},{g},{b})");
                 assert_eq!(gm[x / 64] >> (x % 64) & 1 == 1, tg.contains(&p), "glove ({r},{g},{b})");
+            }
+        }
+    }
+
+    #[test]
+    fn the_bayer_cell_pre_test_drops_no_pixel_of_either_class() {
+        // A noisy grey scene with saturated discs of the ball's and the glove's colours
+        // and of other hues, through each mosaic, at even and odd window offsets.
+        let (w, h) = (96usize, 64usize);
+        let mut state = 9;
+        let colour = |x: usize, y: usize, state: &mut u64| -> [u8; 3] {
+            let discs = [
+                (20.0, 20.0, 9.0, [235u8, 110, 20]),
+                (60.0, 30.0, 12.0, [40, 70, 190]),
+                (80.0, 50.0, 6.0, [200, 30, 30]),
+            ];
+            let noise = |s: &mut u64| i16::from(lcg(s) >> 6) - 2;
+            let base = discs
+                .iter()
+                .find(|(cx, cy, r, _)| (x as f64 - cx).powi(2) + (y as f64 - cy).powi(2) <= r * r)
+                .map_or([128, 124, 118], |d| d.3);
+            base.map(|c| (i16::from(c) + noise(state)).clamp(0, 255) as u8)
+        };
+        for pattern in [BayerPattern::Rggb, BayerPattern::Bggr, BayerPattern::Grbg, BayerPattern::Gbrg] {
+            let mosaic: heapless::Vec<u8, 6144> = (0..w * h)
+                .map(|i| {
+                    let (x, y) = (i % w, i / w);
+                    let [r, g, b] = colour(x, y, &mut state);
+                    match pattern.channel(x as u32, y as u32) {
+                        Channel::Red => r,
+                        Channel::Green => g,
+                        Channel::Blue => b,
+                    }
+                })
+                .collect();
+            let frame =
+                Frame::new(&mosaic, w as u32, h as u32, w, PixelFormat::Bayer8(pattern), (0, 0), (96, 64), 0)
+                    .unwrap();
+            let (tb, tg) = (
+                ColourTest::new(&ColourClass::ORANGE_BALL, 22.0, 0.0),
+                ColourTest::new(&ColourClass::BLUE_GLOVE, 220.0, 0.0),
+            );
+            let classifier = Classifier::new(&tb, &tg);
+            for (x0, y0, ww, hh) in [(0u32, 0u32, 96usize, 64usize), (1, 3, 75, 51)] {
+                let (mut cells, mut scratch) = (Mask::<CELL_WORDS>::new(), Mask::<CELL_WORDS>::new());
+                let local = Window { x: x0, y: y0, width: ww as u32, height: hh as u32 };
+                assert!(classifier.bayer_cells(&frame, &local, &mut cells, &mut scratch));
+                let (mut kept, mut total) = (0, 0);
+                for y in 0..hh {
+                    let mut row = [[0u8; 3]; 96];
+                    let run = |cells: Option<&[u64]>, row: &mut [[u8; 3]]| {
+                        let (mut b, mut g) = ([0u64; 2], [0u64; 2]);
+                        classifier.classify_row(
+                            &frame,
+                            y0 + y as u32,
+                            x0,
+                            &mut row[..ww],
+                            cells,
+                            &mut b,
+                            &mut g,
+                        );
+                        (b, g)
+                    };
+                    let full = run(None, &mut row);
+                    let pre = run(Some(cells.row(y / 2)), &mut row);
+                    assert_eq!(full, pre, "{pattern:?} window at ({x0}, {y0}), row {y}");
+                    kept += cells.row(y / 2).iter().map(|w| w.count_ones()).sum::<u32>();
+                    total += ww.div_ceil(2) as u32;
+                }
+                // And it does skip the background.
+                assert!(kept * 2 < total, "{pattern:?}: {kept} of {total} cells demosaiced");
             }
         }
     }

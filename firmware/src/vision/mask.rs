@@ -3,28 +3,31 @@
 
 use super::config::{MAX_WINDOW_PIXELS, MAX_WINDOW_WIDTH};
 
-/// Words per mask: every row rounded up to whole words.
-const WORDS: usize = MAX_WINDOW_PIXELS / 64 + 256;
+/// Words of a window's mask: every row rounded up to whole words.
+pub(crate) const WORDS: usize = MAX_WINDOW_PIXELS / 64 + 256;
 
-/// A `width × height` bit mask, rows of whole `u64` words, bit i of a row's word j is
-/// pixel 64 j + i.
+/// Words of a mask of the window's 2×2 cells.
+pub(crate) const CELL_WORDS: usize = WORDS / 4 + 64;
+
+/// A `width × height` bit mask of at most `N` words, rows of whole `u64` words, bit i of
+/// a row's word j is pixel 64 j + i.
 #[derive(Clone, Debug)]
-pub(crate) struct Mask {
-    words: [u64; WORDS],
+pub(crate) struct Mask<const N: usize = WORDS> {
+    words: [u64; N],
     width: usize,
     height: usize,
     stride: usize,
 }
 
-impl Mask {
+impl<const N: usize> Mask<N> {
     pub(crate) const fn new() -> Self {
-        Self { words: [0; WORDS], width: 0, height: 0, stride: 0 }
+        Self { words: [0; N], width: 0, height: 0, stride: 0 }
     }
 
     /// Clears the mask to `width × height`; false if that exceeds the capacity.
     pub(crate) fn reset(&mut self, width: usize, height: usize) -> bool {
         let stride = width.div_ceil(64);
-        if width > MAX_WINDOW_WIDTH || stride * height > WORDS {
+        if width > MAX_WINDOW_WIDTH || stride * height > N {
             return false;
         }
         (self.width, self.height, self.stride) = (width, height, stride);
@@ -51,7 +54,7 @@ impl Mask {
 
     /// Morphological opening with a 3×3 square (erosion, then dilation), using `scratch`.
     /// Pixels outside the window count as background.
-    pub(crate) fn open(&mut self, scratch: &mut Mask) {
+    pub(crate) fn open(&mut self, scratch: &mut Mask<N>) {
         // An empty mask (the glove's, mostly) stays empty.
         if self.words[..self.stride * self.height].iter().all(|&w| w == 0) {
             return;
@@ -63,9 +66,18 @@ impl Mask {
     }
 }
 
+impl<const N: usize> Mask<N> {
+    /// Morphological dilation with a 3×3 square, using `scratch`.
+    pub(crate) fn dilate(&mut self, scratch: &mut Mask<N>) {
+        scratch.reset(self.width, self.height);
+        spread(self, scratch, |a, b| a | b, false);
+        core::mem::swap(&mut self.words, &mut scratch.words);
+    }
+}
+
 /// `dst` = the 3×3 neighbourhood of `src` combined by `op`: AND for erosion (`erode`),
 /// OR for dilation; outside the window is 0.
-fn spread(src: &Mask, dst: &mut Mask, op: impl Fn(u64, u64) -> u64, erode: bool) {
+fn spread<const N: usize>(src: &Mask<N>, dst: &mut Mask<N>, op: impl Fn(u64, u64) -> u64, erode: bool) {
     let (h, stride) = (src.height, src.stride);
     let tail = if src.width.is_multiple_of(64) { !0 } else { (1u64 << (src.width % 64)) - 1 };
     for y in 0..h {
@@ -123,7 +135,7 @@ mod tests {
     fn opening_matches_the_reference_across_word_boundaries() {
         let mut state = 3u64;
         let mut grid = [[false; 140]; 20];
-        let (mut m, mut scratch) = (Mask::new(), Mask::new());
+        let (mut m, mut scratch): (Mask, Mask) = (Mask::new(), Mask::new());
         assert!(m.reset(140, 20));
         for (y, row) in grid.iter_mut().enumerate() {
             for (x, cell) in row.iter_mut().enumerate() {
@@ -146,7 +158,7 @@ mod tests {
 
     #[test]
     fn capacity_is_enforced() {
-        let mut m = Mask::new();
+        let mut m: Mask = Mask::new();
         assert!(m.reset(MAX_WINDOW_WIDTH, MAX_WINDOW_PIXELS / MAX_WINDOW_WIDTH));
         assert!(m.reset(256, 256));
         assert!(!m.reset(MAX_WINDOW_WIDTH + 1, 1));
