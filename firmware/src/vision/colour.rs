@@ -214,93 +214,109 @@ impl<'t> Classifier<'t> {
         let n = scratch.len();
         let start = 3 * x0 as usize;
         let bytes = frame.row(y).get(start..start + 3 * n).unwrap_or(&[]);
-        match (frame.format(), cells) {
-            (PixelFormat::Rgb8, _) => {
-                self.classify(bytes.chunks_exact(3).map(|c| [c[0], c[1], c[2]]), 0, ball, glove)
+        let mut classify_span = |px0: usize, px1: usize| match frame.format() {
+            PixelFormat::Rgb8 => {
+                let span = bytes.get(3 * px0..3 * px1).unwrap_or(&[]);
+                self.classify(span.chunks_exact(3).map(|c| [c[0], c[1], c[2]]), px0, ball, glove)
             }
-            (PixelFormat::Bgr8, _) => {
-                self.classify(bytes.chunks_exact(3).map(|c| [c[2], c[1], c[0]]), 0, ball, glove)
+            PixelFormat::Bgr8 => {
+                let span = bytes.get(3 * px0..3 * px1).unwrap_or(&[]);
+                self.classify(span.chunks_exact(3).map(|c| [c[2], c[1], c[0]]), px0, ball, glove)
             }
-            (PixelFormat::Bayer8(_), Some(cells)) => {
-                // Spans of marked cells, 2 px each.
-                let mut c = 0;
-                let cell_count = n.div_ceil(2);
-                while c < cell_count {
-                    let first = super::blobs::scan(cells, c, false);
-                    if first >= cell_count {
-                        break;
-                    }
-                    let end = super::blobs::scan(cells, first, true).min(cell_count);
-                    let (px0, px1) = (2 * first, (2 * end).min(n));
-                    let span = &mut scratch[px0..px1];
-                    row_rgb(frame, y, x0 + px0 as u32, span);
-                    self.classify(span.iter().copied(), px0, ball, glove);
-                    c = end;
-                }
+            PixelFormat::Yuyv | PixelFormat::Bayer8(_) => {
+                let span = &mut scratch[px0..px1];
+                row_rgb(frame, y, x0 + px0 as u32, span);
+                self.classify(span.iter().copied(), px0, ball, glove)
             }
-            (PixelFormat::Yuyv | PixelFormat::Bayer8(_), _) => {
-                row_rgb(frame, y, x0, scratch);
-                self.classify(scratch.iter().copied(), 0, ball, glove)
+        };
+        let Some(cells) = cells else { return classify_span(0, n) };
+        // Spans of marked cells, 2 px each.
+        let (mut c, cell_count) = (0, n.div_ceil(2));
+        while c < cell_count {
+            let first = super::blobs::scan(cells, c, false);
+            if first >= cell_count {
+                break;
             }
+            let end = super::blobs::scan(cells, first, true).min(cell_count);
+            classify_span(2 * first, (2 * end).min(n));
+            c = end;
         }
     }
 
-    /// Marks in `cells` the 2×2 cells of the window `local` (frame coordinates) of a Bayer
-    /// frame that may hold a pixel of either class — those whose own
-    /// mean colour (its red, mean green and blue sites) has a saturation d/max of at least
-    /// `CELL_SATURATION_FACTOR` times the lower of the classes' S_min — grown by one cell,
-    /// since a demosaiced pixel draws on its neighbours. Background cells, most of a
-    /// scene, then cost a quarter of a pixel's test and no demosaic.
-    pub(crate) fn bayer_cells(
+    /// Marks in `cells` the 2×2 cells of the window `local` (frame coordinates) that may
+    /// hold a pixel of either class — those whose mean colour (of an RGB cell's four
+    /// pixels, or a Bayer cell's red, mean green and blue sites) has a saturation d/max of
+    /// at least `CELL_SATURATION_FACTOR_PERCENT` % of the lower of the classes' S_min —
+    /// grown by one cell, since an edge pixel (or a demosaiced one) draws on its
+    /// neighbours. Background cells, most of a scene, then cost a quarter of a pixel's
+    /// test (and no demosaic). False for YUYV, which is classified in full.
+    pub(crate) fn candidate_cells(
         &self,
         frame: &Frame<'_>,
         local: &Window,
         cells: &mut Mask<CELL_WORDS>,
         scratch: &mut Mask<CELL_WORDS>,
     ) -> bool {
-        let PixelFormat::Bayer8(sensor) = frame.format() else { return false };
         let (x0, y0, width, height) = (local.x, local.y, local.width as usize, local.height as usize);
         let (cw, ch) = (width.div_ceil(2), height.div_ceil(2));
-        if !cells.reset(cw, ch) {
+        if frame.format() == PixelFormat::Yuyv || !cells.reset(cw, ch) {
             return false;
         }
+        // Each cell's mean (R, G, B) from the two rows it spans, at its left column x.
         let (ox, oy) = frame.offset();
-        let pattern = sensor.shifted(ox, oy);
+        let layout = match frame.format() {
+            PixelFormat::Bayer8(sensor) => {
+                // Every whole cell of a row has the same layout: the positions (dx, dy) of
+                // its red and blue sites follow from the parities; the other two are green.
+                let pattern = sensor.shifted(ox, oy);
+                let site_of = |c: Channel| {
+                    let mut at = (0, 0);
+                    for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                        if pattern.channel(x0 + dx, y0 + dy) == c {
+                            at = (dx as usize, dy as usize);
+                        }
+                    }
+                    at
+                };
+                CellLayout::Bayer { red: site_of(Channel::Red), blue: site_of(Channel::Blue) }
+            }
+            PixelFormat::Bgr8 => CellLayout::Interleaved { red: 2, blue: 0 },
+            _ => CellLayout::Interleaved { red: 0, blue: 2 },
+        };
         let threshold = (self.tests[0].saturation_min.min(self.tests[1].saturation_min)
             * CELL_SATURATION_FACTOR_PERCENT)
             / 100;
-        // Every whole cell of a row has the same layout: the positions (dx, dy) ∈ {0, 1}²
-        // of its red and blue sites (the other two are green) follow from the parities.
-        let site_of = |c: Channel| {
-            let mut at = (0, 0);
-            for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
-                if pattern.channel(x0 + dx, y0 + dy) == c {
-                    at = (dx as usize, dy as usize);
-                }
-            }
-            at
-        };
-        let (red, blue) = (site_of(Channel::Red), site_of(Channel::Blue));
-        let (green_a, green_b) = ((red.0, blue.1), (blue.0, red.1));
         let whole_cols = width / 2;
         for j in 0..ch {
             let mut bits = [0u64; MAX_CELL_WORDS];
-            let y = y0 as usize + 2 * j;
+            let y = y0 + 2 * j as u32;
             if 2 * j + 1 < height {
-                let rows = [frame.row(y as u32), frame.row(y as u32 + 1)];
-                let at = |(dx, dy): (usize, usize), x: usize| {
-                    i32::from(rows[dy].get(x + dx).copied().unwrap_or(0))
-                };
+                let rows = [frame.row(y), frame.row(y + 1)];
+                let at = |dy: usize, k: usize| i32::from(rows[dy].get(k).copied().unwrap_or(0));
                 for i in 0..whole_cols {
                     let x = x0 as usize + 2 * i;
-                    let (r, b) = (at(red, x), at(blue, x));
-                    let g = (at(green_a, x) + at(green_b, x) + 1) / 2;
+                    let [r, g, b] = match layout {
+                        CellLayout::Bayer { red, blue } => {
+                            let green = at(red.1, x + blue.0) + at(blue.1, x + red.0);
+                            [2 * at(red.1, x + red.0), green, 2 * at(blue.1, x + blue.0)]
+                        }
+                        CellLayout::Interleaved { red, blue } => {
+                            let sum = |c: usize| {
+                                at(0, 3 * x + c)
+                                    + at(0, 3 * x + 3 + c)
+                                    + at(1, 3 * x + c)
+                                    + at(1, 3 * x + 3 + c)
+                            };
+                            [sum(red), sum(1), sum(blue)]
+                        }
+                    };
+                    // Saturation is scale-free: sums serve as well as means.
                     let (max, min) = (r.max(g).max(b), r.min(g).min(b));
                     let keep = max > min && SCALE * (max - min) >= threshold * max;
                     bits[i / 64] |= u64::from(keep) << (i % 64);
                 }
             }
-            // A cell clipped by the window's last row or column lacks a colour: keep it.
+            // A cell clipped by the window's last row or column is incomplete: keep it.
             for i in (if 2 * j + 1 < height { whole_cols } else { 0 })..cw {
                 bits[i / 64] |= 1 << (i % 64);
             }
@@ -311,7 +327,16 @@ impl<'t> Classifier<'t> {
     }
 }
 
-/// The relaxed saturation of the Bayer cell pre-test, percent of the classes' S_min.
+/// Where a 2×2 cell's colours are.
+#[derive(Clone, Copy)]
+enum CellLayout {
+    /// Mosaic: (dx, dy) of the red and the blue site in the cell.
+    Bayer { red: (usize, usize), blue: (usize, usize) },
+    /// 3 bytes per pixel: the byte of red and of blue.
+    Interleaved { red: usize, blue: usize },
+}
+
+/// The relaxed saturation of the cell pre-test, percent of the classes' S_min.
 const CELL_SATURATION_FACTOR_PERCENT: i32 = 60;
 
 /// Words of a row of cells.
@@ -528,52 +553,69 @@ mod tests {
     }
 
     #[test]
-    fn the_bayer_cell_pre_test_drops_no_pixel_of_either_class() {
+    fn the_cell_pre_test_drops_no_pixel_of_either_class() {
         // A noisy grey scene with saturated discs of the ball's and the glove's colours
-        // and of other hues, through each mosaic, at even and odd window offsets.
+        // and of another hue, in each pre-tested format, at even and odd window offsets.
         let (w, h) = (96usize, 64usize);
         let mut state = 9;
-        let colour = |x: usize, y: usize, state: &mut u64| -> [u8; 3] {
-            let discs = [
-                (20.0, 20.0, 9.0, [235u8, 110, 20]),
-                (60.0, 30.0, 12.0, [40, 70, 190]),
-                (80.0, 50.0, 6.0, [200, 30, 30]),
-            ];
-            let noise = |s: &mut u64| i16::from(lcg(s) >> 6) - 2;
-            let base = discs
+        let discs = [
+            (20.0, 20.0, 9.0, [235u8, 110, 20]),
+            (60.0, 30.0, 12.0, [40, 70, 190]),
+            (80.0, 50.0, 6.0, [200, 30, 30]),
+        ];
+        let scene: heapless::Vec<[u8; 3], 6144> = (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) as f64, (i / w) as f64);
+                let base = discs
+                    .iter()
+                    .find(|(cx, cy, r, _)| (x - cx).powi(2) + (y - cy).powi(2) <= r * r)
+                    .map_or([128, 124, 118], |d| d.3);
+                base.map(|c| (i16::from(c) + i16::from(lcg(&mut state) >> 6) - 2).clamp(0, 255) as u8)
+            })
+            .collect();
+        let formats = [
+            PixelFormat::Rgb8,
+            PixelFormat::Bgr8,
+            PixelFormat::Bayer8(BayerPattern::Rggb),
+            PixelFormat::Bayer8(BayerPattern::Bggr),
+            PixelFormat::Bayer8(BayerPattern::Grbg),
+            PixelFormat::Bayer8(BayerPattern::Gbrg),
+        ];
+        let (tb, tg) = (
+            ColourTest::new(&ColourClass::ORANGE_BALL, 22.0, 0.0),
+            ColourTest::new(&ColourClass::BLUE_GLOVE, 220.0, 0.0),
+        );
+        let classifier = Classifier::new(&tb, &tg);
+        for format in formats {
+            let data: heapless::Vec<u8, 18432> = scene
                 .iter()
-                .find(|(cx, cy, r, _)| (x as f64 - cx).powi(2) + (y as f64 - cy).powi(2) <= r * r)
-                .map_or([128, 124, 118], |d| d.3);
-            base.map(|c| (i16::from(c) + noise(state)).clamp(0, 255) as u8)
-        };
-        for pattern in [BayerPattern::Rggb, BayerPattern::Bggr, BayerPattern::Grbg, BayerPattern::Gbrg] {
-            let mosaic: heapless::Vec<u8, 6144> = (0..w * h)
-                .map(|i| {
-                    let (x, y) = (i % w, i / w);
-                    let [r, g, b] = colour(x, y, &mut state);
-                    match pattern.channel(x as u32, y as u32) {
-                        Channel::Red => r,
-                        Channel::Green => g,
-                        Channel::Blue => b,
-                    }
+                .enumerate()
+                .flat_map(|(i, &[r, g, b])| {
+                    let (x, y) = ((i % w) as u32, (i / w) as u32);
+                    let bytes: heapless::Vec<u8, 3> = match format {
+                        PixelFormat::Rgb8 => [r, g, b].into_iter().collect(),
+                        PixelFormat::Bgr8 => [b, g, r].into_iter().collect(),
+                        PixelFormat::Bayer8(p) => core::iter::once(match p.channel(x, y) {
+                            Channel::Red => r,
+                            Channel::Green => g,
+                            Channel::Blue => b,
+                        })
+                        .collect(),
+                        PixelFormat::Yuyv => unreachable!(),
+                    };
+                    bytes
                 })
                 .collect();
-            let frame =
-                Frame::new(&mosaic, w as u32, h as u32, w, PixelFormat::Bayer8(pattern), (0, 0), (96, 64), 0)
-                    .unwrap();
-            let (tb, tg) = (
-                ColourTest::new(&ColourClass::ORANGE_BALL, 22.0, 0.0),
-                ColourTest::new(&ColourClass::BLUE_GLOVE, 220.0, 0.0),
-            );
-            let classifier = Classifier::new(&tb, &tg);
+            let stride = format.row_bytes(w as u32);
+            let frame = Frame::new(&data, w as u32, h as u32, stride, format, (0, 0), (96, 64), 0).unwrap();
             for (x0, y0, ww, hh) in [(0u32, 0u32, 96usize, 64usize), (1, 3, 75, 51)] {
                 let (mut cells, mut scratch) = (Mask::<CELL_WORDS>::new(), Mask::<CELL_WORDS>::new());
                 let local = Window { x: x0, y: y0, width: ww as u32, height: hh as u32 };
-                assert!(classifier.bayer_cells(&frame, &local, &mut cells, &mut scratch));
+                assert!(classifier.candidate_cells(&frame, &local, &mut cells, &mut scratch));
                 let (mut kept, mut total) = (0, 0);
                 for y in 0..hh {
                     let mut row = [[0u8; 3]; 96];
-                    let run = |cells: Option<&[u64]>, row: &mut [[u8; 3]]| {
+                    let mut run = |cells: Option<&[u64]>| {
                         let (mut b, mut g) = ([0u64; 2], [0u64; 2]);
                         classifier.classify_row(
                             &frame,
@@ -586,14 +628,14 @@ mod tests {
                         );
                         (b, g)
                     };
-                    let full = run(None, &mut row);
-                    let pre = run(Some(cells.row(y / 2)), &mut row);
-                    assert_eq!(full, pre, "{pattern:?} window at ({x0}, {y0}), row {y}");
+                    let full = run(None);
+                    let pre = run(Some(cells.row(y / 2)));
+                    assert_eq!(full, pre, "{format:?} window at ({x0}, {y0}), row {y}");
                     kept += cells.row(y / 2).iter().map(|w| w.count_ones()).sum::<u32>();
                     total += ww.div_ceil(2) as u32;
                 }
                 // And it does skip the background.
-                assert!(kept * 2 < total, "{pattern:?}: {kept} of {total} cells demosaiced");
+                assert!(kept * 2 < total, "{format:?}: {kept} of {total} cells classified");
             }
         }
     }

@@ -192,7 +192,7 @@ pub struct Detector {
     tracker: Tracker,
     release: ReleaseDetector,
     masks: [Mask; 3],
-    /// Bayer pre-test: candidate 2×2 cells, and its dilation scratch.
+    /// Pre-test: candidate 2×2 cells, and its dilation scratch.
     cells: [Mask<{ mask::CELL_WORDS }>; 2],
     labeller: Labeller,
     row: [[u8; 3]; MAX_WINDOW_WIDTH],
@@ -332,7 +332,7 @@ impl Detector {
         let words = width.div_ceil(64);
         let [cells, cell_scratch] = &mut self.cells;
         let local = Window { x: w.x - ox, y: w.y - oy, width: w.width, height: w.height };
-        let bayer = classifier.bayer_cells(frame, &local, cells, cell_scratch);
+        let pre_tested = classifier.candidate_cells(frame, &local, cells, cell_scratch);
         for y in 0..height {
             let (mut ball_row, mut glove_row) =
                 ([0u64; MAX_WINDOW_WIDTH / 64], [0u64; MAX_WINDOW_WIDTH / 64]);
@@ -342,7 +342,7 @@ impl Detector {
                 w.y - oy + y as u32,
                 w.x - ox,
                 scratch_row,
-                bayer.then(|| cells.row(y / 2)),
+                pre_tested.then(|| cells.row(y / 2)),
                 &mut ball_row,
                 &mut glove_row,
             );
