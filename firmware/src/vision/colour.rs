@@ -291,29 +291,34 @@ impl<'t> Classifier<'t> {
             let mut bits = [0u64; MAX_CELL_WORDS];
             let y = y0 + 2 * j as u32;
             if 2 * j + 1 < height {
-                let rows = [frame.row(y), frame.row(y + 1)];
-                let at = |dy: usize, k: usize| i32::from(rows[dy].get(k).copied().unwrap_or(0));
-                for i in 0..whole_cols {
-                    let x = x0 as usize + 2 * i;
-                    let [r, g, b] = match layout {
-                        CellLayout::Bayer { red, blue } => {
-                            let green = at(red.1, x + blue.0) + at(blue.1, x + red.0);
-                            [2 * at(red.1, x + red.0), green, 2 * at(blue.1, x + blue.0)]
-                        }
-                        CellLayout::Interleaved { red, blue } => {
-                            let sum = |c: usize| {
-                                at(0, 3 * x + c)
-                                    + at(0, 3 * x + 3 + c)
-                                    + at(1, 3 * x + c)
-                                    + at(1, 3 * x + 3 + c)
-                            };
-                            [sum(red), sum(1), sum(blue)]
-                        }
-                    };
+                let (first, last) = (x0 as usize, x0 as usize + 2 * whole_cols);
+                let bytes = |row, per_px: usize| span(row, per_px * first, per_px * last);
+                let keep = |[r, g, b]: [i32; 3]| {
                     // Saturation is scale-free: sums serve as well as means.
                     let (max, min) = (r.max(g).max(b), r.min(g).min(b));
-                    let keep = max > min && SCALE * (max - min) >= threshold * max;
-                    bits[i / 64] |= u64::from(keep) << (i % 64);
+                    max > min && SCALE * (max - min) >= threshold * max
+                };
+                let (top, bottom) = (frame.row(y), frame.row(y + 1));
+                match layout {
+                    CellLayout::Bayer { red, blue } => {
+                        let pair = |dy: usize| if dy == 0 { bytes(top, 1) } else { bytes(bottom, 1) };
+                        let (red_row, blue_row) = (pair(red.1).chunks_exact(2), pair(blue.1).chunks_exact(2));
+                        for (i, (r2, b2)) in red_row.zip(blue_row).enumerate() {
+                            // Green sites share the red's row at the blue's column and back.
+                            let (r, b) = (i32::from(r2[red.0]), i32::from(b2[blue.0]));
+                            let g = i32::from(r2[blue.0]) + i32::from(b2[red.0]);
+                            bits[i / 64] |= u64::from(keep([2 * r, g, 2 * b])) << (i % 64);
+                        }
+                    }
+                    CellLayout::Interleaved { red, blue } => {
+                        let cells_of = |row| bytes(row, 3).chunks_exact(6);
+                        for (i, (p, q)) in cells_of(top).zip(cells_of(bottom)).enumerate() {
+                            let sum = |c: usize| {
+                                i32::from(p[c]) + i32::from(p[3 + c]) + i32::from(q[c]) + i32::from(q[3 + c])
+                            };
+                            bits[i / 64] |= u64::from(keep([sum(red), sum(1), sum(blue)])) << (i % 64);
+                        }
+                    }
                 }
             }
             // A cell clipped by the window's last row or column is incomplete: keep it.
@@ -325,6 +330,11 @@ impl<'t> Classifier<'t> {
         cells.dilate(scratch);
         true
     }
+}
+
+/// Bytes a..b of `row`, or none if out of range (never, for a checked frame).
+fn span(row: &[u8], a: usize, b: usize) -> &[u8] {
+    row.get(a..b).unwrap_or(&[])
 }
 
 /// Where a 2×2 cell's colours are.
