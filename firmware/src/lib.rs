@@ -18,4 +18,5 @@ pub mod camera;
 pub mod config;
 pub mod estimate;
 pub mod linalg;
+pub mod robot;
 pub mod vision;

@@ -17,51 +17,62 @@ pub enum LinalgError {
     },
 }
 
-/// Singular values of an `R × C` matrix (`R ≥ C`), largest first, by one-sided
-/// (Hestenes) Jacobi: plane rotations orthogonalize the columns pairwise; the column
-/// norms are then the singular values, each to high *relative* accuracy, which is what a
-/// condition-number test needs. At most `max_sweeps` sweeps of C(C−1)/2 rotations.
-pub fn singular_values<const R: usize, const C: usize>(
+/// One-sided (Hestenes) Jacobi on the columns of an `R × C` matrix (`R ≥ C`): plane
+/// rotations applied on the right orthogonalize the columns pairwise, A V = B with B's
+/// columns orthogonal; their norms are the singular values, each to high *relative*
+/// accuracy. At most `max_sweeps` sweeps of C(C−1)/2 rotations.
+fn jacobi<const R: usize, const C: usize>(
     a: &SMatrix<f64, R, C>,
     max_sweeps: u32,
-) -> Result<SVector<f64, C>, LinalgError> {
+) -> Result<(SMatrix<f64, R, C>, SMatrix<f64, C, C>), LinalgError> {
     if a.iter().any(|x| !x.is_finite()) {
         return Err(LinalgError::NonFinite);
     }
-    let mut a = *a;
-    let mut converged = false;
+    let (mut b, mut v) = (*a, SMatrix::<f64, C, C>::identity());
     for _ in 0..max_sweeps {
         let mut rotated = false;
         for i in 0..C {
             for j in (i + 1)..C {
-                let alpha = a.column(i).norm_squared();
-                let beta = a.column(j).norm_squared();
-                let gamma = a.column(i).dot(&a.column(j));
+                let alpha = b.column(i).norm_squared();
+                let beta = b.column(j).norm_squared();
+                let gamma = b.column(i).dot(&b.column(j));
                 if gamma == 0.0 || libm::fabs(gamma) <= f64::EPSILON * libm::sqrt(alpha * beta) {
                     continue;
                 }
                 rotated = true;
-                // Rotation that zeroes the (i, j) entry of AᵀA (Golub & Van Loan §8.6.3).
+                // Rotation that zeroes the (i, j) entry of BᵀB (Golub & Van Loan §8.6.3).
                 let zeta = (beta - alpha) / (2.0 * gamma);
                 let t = libm::copysign(1.0, zeta) / (libm::fabs(zeta) + libm::sqrt(1.0 + zeta * zeta));
                 let c = 1.0 / libm::sqrt(1.0 + t * t);
                 let s = c * t;
-                for k in 0..R {
-                    let (x, y) = (a[(k, i)], a[(k, j)]);
-                    a[(k, i)] = c * x - s * y;
-                    a[(k, j)] = s * x + c * y;
-                }
+                rotate(&mut b, i, j, c, s);
+                rotate(&mut v, i, j, c, s);
             }
         }
         if !rotated {
-            converged = true;
-            break;
+            return Ok((b, v));
         }
     }
-    if !converged {
-        return Err(LinalgError::NoConvergence { sweeps: max_sweeps });
+    Err(LinalgError::NoConvergence { sweeps: max_sweeps })
+}
+
+/// Columns (i, j) ← (c xᵢ − s xⱼ, s xᵢ + c xⱼ).
+fn rotate<const R: usize, const C: usize>(m: &mut SMatrix<f64, R, C>, i: usize, j: usize, c: f64, s: f64) {
+    for k in 0..R {
+        let (x, y) = (m[(k, i)], m[(k, j)]);
+        m[(k, i)] = c * x - s * y;
+        m[(k, j)] = s * x + c * y;
     }
-    let mut sv = SVector::<f64, C>::from_fn(|j, _| a.column(j).norm());
+}
+
+/// Singular values of an `R × C` matrix (`R ≥ C`), largest first (one-sided Jacobi, at
+/// most `max_sweeps` sweeps).
+pub fn singular_values<const R: usize, const C: usize>(
+    a: &SMatrix<f64, R, C>,
+    max_sweeps: u32,
+) -> Result<SVector<f64, C>, LinalgError> {
+    let (b, _) = jacobi(a, max_sweeps)?;
+    let mut sv = SVector::<f64, C>::from_fn(|j, _| b.column(j).norm());
     // Insertion sort, descending: C is a small constant.
     for i in 1..C {
         let mut k = i;
@@ -71,6 +82,40 @@ pub fn singular_values<const R: usize, const C: usize>(
         }
     }
     Ok(sv)
+}
+
+/// The damped pseudo-inverse of a wide `R × C` matrix A (`R ≤ C`, a Jacobian), and its
+/// smallest singular value:
+/// ```text
+/// A = U Σ Vᵀ,   A⁺ = V diag(σᵢ / (σᵢ² + λ²)) Uᵀ,
+/// λ² = 0 if σ_min ≥ ε, else (1 − (σ_min/ε)²) λ_max²      (Maciejewski & Klein)
+/// ```
+/// exact away from singularities (σ_min ≥ ε); near one, the damping bounds ‖A⁺‖ by
+/// 1/(2λ_max) at the cost of a task error of at most λ²/(σ² + λ²) along the weakest
+/// direction. Computed from Aᵀ V = B (one-sided Jacobi): A⁺ = B diag(1/(σᵢ² + λ²)) Vᵀ.
+pub fn damped_pseudo_inverse<const R: usize, const C: usize>(
+    a: &SMatrix<f64, R, C>,
+    epsilon: f64,
+    max_damping: f64,
+    max_sweeps: u32,
+) -> Result<(SMatrix<f64, C, R>, f64), LinalgError> {
+    let (b, v) = jacobi(&a.transpose(), max_sweeps)?;
+    let sigma = SVector::<f64, R>::from_fn(|j, _| b.column(j).norm());
+    let sigma_min = sigma.min();
+    let lambda2 = if sigma_min >= epsilon {
+        0.0
+    } else {
+        let r = sigma_min / epsilon;
+        (1.0 - r * r) * max_damping * max_damping
+    };
+    let mut scaled = b;
+    for j in 0..R {
+        let d = sigma[j] * sigma[j] + lambda2;
+        // An exactly zero singular value with no damping has no inverse: drop it.
+        let w = if d > 0.0 { 1.0 / d } else { 0.0 };
+        scaled.column_mut(j).scale_mut(w);
+    }
+    Ok((scaled * v.transpose(), sigma_min))
 }
 
 /// The 2-norm condition number σ_max / σ_min (infinite for a singular matrix).
@@ -119,6 +164,40 @@ mod tests {
         assert_eq!(singular_values(&a, 30), Err(LinalgError::NonFinite));
         let b = Matrix3::new(1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 10.0);
         assert_eq!(singular_values(&b, 0), Err(LinalgError::NoConvergence { sweeps: 0 }));
+    }
+
+    #[test]
+    fn pseudo_inverse_identities_hold_away_from_singularity() {
+        use nalgebra::SMatrix;
+        let a = SMatrix::<f64, 3, 5>::from_row_slice(&[
+            1.0, 2.0, 0.0, -1.0, 0.5, 0.0, 1.0, 3.0, 2.0, -2.0, 2.0, -1.0, 1.0, 0.0, 1.0,
+        ]);
+        let (p, sigma_min) = damped_pseudo_inverse(&a, 1e-3, 0.05, 40).unwrap();
+        assert!(sigma_min > 1e-3);
+        // Moore–Penrose: A A⁺ A = A, A⁺ A A⁺ = A⁺, A A⁺ and A⁺ A symmetric; full row
+        // rank: A A⁺ = I.
+        assert!((a * p * a - a).norm() < 1e-12);
+        assert!((p * a * p - p).norm() < 1e-12);
+        assert!((a * p - Matrix3::identity()).norm() < 1e-12);
+        let pa = p * a;
+        assert!((pa - pa.transpose()).norm() < 1e-12);
+    }
+
+    #[test]
+    fn damping_bounds_the_inverse_at_a_singularity() {
+        use nalgebra::SMatrix;
+        // Rank 2: the third row is the sum of the first two.
+        let a = SMatrix::<f64, 3, 4>::from_row_slice(&[
+            1.0, 0.0, 2.0, 1.0, 0.0, 1.0, -1.0, 3.0, 1.0, 1.0, 1.0, 4.0,
+        ]);
+        let (p, sigma_min) = damped_pseudo_inverse(&a, 1e-2, 0.05, 40).unwrap();
+        assert!(sigma_min < 1e-12);
+        assert!(p.iter().all(|x| x.is_finite()));
+        // ‖A⁺‖ ≤ max over σ of σ/(σ² + λ²) ≤ 1/(2λ).
+        let norm = singular_values(&p, 40).unwrap()[0];
+        assert!(norm <= 1.0 / (2.0 * 0.05) + 1e-9, "{norm}");
+        // Along the row space it still inverts: A A⁺ A ≈ A within the damping.
+        assert!((a * p * a - a).norm() < 1e-2);
     }
 
     #[test]

@@ -1,0 +1,9 @@
+//! Robot kinematics (paper Sec. III, eq. 7): a serial chain of revolute and prismatic
+//! joints, its forward kinematics and geometric Jacobian, and the default arm — a Comau
+//! Smart-Six on a linear track (DESIGN.md §5).
+
+mod chain;
+mod smart_six;
+
+pub use chain::{Chain, Joint, JointKind};
+pub use smart_six::{HOME, home, smart_six_arm, smart_six_on_track};
