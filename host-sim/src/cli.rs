@@ -36,6 +36,17 @@ pub enum Command {
     Estimate(EstimateArgs),
     /// Detect the ball in PNG frames and print one JSON line per frame.
     Detect(DetectArgs),
+    /// Forward kinematics of the default arm (Smart-Six on its track), as JSON.
+    Fk {
+        /// The Smart-Six alone: `--q` is joints 1–6 and the pose is the flange's in the
+        /// arm's own base frame (otherwise `--q` is track + joints 1–6 and the pose is the
+        /// camera's in the world frame).
+        #[arg(long)]
+        base: bool,
+        /// Joint values, comma-separated: radians (the track in metres).
+        #[arg(long, value_name = "q0,...", value_parser = crate::fk::parse_joints, allow_hyphen_values = true)]
+        q: crate::fk::JointValues,
+    },
     /// Print the complete default configuration as TOML.
     Config,
     /// Import a ROS camera_info or OpenCV calibration file and print it as the `[camera]`
@@ -121,6 +132,7 @@ pub fn run(cli: Cli, stdout: &mut impl Write) -> Result<(), CliError> {
             let text = crate::calibration::camera_toml(&intrinsics).map_err(CliError::Toml)?;
             stdout.write_all(text.as_bytes()).map_err(CliError::Stdout)
         }
+        Some(Command::Fk { base, q }) => crate::fk::run(base, &q.0, stdout),
         Some(Command::Config) => {
             let text = to_toml(&ConfigFile::default()).map_err(CliError::Toml)?;
             stdout.write_all(text.as_bytes()).map_err(CliError::Stdout)

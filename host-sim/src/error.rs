@@ -64,6 +64,13 @@ pub enum CliError {
         /// How many.
         count: usize,
     },
+    /// `--q` has the wrong number of joints.
+    JointCount {
+        /// Given.
+        given: usize,
+        /// Needed.
+        expected: usize,
+    },
 }
 
 impl CliError {
@@ -76,7 +83,8 @@ impl CliError {
             | Self::Vision(_)
             | Self::ImageSize { .. }
             | Self::Frame { .. }
-            | Self::UnreadableFrames { .. } => ExitCode::from(2),
+            | Self::UnreadableFrames { .. }
+            | Self::JointCount { .. } => ExitCode::from(2),
             Self::Estimate { .. } | Self::Toml(_) | Self::Write { .. } | Self::Stdout(_) => ExitCode::from(1),
         }
     }
@@ -105,6 +113,9 @@ impl fmt::Display for CliError {
             Self::Frame { path, error } => write!(f, "{}: not a valid frame: {error:?}", path.display()),
             Self::UnreadableFrames { count } => {
                 write!(f, "{count} frame(s) could not be read (see their lines)")
+            }
+            Self::JointCount { given, expected } => {
+                write!(f, "--q has {given} joint values; {expected} are needed")
             }
         }
     }

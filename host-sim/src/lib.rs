@@ -17,6 +17,7 @@ pub mod demo;
 pub mod detect;
 pub mod error;
 pub mod estimate;
+pub mod fk;
 pub mod image_io;
 pub mod obs_csv;
 pub mod output;

@@ -255,3 +255,27 @@ fn a_ros_calibration_becomes_the_camera_table_and_drives_detection() {
     assert_eq!(out.status.code(), Some(2));
     assert!(stderr(&out).contains("500×375") && stderr(&out).contains("640×480"), "{}", stderr(&out));
 }
+
+#[test]
+fn fk_prints_the_published_home_flange_pose_and_the_camera_in_the_world() {
+    let dir = TempDir::new("fk");
+    let out = eyecatch(&["fk", "--base", "--q", "0,-0.1485,-2.0406,0,-0.8449,0"], &dir.0);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let pose: Value = serde_json::from_slice(&out.stdout).unwrap();
+    // DESIGN.md §5: the home flange at (0.80, 0, 1.00) m in the arm's base.
+    assert!(distance(vector(&pose["position"]), [0.80, 0.0, 1.00]) < 2e-3, "{pose}");
+    let q = pose["quaternion"].as_array().unwrap();
+    let norm: f64 = q.iter().map(|x| x.as_f64().unwrap().powi(2)).sum();
+    assert!((norm - 1.0).abs() < 1e-12 && pose["rotation"].as_array().unwrap().len() == 3);
+    // The camera in the world: the optical axis (third column) 30° above horizontal, +z.
+    let out = eyecatch(&["fk", "--q", "0,0,-0.1485,-2.0406,0,-0.8449,0"], &dir.0);
+    let pose: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let r = |i: usize, j: usize| pose["rotation"][i][j].as_f64().unwrap();
+    assert!((r(1, 2) - 0.5).abs() < 0.01 && r(2, 2) > 0.85, "{pose}");
+    // Wrong joint count and bad numbers: exit 2 with a message.
+    let out = eyecatch(&["fk", "--q", "1,2"], &dir.0);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("7 are needed"));
+    let out = eyecatch(&["fk", "--q", "1,x"], &dir.0);
+    assert_eq!(out.status.code(), Some(2));
+}
