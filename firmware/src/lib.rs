@@ -19,5 +19,6 @@ pub mod config;
 pub mod control;
 pub mod estimate;
 pub mod linalg;
+pub mod plan;
 pub mod robot;
 pub mod vision;
