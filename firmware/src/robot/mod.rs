@@ -3,7 +3,9 @@
 //! Smart-Six on a linear track (DESIGN.md §5).
 
 mod chain;
+mod limits;
 mod smart_six;
 
 pub use chain::{Chain, Joint, JointKind};
+pub use limits::JointLimits;
 pub use smart_six::{HOME, home, smart_six_arm, smart_six_on_track};

@@ -1,0 +1,147 @@
+//! Joint limits and the saturation that keeps every command inside them: velocity and
+//! acceleration limits scale the whole joint-velocity vector (its direction is kept), and
+//! each joint may only move toward a position limit as fast as it can still stop before
+//! it, |q̇ᵢ| ≤ √(2 a_max,i dᵢ).
+
+use nalgebra::SVector;
+
+/// Position, velocity and acceleration limits of `N` joints.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointLimits<const N: usize> {
+    /// Lower position limits (rad, or m for a prismatic joint).
+    pub position_min: [f64; N],
+    /// Upper position limits.
+    pub position_max: [f64; N],
+    /// Speed limits, per second.
+    pub velocity_max: [f64; N],
+    /// Acceleration limits, per second².
+    pub acceleration_max: [f64; N],
+}
+
+impl JointLimits<7> {
+    /// The track and the Smart-Six (DESIGN.md §5): data-sheet velocities, assumed
+    /// accelerations.
+    pub fn smart_six_on_track() -> Self {
+        let deg = core::f64::consts::PI / 180.0;
+        Self {
+            position_min: [-1.0, -2.967, -1.4835, -2.967, -3.6651, -2.2689, -6.28],
+            position_max: [1.0, 2.967, 2.7052, 0.0, 3.6651, 2.2689, 6.28],
+            velocity_max: [1.0, 140.0 * deg, 160.0 * deg, 170.0 * deg, 450.0 * deg, 375.0 * deg, 550.0 * deg],
+            acceleration_max: [3.0, 12.0, 12.0, 15.0, 30.0, 30.0, 40.0],
+        }
+    }
+}
+
+impl<const N: usize> JointLimits<N> {
+    /// Whether `q` is inside the position limits.
+    pub fn contains(&self, q: &SVector<f64, N>) -> bool {
+        (0..N).all(|i| (self.position_min[i]..=self.position_max[i]).contains(&q[i]))
+    }
+
+    /// The command closest in direction to `desired` that the arm can execute in the next
+    /// `dt_s` from position `q` and previous command `previous`:
+    /// 1. scale `desired` so that every joint respects its speed limit and its braking
+    ///    bound toward the position limit it moves to;
+    /// 2. scale the change from `previous` so that no joint exceeds its acceleration;
+    /// 3. let any joint that could then no longer stop before its limit brake alone.
+    ///
+    /// Non-finite input gives `previous` decelerated toward zero within the limits (a safe
+    /// command, never NaN).
+    pub fn saturate(
+        &self,
+        q: &SVector<f64, N>,
+        previous: &SVector<f64, N>,
+        desired: &SVector<f64, N>,
+        dt_s: f64,
+    ) -> SVector<f64, N> {
+        let finite = |v: &SVector<f64, N>| v.iter().all(|x| x.is_finite());
+        let desired = if finite(desired) && finite(q) { *desired } else { SVector::zeros() };
+        let previous = if finite(previous) { *previous } else { SVector::zeros() };
+        let mut scale: f64 = 1.0;
+        for i in 0..N {
+            let v = desired[i];
+            if v == 0.0 {
+                continue;
+            }
+            // Distance to the limit the joint moves toward, less what one tick covers.
+            let room = if v > 0.0 { self.position_max[i] - q[i] } else { q[i] - self.position_min[i] };
+            let room = (room - libm::fabs(previous[i]) * dt_s).max(0.0);
+            let bound = self.velocity_max[i].min(libm::sqrt(2.0 * self.acceleration_max[i] * room));
+            scale = scale.min(bound / libm::fabs(v));
+        }
+        let target = desired * scale;
+        let change = target - previous;
+        let mut step: f64 = 1.0;
+        for i in 0..N {
+            if change[i] != 0.0 {
+                step = step.min(self.acceleration_max[i] * dt_s / libm::fabs(change[i]));
+            }
+        }
+        let mut next = previous + change * step;
+        // 3. Safety over direction: a joint still faster than it can stop before its limit
+        //    (the shared scale may have held its braking back) brakes on its own.
+        for i in 0..N {
+            let v = next[i];
+            let room = if v > 0.0 { self.position_max[i] - q[i] } else { q[i] - self.position_min[i] };
+            let bound = libm::sqrt(2.0 * self.acceleration_max[i] * (room - libm::fabs(v) * dt_s).max(0.0));
+            if libm::fabs(v) > bound {
+                let slowest = (libm::fabs(previous[i]) - self.acceleration_max[i] * dt_s).max(0.0);
+                next[i] = libm::copysign(bound.max(slowest), v);
+            }
+        }
+        next
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lcg(state: &mut u64) -> f64 {
+        *state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (*state >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    #[test]
+    fn no_command_ever_exceeds_a_limit() {
+        // Random wild targets for 20 000 ticks of 2 ms, integrated: every command within
+        // the speed and acceleration limits, every position within its limits.
+        let limits = JointLimits::smart_six_on_track();
+        let dt = 0.002;
+        let mut state = 17;
+        let mut q = SVector::<f64, 7>::from_column_slice(&crate::robot::HOME);
+        let mut qdot = SVector::<f64, 7>::zeros();
+        let mut desired = SVector::<f64, 7>::zeros();
+        for tick in 0..20_000 {
+            if tick % 50 == 0 {
+                desired = SVector::from_fn(|i, _| (lcg(&mut state) - 0.5) * 6.0 * limits.velocity_max[i]);
+                if tick % 500 == 0 {
+                    desired[3] = f64::NAN; // a broken upstream value now and then
+                }
+            }
+            let next = limits.saturate(&q, &qdot, &desired, dt);
+            for i in 0..7 {
+                assert!(next[i].abs() <= limits.velocity_max[i] * (1.0 + 1e-12), "tick {tick} joint {i} speed");
+                assert!((next[i] - qdot[i]).abs() <= limits.acceleration_max[i] * dt * (1.0 + 1e-9), "tick {tick} joint {i} accel");
+            }
+            qdot = next;
+            q += qdot * dt;
+            assert!(limits.contains(&q), "tick {tick}: {q:?}");
+        }
+    }
+
+    #[test]
+    fn within_limits_the_direction_is_kept() {
+        let limits = JointLimits::smart_six_on_track();
+        let q = SVector::<f64, 7>::from_column_slice(&crate::robot::HOME);
+        let previous = SVector::<f64, 7>::from_column_slice(&[0.1, 0.2, -0.1, 0.3, 0.0, 0.1, -0.2]);
+        // Twice the speed limit of joint 1: the whole vector is halved.
+        let mut desired = previous;
+        desired[1] = 2.0 * limits.velocity_max[1];
+        // From rest, with time for the acceleration: only the speed limit binds.
+        let out = limits.saturate(&q, &SVector::zeros(), &desired, 1.0);
+        let ratio = out[1] / desired[1];
+        assert!((ratio - 0.5).abs() < 1e-12);
+        assert!((out - desired * ratio).norm() < 1e-12, "direction kept");
+    }
+}
