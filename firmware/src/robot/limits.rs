@@ -121,8 +121,14 @@ mod tests {
             }
             let next = limits.saturate(&q, &qdot, &desired, dt);
             for i in 0..7 {
-                assert!(next[i].abs() <= limits.velocity_max[i] * (1.0 + 1e-12), "tick {tick} joint {i} speed");
-                assert!((next[i] - qdot[i]).abs() <= limits.acceleration_max[i] * dt * (1.0 + 1e-9), "tick {tick} joint {i} accel");
+                assert!(
+                    next[i].abs() <= limits.velocity_max[i] * (1.0 + 1e-12),
+                    "tick {tick} joint {i} speed"
+                );
+                assert!(
+                    (next[i] - qdot[i]).abs() <= limits.acceleration_max[i] * dt * (1.0 + 1e-9),
+                    "tick {tick} joint {i} accel"
+                );
             }
             qdot = next;
             q += qdot * dt;

@@ -4,8 +4,10 @@
 
 mod chain;
 mod limits;
+mod redundancy;
 mod smart_six;
 
 pub use chain::{Chain, Joint, JointKind};
 pub use limits::JointLimits;
+pub use redundancy::{DAMPING_THRESHOLD, MAX_DAMPING, joint_velocities};
 pub use smart_six::{HOME, home, smart_six_arm, smart_six_on_track};
