@@ -21,6 +21,8 @@ pub struct JointLimits<const N: usize> {
 impl JointLimits<7> {
     /// The track and the Smart-Six (DESIGN.md §5): data-sheet velocities, assumed
     /// accelerations.
+    // ±6.28 rad is the data sheet's joint-6 range, not 2π.
+    #[allow(clippy::approx_constant)]
     pub fn smart_six_on_track() -> Self {
         let deg = core::f64::consts::PI / 180.0;
         Self {

@@ -1,0 +1,43 @@
+//! One servo tick (`cargo bench -p firmware --bench servo`): the rotational law (6), the
+//! translational law (5), redundancy resolution (7) with the damped pseudo-inverse and
+//! null space, and the joint-limit saturation — the arm's share of a 2 ms tick.
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use firmware::control::{BallInCamera, ServoConfig, rotational_velocity, translational_velocity};
+use firmware::robot::{JointLimits, home, joint_velocities, smart_six_on_track};
+use nalgebra::{SVector, Vector2, Vector3, Vector6};
+
+fn servo(c: &mut Criterion) {
+    let (chain, limits, config) =
+        (smart_six_on_track(), JointLimits::smart_six_on_track(), ServoConfig::default());
+    let weights = [10.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0];
+    let q = home();
+    let previous = SVector::<f64, 7>::zeros();
+    let ball =
+        BallInCamera { position: Vector3::new(0.2, -0.1, 2.5), velocity: Vector3::new(-0.5, 2.0, -6.0) };
+    let s = Vector2::new(0.08, -0.04);
+    c.bench_function("servo_tick", |b| {
+        b.iter(|| {
+            let pose = chain.tool_pose(black_box(&q));
+            let pc_dot = translational_velocity(
+                &pose.rotation.to_rotation_matrix(),
+                &Vector3::new(0.3, -0.5, 0.8),
+                &Vector3::new(0.001, 0.0, -0.002),
+                config.k_p,
+            );
+            let w = rotational_velocity(&config, 400.0, black_box(&s), &ball, &pc_dot).unwrap();
+            let twist = Vector6::new(pc_dot.x, pc_dot.y, pc_dot.z, w.x, w.y, w.z);
+            let (qdot, _) = joint_velocities(&chain, &limits, &q, &twist, 1.0, &weights).unwrap();
+            black_box(limits.saturate(&q, &previous, &qdot, 0.002))
+        })
+    });
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(30).measurement_time(std::time::Duration::from_secs(2));
+    targets = servo
+}
+criterion_main!(benches);
