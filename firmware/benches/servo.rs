@@ -35,9 +35,31 @@ fn servo(c: &mut Criterion) {
     });
 }
 
+fn interception(c: &mut Criterion) {
+    use firmware::config::EstimatorConfig;
+    use firmware::estimate::{BallModel, Params, Trajectory};
+    use firmware::plan::{InterceptionConfig, State, select_interception};
+    use nalgebra::SMatrix;
+    let (chain, limits) = (smart_six_on_track(), JointLimits::smart_six_on_track());
+    let q = home();
+    let start = chain.tool_pose(&q).translation.vector;
+    let planned = State { p: start, v: Vector3::zeros(), a: Vector3::zeros() };
+    // A throw from 4.5 m to just beside the camera's home position, in 1 s (drag-free aim).
+    let p0 = Vector3::new(0.2, 1.7, 4.5);
+    let v0 = (start + Vector3::new(0.1, 0.0, 0.1) - p0 - Vector3::new(0.0, -9.81, 0.0) * 0.5) / 1.0;
+    let params = Params::from_column_slice(&[p0.x, p0.y, p0.z, v0.x, v0.y, v0.z, 0.043]);
+    let traj =
+        Trajectory::new(BallModel::new(&EstimatorConfig::default()).unwrap(), params, SMatrix::zeros());
+    let config = InterceptionConfig::default();
+    assert!(select_interception(&config, &traj, 0.5, &planned, &chain, &limits, &q).unwrap().is_some());
+    c.bench_function("interception_selection", |b| {
+        b.iter(|| select_interception(&config, &traj, black_box(0.5), &planned, &chain, &limits, &q).unwrap())
+    });
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(30).measurement_time(std::time::Duration::from_secs(2));
-    targets = servo
+    targets = servo, interception
 }
 criterion_main!(benches);

@@ -3,11 +3,13 @@
 //! Smart-Six on a linear track (DESIGN.md §5).
 
 mod chain;
+mod ik;
 mod limits;
 mod redundancy;
 mod smart_six;
 
 pub use chain::{Chain, Joint, JointKind};
+pub use ik::{REACH_AXIS_TOLERANCE_RAD, REACH_POSITION_TOLERANCE_M, reach};
 pub use limits::JointLimits;
 pub use redundancy::{DAMPING_THRESHOLD, MAX_DAMPING, joint_velocities};
 pub use smart_six::{HOME, home, smart_six_arm, smart_six_on_track};

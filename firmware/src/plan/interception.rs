@@ -1,0 +1,216 @@
+//! Interception (paper Sec. IV-C): along the predicted trajectory, the catch point the arm
+//! reaches with the least effort. A bounded set of candidate times; each must be
+//! reachable with the optical axis along −v̂ (looking back along the ball's path) within
+//! the joint limits, and is scored by the effort ∫‖p̈‖² of the quintic from the current
+//! *planned* state to the ball's position, arriving with the ball's velocity (scaled down
+//! if too high) and no acceleration.
+
+use heapless::Vec;
+use nalgebra::{SVector, Unit, Vector3};
+use serde::{Deserialize, Serialize};
+
+use super::{QuinticPath, State};
+use crate::config::{ConfigError, require};
+use crate::estimate::{EstimateError, Trajectory};
+use crate::robot::{Chain, JointLimits, reach};
+
+/// Candidates per selection, at most.
+pub const MAX_CANDIDATES: u32 = 32;
+
+/// How candidates are laid out and judged.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct InterceptionConfig {
+    /// Candidate times, from `lead_s` ahead on, `spacing_s` apart (≤ 32).
+    pub candidates: u32,
+    /// The earliest candidate, s ahead of now.
+    pub lead_s: f64,
+    /// Time between candidates, s.
+    pub spacing_s: f64,
+    /// The hand arrives with the ball's velocity, scaled down to this speed, m/s.
+    pub max_hand_speed_m_s: f64,
+    /// Damped least-squares steps of the reachability test.
+    pub reach_iterations: u32,
+}
+
+impl Default for InterceptionConfig {
+    fn default() -> Self {
+        Self { candidates: 24, lead_s: 0.15, spacing_s: 0.02, max_hand_speed_m_s: 1.5, reach_iterations: 12 }
+    }
+}
+
+impl InterceptionConfig {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        require(
+            (1..=MAX_CANDIDATES).contains(&self.candidates),
+            "interception.candidates",
+            "must be in 1..=32",
+        )?;
+        require(
+            self.lead_s.is_finite() && self.lead_s > 0.0,
+            "interception.lead_s",
+            "must be finite and > 0",
+        )?;
+        require(
+            self.spacing_s.is_finite() && self.spacing_s > 0.0,
+            "interception.spacing_s",
+            "must be finite and > 0",
+        )?;
+        require(
+            self.max_hand_speed_m_s.is_finite() && self.max_hand_speed_m_s >= 0.0,
+            "interception.max_hand_speed_m_s",
+            "must be finite and >= 0",
+        )?;
+        require(
+            (1..=50).contains(&self.reach_iterations),
+            "interception.reach_iterations",
+            "must be in 1..=50",
+        )
+    }
+}
+
+/// The chosen catch.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Interception<const N: usize> {
+    /// Trajectory time of the catch, s.
+    pub t_s: f64,
+    /// The ball's predicted position then, m (world).
+    pub position: Vector3<f64>,
+    /// The ball's predicted velocity then, m/s.
+    pub ball_velocity: Vector3<f64>,
+    /// The hand's velocity on arrival: the ball's, scaled to the speed limit.
+    pub hand_velocity: Vector3<f64>,
+    /// The optical axis on arrival: −v̂.
+    pub approach: Unit<Vector3<f64>>,
+    /// The path from the current planned state.
+    pub path: QuinticPath,
+    /// Its effort ∫‖p̈‖² dt.
+    pub effort: f64,
+    /// Joint values that reach the catch pose.
+    pub q: SVector<f64, N>,
+}
+
+/// The least-effort reachable catch after `now_s` (trajectory time), from the planned
+/// state `planned` and joint values `q_now`; `None` if no candidate is reachable. At most
+/// `candidates` quintics and reachability tests of `reach_iterations` steps each; the
+/// tests run in order of effort and stop at the first success.
+pub fn select_interception<const N: usize>(
+    config: &InterceptionConfig,
+    trajectory: &Trajectory,
+    now_s: f64,
+    planned: &State<Vector3<f64>>,
+    chain: &Chain<N>,
+    limits: &JointLimits<N>,
+    q_now: &SVector<f64, N>,
+) -> Result<Option<Interception<N>>, EstimateError> {
+    config.validate()?;
+    // 1. Every candidate's path and effort (cheap, closed form).
+    let mut candidates: Vec<Interception<N>, { MAX_CANDIDATES as usize }> = Vec::new();
+    for k in 0..config.candidates.min(MAX_CANDIDATES) {
+        let t = now_s + config.lead_s + f64::from(k) * config.spacing_s;
+        let ball = match trajectory.at(t) {
+            Ok(b) => b,
+            // Past the model's horizon: no later candidates either.
+            Err(EstimateError::TimeOutOfRange { .. }) => break,
+            Err(e) => return Err(e),
+        };
+        let speed = ball.v.norm();
+        if !(speed > 0.0) {
+            continue;
+        }
+        let hand_velocity = ball.v * (config.max_hand_speed_m_s / speed).min(1.0);
+        let end = State { p: ball.p, v: hand_velocity, a: Vector3::zeros() };
+        let Ok(path) = QuinticPath::new(planned, &end, t - now_s) else { continue };
+        let approach = Unit::new_normalize(-ball.v);
+        let effort = path.effort();
+        // Capacity is the loop bound: this push cannot fail.
+        let _ = candidates.push(Interception {
+            t_s: t,
+            position: ball.p,
+            ball_velocity: ball.v,
+            hand_velocity,
+            approach,
+            path,
+            effort,
+            q: *q_now,
+        });
+    }
+    // 2. Reachability, cheapest first: the first reachable one is the least-effort catch,
+    //    usually found after one or two tests instead of one per candidate.
+    candidates.sort_unstable_by(|a, b| a.effort.total_cmp(&b.effort).then(a.t_s.total_cmp(&b.t_s)));
+    for c in &candidates {
+        if let Some(q) = reach(chain, limits, q_now, &c.position, &c.approach, config.reach_iterations) {
+            return Ok(Some(Interception { q, ..*c }));
+        }
+    }
+    Ok(None)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::EstimatorConfig;
+    use crate::estimate::{BallModel, Params};
+    use crate::robot::{home, smart_six_on_track};
+    use nalgebra::SMatrix;
+
+    /// A throw from 4.5 m toward the camera's home neighbourhood (drag-free).
+    fn trajectory(target: Vector3<f64>) -> Trajectory {
+        let p0 = Vector3::new(0.2, 1.7, 4.5);
+        let t = 1.0;
+        let v0 = (target - p0 - Vector3::new(0.0, -9.81, 0.0) * (0.5 * t * t)) / t;
+        let params = Params::from_column_slice(&[p0.x, p0.y, p0.z, v0.x, v0.y, v0.z, 0.0]);
+        let model = BallModel::new(&EstimatorConfig::default()).unwrap();
+        Trajectory::new(model, params, SMatrix::zeros())
+    }
+
+    #[test]
+    fn the_least_effort_reachable_candidate_is_chosen() {
+        let (chain, limits) = (smart_six_on_track(), JointLimits::smart_six_on_track());
+        let q = home();
+        let start = chain.tool_pose(&q).translation.vector;
+        let planned = State { p: start, v: Vector3::zeros(), a: Vector3::zeros() };
+        let config = InterceptionConfig::default();
+        let traj = trajectory(start + Vector3::new(0.1, 0.0, 0.1));
+        let catch = select_interception(&config, &traj, 0.5, &planned, &chain, &limits, &q)
+            .unwrap()
+            .expect("a catch");
+        // The catch pose is reached: camera at the ball, optical axis along −v̂.
+        let pose = chain.tool_pose(&catch.q);
+        assert!(
+            (pose.translation.vector - catch.position).norm() <= crate::robot::REACH_POSITION_TOLERANCE_M
+        );
+        assert!((pose.rotation * Vector3::z()).dot(&catch.approach) > 0.999);
+        assert!(catch.hand_velocity.norm() <= config.max_hand_speed_m_s + 1e-12);
+        // No other reachable candidate needs less effort (second evaluation, by brute force).
+        for k in 0..config.candidates {
+            let t = 0.5 + config.lead_s + f64::from(k) * config.spacing_s;
+            let ball = traj.at(t).unwrap();
+            let axis = Unit::new_normalize(-ball.v);
+            if reach(&chain, &limits, &q, &ball.p, &axis, config.reach_iterations).is_some() {
+                let v = ball.v * (config.max_hand_speed_m_s / ball.v.norm()).min(1.0);
+                let path = QuinticPath::new(&planned, &State { p: ball.p, v, a: Vector3::zeros() }, t - 0.5)
+                    .unwrap();
+                assert!(path.effort() >= catch.effort - 1e-12, "candidate {k} is cheaper");
+            }
+        }
+        // The path ends at the catch point with the hand's velocity.
+        let end = catch.path.at(catch.t_s - 0.5);
+        assert!((end.p - catch.position).norm() < 1e-9 && (end.v - catch.hand_velocity).norm() < 1e-9);
+    }
+
+    #[test]
+    fn a_throw_out_of_reach_has_no_catch() {
+        let (chain, limits) = (smart_six_on_track(), JointLimits::smart_six_on_track());
+        let q = home();
+        let start = chain.tool_pose(&q).translation.vector;
+        let planned = State { p: start, v: Vector3::zeros(), a: Vector3::zeros() };
+        // Thrown to land 4 m to the side of the track.
+        let traj = trajectory(Vector3::new(5.0, 1.0, 0.5));
+        let none =
+            select_interception(&InterceptionConfig::default(), &traj, 0.5, &planned, &chain, &limits, &q)
+                .unwrap();
+        assert!(none.is_none());
+    }
+}
