@@ -36,13 +36,25 @@ pub enum Command {
     Estimate(EstimateArgs),
     /// Detect the ball in PNG frames and print one JSON line per frame.
     Detect(DetectArgs),
-    /// Forward kinematics of the default arm (Smart-Six on its track), as JSON.
+    /// Forward kinematics of the default arm (Smart-Six on its track), or of an arm from a
+    /// TOML robot file or a URDF, as JSON.
     Fk {
         /// The Smart-Six alone: `--q` is joints 1–6 and the pose is the flange's in the
         /// arm's own base frame (otherwise `--q` is track + joints 1–6 and the pose is the
         /// camera's in the world frame).
-        #[arg(long)]
+        #[arg(long, conflicts_with_all = ["robot", "urdf"])]
         base: bool,
+        /// An arm from a TOML robot file (`base`, `tool`, `[[joint]]` with `type`, `xyz`,
+        /// `rpy`, `axis`); the pose is its tool's.
+        #[arg(long, value_name = "FILE.toml", conflicts_with = "urdf")]
+        robot: Option<PathBuf>,
+        /// An arm from a URDF: the chain from its root link to `--tip`; the pose is the tip
+        /// link's.
+        #[arg(long, value_name = "FILE.urdf", requires = "tip")]
+        urdf: Option<PathBuf>,
+        /// The URDF link at the end of the chain.
+        #[arg(long, value_name = "LINK", requires = "urdf")]
+        tip: Option<String>,
         /// Joint values, comma-separated: radians (the track in metres).
         #[arg(long, value_name = "q0,...", value_parser = crate::fk::parse_joints, allow_hyphen_values = true)]
         q: crate::fk::JointValues,
@@ -132,7 +144,14 @@ pub fn run(cli: Cli, stdout: &mut impl Write) -> Result<(), CliError> {
             let text = crate::calibration::camera_toml(&intrinsics).map_err(CliError::Toml)?;
             stdout.write_all(text.as_bytes()).map_err(CliError::Stdout)
         }
-        Some(Command::Fk { base, q }) => crate::fk::run(base, &q.0, stdout),
+        Some(Command::Fk { base, robot, urdf, tip, q }) => {
+            let arm = match (robot, urdf, tip) {
+                (Some(path), _, _) => crate::fk::Arm::Robot(path),
+                (None, Some(path), Some(tip)) => crate::fk::Arm::Urdf { path, tip },
+                _ => crate::fk::Arm::Default { base },
+            };
+            crate::fk::run(&arm, &q.0, stdout)
+        }
         Some(Command::Config) => {
             let text = to_toml(&ConfigFile::default()).map_err(CliError::Toml)?;
             stdout.write_all(text.as_bytes()).map_err(CliError::Stdout)

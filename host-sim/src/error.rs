@@ -13,6 +13,7 @@ use firmware::vision::FrameError;
 use crate::calibration::CalibrationError;
 use crate::config_file::ConfigFileError;
 use crate::obs_csv::CsvError;
+use crate::robot_file::RobotFileError;
 
 /// A command's failure; the message names the input and the problem.
 #[derive(Debug)]
@@ -71,6 +72,8 @@ pub enum CliError {
         /// Needed.
         expected: usize,
     },
+    /// A robot file (TOML or URDF) that makes no chain.
+    Robot(RobotFileError),
 }
 
 impl CliError {
@@ -84,7 +87,8 @@ impl CliError {
             | Self::ImageSize { .. }
             | Self::Frame { .. }
             | Self::UnreadableFrames { .. }
-            | Self::JointCount { .. } => ExitCode::from(2),
+            | Self::JointCount { .. }
+            | Self::Robot(_) => ExitCode::from(2),
             Self::Estimate { .. } | Self::Toml(_) | Self::Write { .. } | Self::Stdout(_) => ExitCode::from(1),
         }
     }
@@ -117,6 +121,7 @@ impl fmt::Display for CliError {
             Self::JointCount { given, expected } => {
                 write!(f, "--q has {given} joint values; {expected} are needed")
             }
+            Self::Robot(e) => write!(f, "{e}"),
         }
     }
 }
@@ -132,5 +137,11 @@ impl From<CsvError> for CliError {
 impl From<ConfigFileError> for CliError {
     fn from(e: ConfigFileError) -> Self {
         Self::Config(e)
+    }
+}
+
+impl From<RobotFileError> for CliError {
+    fn from(e: RobotFileError) -> Self {
+        Self::Robot(e)
     }
 }

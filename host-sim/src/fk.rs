@@ -1,6 +1,8 @@
-//! `eyecatch fk`: forward kinematics of the default arm, as JSON.
+//! `eyecatch fk`: forward kinematics of the default arm, or of a user's arm from a TOML
+//! robot file or a URDF ([`crate::robot_file`]), as JSON.
 
 use std::io::Write;
+use std::path::PathBuf;
 
 use firmware::robot::{smart_six_arm, smart_six_on_track};
 use nalgebra::{Isometry3, SVector};
@@ -32,9 +34,39 @@ impl From<&Isometry3<f64>> for PoseJson {
     }
 }
 
+/// Which arm `eyecatch fk` moves.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Arm {
+    /// The Smart-Six: alone (`--base`) or on its track with the camera.
+    Default {
+        /// The arm alone, to the flange.
+        base: bool,
+    },
+    /// `--robot FILE.toml`.
+    Robot(PathBuf),
+    /// `--urdf FILE.urdf --tip LINK`.
+    Urdf {
+        /// The URDF.
+        path: PathBuf,
+        /// The chain's last link.
+        tip: String,
+    },
+}
+
+/// Prints the pose of `arm`'s tool at `q`.
+pub fn run(arm: &Arm, q: &[f64], out: &mut impl Write) -> Result<(), CliError> {
+    let chain = match arm {
+        Arm::Default { base } => return run_default(*base, q, out),
+        Arm::Robot(path) => crate::robot_file::load_robot_toml(path)?,
+        Arm::Urdf { path, tip } => crate::robot_file::load_urdf(path, tip)?,
+    };
+    let pose = chain.tool_pose(q).map_err(|expected| CliError::JointCount { given: q.len(), expected })?;
+    write_json_line(out, &PoseJson::from(&pose)).map_err(CliError::Stdout)
+}
+
 /// `--base --q q1..q6`: the flange in the arm's base frame; `--q q0..q6`: the camera in
 /// the world frame.
-pub fn run(base: bool, q: &[f64], out: &mut impl Write) -> Result<(), CliError> {
+pub fn run_default(base: bool, q: &[f64], out: &mut impl Write) -> Result<(), CliError> {
     let pose = match (base, q.len()) {
         (true, 6) => smart_six_arm().tool_pose(&SVector::<f64, 6>::from_column_slice(q)),
         (false, 7) => smart_six_on_track().tool_pose(&SVector::<f64, 7>::from_column_slice(q)),

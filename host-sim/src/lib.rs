@@ -21,4 +21,5 @@ pub mod fk;
 pub mod image_io;
 pub mod obs_csv;
 pub mod output;
+pub mod robot_file;
 pub mod world;

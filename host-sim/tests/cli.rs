@@ -279,3 +279,63 @@ fn fk_prints_the_published_home_flange_pose_and_the_camera_in_the_world() {
     let out = eyecatch(&["fk", "--q", "1,x"], &dir.0);
     assert_eq!(out.status.code(), Some(2));
 }
+
+#[test]
+fn fk_moves_a_users_arm_from_a_toml_robot_file_or_a_urdf() {
+    let dir = TempDir::new("fk-robot");
+    let (l1, l2) = (0.7, 0.45);
+    let toml = format!(
+        "tool = {{ xyz = [{l2}, 0, 0] }}\n[[joint]]\nname = \"shoulder\"\ntype = \"revolute\"\naxis = [0, 0, 1]\n\
+         [[joint]]\nname = \"elbow\"\ntype = \"revolute\"\nxyz = [{l1}, 0, 0]\naxis = [0, 0, 1]\n"
+    );
+    fs::write(dir.path("planar.toml"), &toml).unwrap();
+    let joint = |name: &str, kind: &str, parent: &str, child: &str, xyz: &str| {
+        format!(
+            "<joint name=\"{name}\" type=\"{kind}\"><origin xyz=\"{xyz}\" rpy=\"0 0 0\"/><parent link=\"{parent}\"/>\
+             <child link=\"{child}\"/><axis xyz=\"0 0 1\"/></joint>"
+        )
+    };
+    let urdf = format!(
+        "<robot name=\"planar\"><link name=\"base\"/><link name=\"upper\"/><link name=\"spacer\"/>\
+         <link name=\"fore\"/><link name=\"hand\"/>{}{}{}{}</robot>",
+        joint("shoulder", "continuous", "base", "upper", "0 0 0"),
+        joint("spacer", "fixed", "upper", "spacer", &format!("{} 0 0", l1 / 2.0)),
+        joint("elbow", "revolute", "spacer", "fore", &format!("{} 0 0", l1 / 2.0)),
+        joint("palm", "fixed", "fore", "hand", &format!("{l2} 0 0")),
+    );
+    fs::write(dir.path("planar.urdf"), &urdf).unwrap();
+    for (q1, q2) in [(0.0_f64, 0.0_f64), (0.4, -1.3), (-2.2, 2.9)] {
+        let want = [l1 * q1.cos() + l2 * (q1 + q2).cos(), l1 * q1.sin() + l2 * (q1 + q2).sin(), 0.0];
+        let q = format!("{q1},{q2}");
+        for args in [["--robot", "planar.toml", "", ""], ["--urdf", "planar.urdf", "--tip", "hand"]] {
+            let args: Vec<&str> = ["fk"].into_iter().chain(args).filter(|a| !a.is_empty()).collect();
+            let out = eyecatch(&[&args[..], &["--q", &q]].concat(), &dir.0);
+            assert!(out.status.success(), "{args:?}: {}", stderr(&out));
+            let pose: Value = serde_json::from_slice(&out.stdout).unwrap();
+            assert!(distance(vector(&pose["position"]), want) <= 1e-12, "{args:?} {q}: {pose}");
+            let r = |i: usize, j: usize| pose["rotation"][i][j].as_f64().unwrap();
+            assert!((r(0, 0) - (q1 + q2).cos()).abs() < 1e-12 && (r(2, 2) - 1.0).abs() < 1e-12, "{pose}");
+        }
+    }
+    // Errors: exit 2 and a message naming the file and the problem.
+    let fails = |args: &[&str], needle: &str| {
+        let out = eyecatch(args, &dir.0);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        assert!(stderr(&out).contains(needle), "{args:?}: {}", stderr(&out));
+    };
+    fails(&["fk", "--robot", "planar.toml", "--q", "1,2,3"], "2 are needed");
+    fails(&["fk", "--urdf", "planar.urdf", "--tip", "fore", "--q", "1"], "2 are needed");
+    fails(&["fk", "--base", "--robot", "planar.toml", "--q", "1,2"], "cannot be used with");
+    fails(&["fk", "--urdf", "planar.urdf", "--q", "1,2"], "--tip");
+    fails(&["fk", "--urdf", "planar.urdf", "--tip", "claw", "--q", "1,2"], "planar.urdf: link \"claw\"");
+    fs::write(dir.path("zero.toml"), toml.replacen("axis = [0, 0, 1]", "axis = [0, 0, 0]", 1)).unwrap();
+    fails(
+        &["fk", "--robot", "zero.toml", "--q", "1,2"],
+        "zero.toml: line 5, column 8: joint #1 (\"shoulder\") axis",
+    );
+    fs::write(dir.path("typo.toml"), toml.replace("\"revolute\"", "\"revolving\"")).unwrap();
+    fails(&["fk", "--robot", "typo.toml", "--q", "1,2"], "typo.toml: TOML parse error at line 4");
+    fs::write(dir.path("float.urdf"), urdf.replace("\"continuous\"", "\"floating\"")).unwrap();
+    fails(&["fk", "--urdf", "float.urdf", "--tip", "hand", "--q", "1,2"], "joint \"shoulder\"");
+    fails(&["fk", "--robot", "missing.toml", "--q", "1"], "missing.toml: cannot read");
+}
