@@ -6,13 +6,17 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use firmware::control::{BallInCamera, ServoConfig, rotational_velocity, translational_velocity};
-use firmware::robot::{JointLimits, home, joint_velocities, smart_six_on_track};
+use firmware::robot::{JointLimits, NullSpaceCost, home, joint_velocities, smart_six_on_track};
 use nalgebra::{SVector, Vector2, Vector3, Vector6};
 
 fn servo(c: &mut Criterion) {
     let (chain, limits, config) =
         (smart_six_on_track(), JointLimits::smart_six_on_track(), ServoConfig::default());
-    let weights = [10.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0];
+    let cost = NullSpaceCost {
+        gain: 1.0,
+        joint_weights: [10.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0],
+        singularity_weight: 1e-3,
+    };
     let q = home();
     let previous = SVector::<f64, 7>::zeros();
     let ball =
@@ -29,7 +33,7 @@ fn servo(c: &mut Criterion) {
             );
             let w = rotational_velocity(&config, 400.0, black_box(&s), &ball, &pc_dot).unwrap();
             let twist = Vector6::new(pc_dot.x, pc_dot.y, pc_dot.z, w.x, w.y, w.z);
-            let (qdot, _) = joint_velocities(&chain, &limits, &q, &twist, 1.0, &weights).unwrap();
+            let (qdot, _) = joint_velocities(&chain, &limits, &q, &twist, &cost).unwrap();
             black_box(limits.saturate(&q, &previous, &qdot, 0.002))
         })
     });

@@ -1,15 +1,17 @@
 //! Redundancy resolution (7): q̇ = J⁺(q) T_c v_c + N_J K_r q̇_r, N_J = I − J⁺ J, with J⁺ the
 //! damped pseudo-inverse and q̇_r = −∇H(q) for
 //! ```text
-//! H(q) = ½ Σᵢ wᵢ ((qᵢ − q̄ᵢ) / rᵢ)²,   q̄ᵢ, rᵢ the middle and half-range of joint i,
+//! H(q) = ½ Σᵢ wᵢ ((qᵢ − q̄ᵢ) / rᵢ)²  +  w_s / (σ_min(J(q))² + ε²)
 //! ```
-//! which keeps the joints off their limits; the track's weight is the largest, so the
-//! slow axis stays near the middle of its rail.
+//! (q̄ᵢ, rᵢ the middle and half-range of joint i): the first term keeps the joints off
+//! their limits — the track's weight is the largest, so the slow axis stays near the
+//! middle of its rail — and the second keeps the arm away from singularities, its
+//! gradient taken by forward differences of σ_min (N more bounded SVDs).
 
 use nalgebra::{SMatrix, SVector, Vector6};
 
 use super::{Chain, JointLimits};
-use crate::linalg::{LinalgError, damped_pseudo_inverse};
+use crate::linalg::{LinalgError, damped_pseudo_inverse, singular_values};
 
 /// Below this smallest singular value the pseudo-inverse is damped.
 pub const DAMPING_THRESHOLD: f64 = 0.05;
@@ -18,16 +20,29 @@ pub const MAX_DAMPING: f64 = 0.1;
 /// Sweeps allowed to the 7×6 SVD.
 const SVD_SWEEPS: u32 = 40;
 
+/// The secondary task of (7): the cost H and its gain K_r.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NullSpaceCost<const N: usize> {
+    /// K_r.
+    pub gain: f64,
+    /// wᵢ of the mid-range term.
+    pub joint_weights: [f64; N],
+    /// w_s of the singularity term (0: off, no extra SVDs).
+    pub singularity_weight: f64,
+}
+
+/// Step of the finite differences of σ_min, rad (or m).
+const SIGMA_STEP: f64 = 1e-6;
+
 /// The joint velocities (7) that give the camera the twist `twist_c` = [ṗ_c; ω_c]
-/// (camera frame), plus the null-space motion toward mid-range with gain `k_r` and
-/// per-joint weights `weights`; and the Jacobian's smallest singular value.
+/// (camera frame), plus the null-space motion down the gradient of `cost`; and the
+/// Jacobian's smallest singular value.
 pub fn joint_velocities<const N: usize>(
     chain: &Chain<N>,
     limits: &JointLimits<N>,
     q: &SVector<f64, N>,
     twist_c: &Vector6<f64>,
-    k_r: f64,
-    weights: &[f64; N],
+    cost: &NullSpaceCost<N>,
 ) -> Result<(SVector<f64, N>, f64), LinalgError> {
     let j = chain.jacobian(q);
     let rotation = chain.tool_pose(q).rotation;
@@ -37,12 +52,24 @@ pub fn joint_velocities<const N: usize>(
     twist_w.fixed_rows_mut::<3>(3).copy_from(&(rotation * twist_c.fixed_rows::<3>(3)));
     let (pinv, sigma_min) = damped_pseudo_inverse(&j, DAMPING_THRESHOLD, MAX_DAMPING, SVD_SWEEPS)?;
     let null = SMatrix::<f64, N, N>::identity() - pinv * j;
-    let gradient = SVector::<f64, N>::from_fn(|i, _| {
+    let mut gradient = SVector::<f64, N>::from_fn(|i, _| {
         let mid = 0.5 * (limits.position_max[i] + limits.position_min[i]);
         let half = 0.5 * (limits.position_max[i] - limits.position_min[i]);
-        weights[i] * (q[i] - mid) / (half * half)
+        cost.joint_weights[i] * (q[i] - mid) / (half * half)
     });
-    Ok((pinv * twist_w + null * (gradient * -k_r), sigma_min))
+    if cost.singularity_weight > 0.0 {
+        // ∂/∂qᵢ w_s/(σ² + ε²) = −2 w_s σ ∂σ/∂qᵢ / (σ² + ε²)².
+        let eps2 = DAMPING_THRESHOLD * DAMPING_THRESHOLD;
+        let factor =
+            -2.0 * cost.singularity_weight * sigma_min / libm::pow(sigma_min * sigma_min + eps2, 2.0);
+        for i in 0..N {
+            let mut qi = *q;
+            qi[i] += SIGMA_STEP;
+            let sigma_i = singular_values(&chain.jacobian(&qi).transpose(), SVD_SWEEPS)?.min();
+            gradient[i] += factor * (sigma_i - sigma_min) / SIGMA_STEP;
+        }
+    }
+    Ok((pinv * twist_w + null * (gradient * -cost.gain), sigma_min))
 }
 
 #[cfg(test)]
@@ -52,13 +79,17 @@ mod tests {
 
     const WEIGHTS: [f64; 7] = [10.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0];
 
+    fn cost(gain: f64, singularity_weight: f64) -> NullSpaceCost<7> {
+        NullSpaceCost { gain, joint_weights: WEIGHTS, singularity_weight }
+    }
+
     #[test]
     fn the_camera_gets_its_twist_and_the_null_space_recentres_the_joints() {
         let (chain, limits) = (smart_six_on_track(), JointLimits::smart_six_on_track());
         let mut q = home();
         q[0] = 0.6; // the track far off centre
         let twist = Vector6::new(0.3, -0.2, 0.5, 0.4, 0.1, -0.3);
-        let (qdot, sigma_min) = joint_velocities(&chain, &limits, &q, &twist, 2.0, &WEIGHTS).unwrap();
+        let (qdot, sigma_min) = joint_velocities(&chain, &limits, &q, &twist, &cost(2.0, 0.0)).unwrap();
         assert!(sigma_min > DAMPING_THRESHOLD, "home is well conditioned ({sigma_min})");
         // Realised camera twist, back in the camera frame.
         let r = chain.tool_pose(&q).rotation;
@@ -71,7 +102,7 @@ mod tests {
         );
         assert!((realised - twist).amax() <= 1e-9, "{}", (realised - twist).transpose());
         // With no task, the null-space motion lowers H: the track heads home.
-        let (rest, _) = joint_velocities(&chain, &limits, &q, &Vector6::zeros(), 2.0, &WEIGHTS).unwrap();
+        let (rest, _) = joint_velocities(&chain, &limits, &q, &Vector6::zeros(), &cost(2.0, 0.0)).unwrap();
         assert!(rest[0] < 0.0, "{}", rest.transpose());
     }
 
@@ -80,9 +111,24 @@ mod tests {
         let (chain, limits) = (smart_six_on_track(), JointLimits::smart_six_on_track());
         let q = SVector::<f64, 7>::zeros(); // DESIGN.md §5: q = 0 is singular
         let twist = Vector6::new(0.1, 0.1, 0.1, 0.1, 0.1, 0.1);
-        let (qdot, sigma_min) = joint_velocities(&chain, &limits, &q, &twist, 0.0, &WEIGHTS).unwrap();
+        let (qdot, sigma_min) = joint_velocities(&chain, &limits, &q, &twist, &cost(0.0, 0.0)).unwrap();
         assert!(sigma_min < DAMPING_THRESHOLD);
         // ‖q̇‖ ≤ ‖J⁺‖ ‖v‖ ≤ ‖v‖ / (2 λ_max).
         assert!(qdot.norm() <= twist.norm() / (2.0 * MAX_DAMPING) + 1e-9, "{}", qdot.norm());
+    }
+
+    #[test]
+    fn the_singularity_term_moves_the_arm_away_from_a_singularity() {
+        let (chain, limits) = (smart_six_on_track(), JointLimits::smart_six_on_track());
+        // Near straight up (q = 0 is singular), the task at rest: only the null space moves.
+        let q = SVector::<f64, 7>::from_column_slice(&[0.0, 0.1, 0.05, -0.05, 0.1, 0.05, 0.0]);
+        let sigma = |q: &SVector<f64, 7>| singular_values(&chain.jacobian(q).transpose(), 40).unwrap().min();
+        let (qdot, s0) = joint_velocities(&chain, &limits, &q, &Vector6::zeros(), &cost(1.0, 1e-3)).unwrap();
+        assert!((s0 - sigma(&q)).abs() < 1e-12);
+        let after = sigma(&(q + qdot * 0.002));
+        assert!(after > s0, "σ_min {s0:.5} → {after:.5}");
+        // Off: no such motion beyond the mid-range pull.
+        let (plain, _) = joint_velocities(&chain, &limits, &q, &Vector6::zeros(), &cost(1.0, 0.0)).unwrap();
+        assert!((qdot - plain).norm() > 1e-6);
     }
 }
