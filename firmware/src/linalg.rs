@@ -17,6 +17,10 @@ pub enum LinalgError {
     },
 }
 
+/// Columns count as orthogonal when |cos| falls below this: a few ulps, since rounding
+/// keeps some pairs from ever reaching one ulp (the sweeps would not end).
+const ORTHOGONALITY: f64 = 16.0 * f64::EPSILON;
+
 /// One-sided (Hestenes) Jacobi on the columns of an `R × C` matrix (`R ≥ C`): plane
 /// rotations applied on the right orthogonalize the columns pairwise, A V = B with B's
 /// columns orthogonal; their norms are the singular values, each to high *relative*
@@ -29,6 +33,13 @@ fn jacobi<const R: usize, const C: usize>(
         return Err(LinalgError::NonFinite);
     }
     let (mut b, mut v) = (*a, SMatrix::<f64, C, C>::identity());
+    // A column this small (64 ε ‖A‖) is zero to rounding: it counts as orthogonal to
+    // everything. Otherwise the relative test below could never pass for it, and a
+    // rank-deficient matrix would not converge; such singular values read as ≈ 0.
+    let negligible = {
+        let f = 64.0 * f64::EPSILON * a.norm();
+        f * f
+    };
     for _ in 0..max_sweeps {
         let mut rotated = false;
         for i in 0..C {
@@ -36,7 +47,10 @@ fn jacobi<const R: usize, const C: usize>(
                 let alpha = b.column(i).norm_squared();
                 let beta = b.column(j).norm_squared();
                 let gamma = b.column(i).dot(&b.column(j));
-                if gamma == 0.0 || libm::fabs(gamma) <= f64::EPSILON * libm::sqrt(alpha * beta) {
+                if alpha <= negligible
+                    || beta <= negligible
+                    || libm::fabs(gamma) <= ORTHOGONALITY * libm::sqrt(alpha * beta)
+                {
                     continue;
                 }
                 rotated = true;

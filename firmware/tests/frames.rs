@@ -34,7 +34,13 @@ fn view() -> impl Strategy<Value = (u32, u32, usize, PixelFormat, (u32, u32), i6
 static ACCEPTED: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+    // A fixed seed: CI runs the same cases every time (change it to explore others).
+    #![proptest_config(ProptestConfig {
+        cases: 300,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x5eed),
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn any_view_is_an_error_or_is_searched_within_bounds(

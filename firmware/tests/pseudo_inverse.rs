@@ -10,7 +10,13 @@ fn jacobian() -> impl Strategy<Value = SMatrix<f64, 6, 7>> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 400, ..ProptestConfig::default() })]
+    // A fixed seed: CI runs the same cases every time (change it to explore others).
+    #![proptest_config(ProptestConfig {
+        cases: 400,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x5eed),
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn moore_penrose_identities_hold_when_well_conditioned(j in jacobian()) {
