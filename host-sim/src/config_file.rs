@@ -9,6 +9,8 @@ use std::path::{Path, PathBuf};
 
 use firmware::camera::Intrinsics;
 use firmware::config::{ConfigError, EstimatorConfig};
+use firmware::control::ServoConfig;
+use firmware::plan::InterceptionConfig;
 use firmware::vision::VisionConfig;
 use serde::{Deserialize, Serialize};
 
@@ -22,6 +24,10 @@ pub struct ConfigFile {
     pub vision: VisionConfig,
     /// `[camera]`: the calibrated intrinsics and distortion.
     pub camera: Intrinsics,
+    /// `[servo]`: gains and thresholds of the visual servoing laws (5)–(6).
+    pub servo: ServoConfig,
+    /// `[interception]`: the candidates of the catch-point choice.
+    pub interception: InterceptionConfig,
 }
 
 impl ConfigFile {
@@ -29,7 +35,9 @@ impl ConfigFile {
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.estimator.validate()?;
         self.vision.validate()?;
-        self.camera.validate()
+        self.camera.validate()?;
+        self.servo.validate()?;
+        self.interception.validate()
     }
 }
 
@@ -295,5 +303,44 @@ mod tests {
             let field = c.validate().unwrap_err().field;
             assert!(has_key(field), "{field} is not a key of\n{printed}");
         }
+    }
+
+    #[test]
+    fn servo_and_interception_fields_are_keys_of_the_file() {
+        let printed = to_toml(&ConfigFile::default()).unwrap();
+        let table: toml::Table = toml::from_str(&printed).unwrap();
+        let has_key = |path: &str| {
+            let mut value = &toml::Value::Table(table.clone());
+            path.split('.').all(|key| match value.get(key) {
+                Some(v) => {
+                    value = v;
+                    true
+                }
+                None => false,
+            })
+        };
+        let servo: [fn(&mut ServoConfig); 4] =
+            [|c| c.k_o = 0.0, |c| c.e_b1_px = 500.0, |c| c.beta = -1.0, |c| c.k_p = f64::NAN];
+        for breaker in servo {
+            let mut c = ServoConfig::default();
+            breaker(&mut c);
+            let field = c.validate().unwrap_err().field;
+            assert!(has_key(field), "{field}");
+        }
+        let interception: [fn(&mut InterceptionConfig); 5] = [
+            |c| c.candidates = 0,
+            |c| c.lead_s = 0.0,
+            |c| c.spacing_s = -1.0,
+            |c| c.max_hand_speed_m_s = f64::NAN,
+            |c| c.reach_iterations = 0,
+        ];
+        for breaker in interception {
+            let mut c = InterceptionConfig::default();
+            breaker(&mut c);
+            let field = c.validate().unwrap_err().field;
+            assert!(has_key(field), "{field}");
+        }
+        let file = parse_config("[servo]\nk_o = 5.0\n[interception]\ncandidates = 8\n").unwrap();
+        assert_eq!((file.servo.k_o, file.interception.candidates), (5.0, 8));
     }
 }

@@ -193,4 +193,27 @@ mod tests {
         assert!(qdot.norm() > 1e-3, "there is a null space (7 joints, 6 dof)");
         assert!((j * qdot).amax() <= 1e-9, "{}", (j * qdot).transpose());
     }
+
+    #[test]
+    fn near_a_singularity_null_space_motion_stays_within_the_damping_tolerance() {
+        use crate::robot::{DAMPING_THRESHOLD, MAX_DAMPING};
+        let chain = smart_six_on_track();
+        // Close to straight up (q = 0 is singular).
+        let q = SVector::<f64, 7>::from_column_slice(&[0.0, 0.0, 0.02, -0.01, 0.0, 0.03, 0.0]);
+        let j = chain.jacobian(&q);
+        let (pinv, sigma_min) =
+            crate::linalg::damped_pseudo_inverse(&j, DAMPING_THRESHOLD, MAX_DAMPING, 60).unwrap();
+        assert!(sigma_min < DAMPING_THRESHOLD, "damped here: σ_min {sigma_min}");
+        // J N = U diag(σ λ²/(σ² + λ²)) Vᵀ: the camera moves by at most λ/2 ≤ λ_max/2 per
+        // unit of null-space joint velocity.
+        let n = SMatrix::<f64, 7, 7>::identity() - pinv * j;
+        for x in [
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.3, -0.5, 0.2, 0.9, -0.1, 0.4, 0.6],
+            [0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0],
+        ] {
+            let x = SVector::<f64, 7>::from_column_slice(&x);
+            assert!((j * n * x).norm() <= 0.5 * MAX_DAMPING * x.norm() + 1e-12);
+        }
+    }
 }
