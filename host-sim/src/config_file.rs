@@ -11,6 +11,7 @@ use firmware::camera::Intrinsics;
 use firmware::config::{ConfigError, EstimatorConfig};
 use firmware::control::ServoConfig;
 use firmware::plan::InterceptionConfig;
+use firmware::robot::RobotConfig;
 use firmware::vision::VisionConfig;
 use serde::{Deserialize, Serialize};
 
@@ -28,6 +29,8 @@ pub struct ConfigFile {
     pub servo: ServoConfig,
     /// `[interception]`: the candidates of the catch-point choice.
     pub interception: InterceptionConfig,
+    /// `[robot]`: home pose, camera offset and joint limits of the track + Smart-Six.
+    pub robot: RobotConfig,
 }
 
 impl ConfigFile {
@@ -37,7 +40,8 @@ impl ConfigFile {
         self.vision.validate()?;
         self.camera.validate()?;
         self.servo.validate()?;
-        self.interception.validate()
+        self.interception.validate()?;
+        self.robot.validate()
     }
 }
 

@@ -3,12 +3,14 @@
 //! Smart-Six on a linear track (DESIGN.md §5).
 
 mod chain;
+mod config;
 mod ik;
 mod limits;
 mod redundancy;
 mod smart_six;
 
 pub use chain::{Chain, Joint, JointKind};
+pub use config::RobotConfig;
 pub use ik::{REACH_AXIS_TOLERANCE_RAD, REACH_POSITION_TOLERANCE_M, reach};
 pub use limits::JointLimits;
 pub use redundancy::{DAMPING_THRESHOLD, MAX_DAMPING, NullSpaceCost, joint_velocities};

@@ -22,7 +22,7 @@ const A: [f64; 6] = [0.0, 0.150, 0.590, 0.13, 0.0, 0.0];
 const ALPHA: [f64; 6] = [PI, FRAC_PI_2, PI, -FRAC_PI_2, -FRAC_PI_2, FRAC_PI_2];
 
 /// Camera offset along the flange's z (the palm centre), m.
-const CAMERA_OFFSET_M: f64 = 0.10;
+pub(super) const CAMERA_OFFSET_M: f64 = 0.10;
 
 /// The home pose (track, joints 1–6): flange at (0.80, 0, 1.00) m in the arm's base,
 /// approach 30° above horizontal toward the thrower, well conditioned.
@@ -69,6 +69,11 @@ pub fn smart_six_arm() -> Chain<6> {
 /// track, y up, z toward the thrower), to the camera. The arm's base B sits on the
 /// carriage with x_B = z_W, y_B = x_W, z_B = y_W.
 pub fn smart_six_on_track() -> Chain<7> {
+    smart_six_on_track_with_camera(CAMERA_OFFSET_M)
+}
+
+/// As [`smart_six_on_track`], with the camera `camera_offset_m` along the flange's z.
+pub(super) fn smart_six_on_track_with_camera(camera_offset_m: f64) -> Chain<7> {
     let mount =
         Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[Vector3::z(), Vector3::x(), Vector3::y()]));
     let mount = Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_rotation_matrix(&mount));
@@ -80,7 +85,7 @@ pub fn smart_six_on_track() -> Chain<7> {
     }
     // The fixed mount folds into the first arm joint's origin (as URDF fixed joints do).
     joints[1].origin = mount * joints[1].origin;
-    let camera = flange() * translation(0.0, 0.0, CAMERA_OFFSET_M) * rz(-FRAC_PI_2);
+    let camera = flange() * translation(0.0, 0.0, camera_offset_m) * rz(-FRAC_PI_2);
     Chain { base: Isometry3::identity(), joints, tool: camera }
 }
 

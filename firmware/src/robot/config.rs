@@ -1,0 +1,110 @@
+//! The arm's configurable data (DESIGN.md §5): home pose, camera offset and joint limits,
+//! read from the `[robot]` table of the config file.
+
+use nalgebra::SVector;
+use serde::{Deserialize, Serialize};
+
+use super::{Chain, HOME, JointLimits, smart_six::smart_six_on_track_with_camera};
+use crate::config::{ConfigError, require};
+
+/// Track + Smart-Six data; the defaults are DESIGN.md §5's (the accelerations are
+/// assumptions, to be replaced by measured ones).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RobotConfig {
+    /// Rest pose: track (m) and joints 1–6 (rad).
+    pub home: [f64; 7],
+    /// Camera (palm centre) distance along the flange's z, m.
+    pub camera_offset_m: f64,
+    /// Lower position limits.
+    pub position_min: [f64; 7],
+    /// Upper position limits.
+    pub position_max: [f64; 7],
+    /// Speed limits, per second.
+    pub velocity_max: [f64; 7],
+    /// Acceleration limits, per second².
+    pub acceleration_max: [f64; 7],
+}
+
+impl Default for RobotConfig {
+    fn default() -> Self {
+        let l = JointLimits::smart_six_on_track();
+        Self {
+            home: HOME,
+            camera_offset_m: super::smart_six::CAMERA_OFFSET_M,
+            position_min: l.position_min,
+            position_max: l.position_max,
+            velocity_max: l.velocity_max,
+            acceleration_max: l.acceleration_max,
+        }
+    }
+}
+
+impl RobotConfig {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let finite = |a: &[f64; 7]| a.iter().all(|x| x.is_finite());
+        require(
+            finite(&self.position_min)
+                && finite(&self.position_max)
+                && (0..7).all(|i| self.position_min[i] < self.position_max[i]),
+            "robot.position_min",
+            "must be finite and below position_max, joint by joint",
+        )?;
+        require(
+            self.velocity_max.iter().all(|v| v.is_finite() && *v > 0.0),
+            "robot.velocity_max",
+            "must be finite and > 0",
+        )?;
+        require(
+            self.acceleration_max.iter().all(|a| a.is_finite() && *a > 0.0),
+            "robot.acceleration_max",
+            "must be finite and > 0",
+        )?;
+        require(
+            (0..7).all(|i| (self.position_min[i]..=self.position_max[i]).contains(&self.home[i])),
+            "robot.home",
+            "must lie within the position limits",
+        )?;
+        require((0.0..=0.5).contains(&self.camera_offset_m), "robot.camera_offset_m", "must be in [0, 0.5] m")
+    }
+
+    /// The joint limits.
+    pub fn limits(&self) -> JointLimits<7> {
+        JointLimits {
+            position_min: self.position_min,
+            position_max: self.position_max,
+            velocity_max: self.velocity_max,
+            acceleration_max: self.acceleration_max,
+        }
+    }
+
+    /// The chain, to the camera.
+    pub fn chain(&self) -> Chain<7> {
+        smart_six_on_track_with_camera(self.camera_offset_m)
+    }
+
+    /// The home pose.
+    pub fn home(&self) -> SVector<f64, 7> {
+        SVector::from_column_slice(&self.home)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_built_in_arm_and_bad_fields_are_named() {
+        let c = RobotConfig::default();
+        assert_eq!(c.validate(), Ok(()));
+        assert_eq!(c.limits(), JointLimits::smart_six_on_track());
+        assert_eq!(c.chain(), crate::robot::smart_six_on_track());
+        let mut bad = c;
+        bad.home[3] = 0.5; // joint 3 allows −2.967 … 0
+        assert_eq!(bad.validate().unwrap_err().field, "robot.home");
+        let mut bad = c;
+        bad.velocity_max[2] = 0.0;
+        assert_eq!(bad.validate().unwrap_err().field, "robot.velocity_max");
+    }
+}
