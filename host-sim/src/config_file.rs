@@ -5,7 +5,7 @@
 //! file's keys.
 
 use std::fmt;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use firmware::camera::Intrinsics;
 use firmware::config::{ConfigError, EstimatorConfig};
@@ -57,13 +57,7 @@ pub enum ConfigFileErrorKind {
 }
 
 /// A bad config file: `FILE: problem`.
-#[derive(Debug)]
-pub struct ConfigFileError {
-    /// The file, as the user named it.
-    pub path: PathBuf,
-    /// What is wrong.
-    pub kind: ConfigFileErrorKind,
-}
+pub type ConfigFileError = crate::error::FileError<ConfigFileErrorKind>;
 
 impl fmt::Display for ConfigFileErrorKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -75,14 +69,6 @@ impl fmt::Display for ConfigFileErrorKind {
         }
     }
 }
-
-impl fmt::Display for ConfigFileError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}: {}", self.path.display(), self.kind)
-    }
-}
-
-impl std::error::Error for ConfigFileError {}
 
 /// Parses and validates config-file text.
 pub fn parse_config(text: &str) -> Result<ConfigFile, ConfigFileErrorKind> {

@@ -15,6 +15,23 @@ use crate::config_file::ConfigFileError;
 use crate::obs_csv::CsvError;
 use crate::robot_file::RobotFileError;
 
+/// A problem with a named input file; shown as `FILE: problem`.
+#[derive(Debug)]
+pub struct FileError<K> {
+    /// The file, as the user named it.
+    pub path: PathBuf,
+    /// What is wrong.
+    pub kind: K,
+}
+
+impl<K: fmt::Display> fmt::Display for FileError<K> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: {}", self.path.display(), self.kind)
+    }
+}
+
+impl<K: fmt::Display + fmt::Debug> std::error::Error for FileError<K> {}
+
 /// A command's failure; the message names the input and the problem.
 #[derive(Debug)]
 pub enum CliError {

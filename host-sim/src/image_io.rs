@@ -7,7 +7,7 @@
 //! that is not a PNG is an error naming the file.
 
 use std::fmt;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use image::{ExtendedColorType, ImageFormat};
 
@@ -37,13 +37,7 @@ pub enum ImageIoErrorKind {
 }
 
 /// A bad or unwritable image file: `FILE: problem`.
-#[derive(Debug)]
-pub struct ImageIoError {
-    /// The file, as the caller named it.
-    pub path: PathBuf,
-    /// What is wrong.
-    pub kind: ImageIoErrorKind,
-}
+pub type ImageIoError = crate::error::FileError<ImageIoErrorKind>;
 
 impl fmt::Display for ImageIoErrorKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -56,14 +50,6 @@ impl fmt::Display for ImageIoErrorKind {
         }
     }
 }
-
-impl fmt::Display for ImageIoError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}: {}", self.path.display(), self.kind)
-    }
-}
-
-impl std::error::Error for ImageIoError {}
 
 /// Decodes PNG bytes into RGB8.
 pub fn decode_png(bytes: &[u8]) -> Result<RgbImage, ImageIoErrorKind> {
@@ -105,7 +91,7 @@ mod tests {
     use image::ImageEncoder;
     use image::codecs::png::PngEncoder;
 
-    fn temp_dir(name: &str) -> PathBuf {
+    fn temp_dir(name: &str) -> std::path::PathBuf {
         let dir = std::env::temp_dir().join(format!("eyecatch-image-io-{}-{name}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         dir

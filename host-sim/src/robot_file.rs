@@ -17,7 +17,7 @@
 
 use std::collections::HashMap;
 use std::fmt;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use firmware::robot::{Chain, Joint, JointKind};
 use nalgebra::{Isometry3, SVector, Translation3, Unit, UnitQuaternion, Vector3};
@@ -93,13 +93,7 @@ pub enum RobotFileErrorKind {
 }
 
 /// A bad robot file: `FILE: problem`.
-#[derive(Debug)]
-pub struct RobotFileError {
-    /// The file, as the user named it.
-    pub path: PathBuf,
-    /// What is wrong.
-    pub kind: RobotFileErrorKind,
-}
+pub type RobotFileError = crate::error::FileError<RobotFileErrorKind>;
 
 impl fmt::Display for RobotFileErrorKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -115,14 +109,6 @@ impl fmt::Display for RobotFileErrorKind {
         }
     }
 }
-
-impl fmt::Display for RobotFileError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}: {}", self.path.display(), self.kind)
-    }
-}
-
-impl std::error::Error for RobotFileError {}
 
 fn invalid(
     at: Option<(usize, usize)>,
