@@ -5,7 +5,7 @@
 
 use nalgebra::{SVector, Unit, Vector3, Vector6};
 
-use super::redundancy::{DAMPING_THRESHOLD, MAX_DAMPING};
+use super::redundancy::{DAMPING_THRESHOLD, MAX_DAMPING, SVD_SWEEPS};
 use super::{Chain, JointLimits};
 use crate::linalg::damped_pseudo_inverse;
 
@@ -38,7 +38,7 @@ pub fn reach<const N: usize>(
         let dr = if dr.norm() > 0.0 { dr.normalize() * angle } else { dr };
         let error = Vector6::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z);
         let (pinv, _) =
-            damped_pseudo_inverse(&chain.jacobian(&q), DAMPING_THRESHOLD, MAX_DAMPING, 40).ok()?;
+            damped_pseudo_inverse(&chain.jacobian(&q), DAMPING_THRESHOLD, MAX_DAMPING, SVD_SWEEPS).ok()?;
         q += pinv * error;
         for i in 0..N {
             q[i] = q[i].clamp(limits.position_min[i], limits.position_max[i]);

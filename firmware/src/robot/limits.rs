@@ -35,6 +35,14 @@ impl JointLimits<7> {
 }
 
 impl<const N: usize> JointLimits<N> {
+    /// The fastest joint `i` at `q_i` may move in the direction of `v` and still stop at
+    /// its limit: √(2 a_max d), d the distance to that limit less `travel` (what the next
+    /// tick covers).
+    fn stopping_speed(&self, i: usize, q_i: f64, v: f64, travel: f64) -> f64 {
+        let room = if v > 0.0 { self.position_max[i] - q_i } else { q_i - self.position_min[i] };
+        libm::sqrt(2.0 * self.acceleration_max[i] * (room - travel).max(0.0))
+    }
+
     /// Whether `q` is inside the position limits.
     pub fn contains(&self, q: &SVector<f64, N>) -> bool {
         (0..N).all(|i| (self.position_min[i]..=self.position_max[i]).contains(&q[i]))
@@ -65,10 +73,8 @@ impl<const N: usize> JointLimits<N> {
             if v == 0.0 {
                 continue;
             }
-            // Distance to the limit the joint moves toward, less what one tick covers.
-            let room = if v > 0.0 { self.position_max[i] - q[i] } else { q[i] - self.position_min[i] };
-            let room = (room - libm::fabs(previous[i]) * dt_s).max(0.0);
-            let bound = self.velocity_max[i].min(libm::sqrt(2.0 * self.acceleration_max[i] * room));
+            let bound =
+                self.velocity_max[i].min(self.stopping_speed(i, q[i], v, libm::fabs(previous[i]) * dt_s));
             scale = scale.min(bound / libm::fabs(v));
         }
         let target = desired * scale;
@@ -84,8 +90,7 @@ impl<const N: usize> JointLimits<N> {
         //    (the shared scale may have held its braking back) brakes on its own.
         for i in 0..N {
             let v = next[i];
-            let room = if v > 0.0 { self.position_max[i] - q[i] } else { q[i] - self.position_min[i] };
-            let bound = libm::sqrt(2.0 * self.acceleration_max[i] * (room - libm::fabs(v) * dt_s).max(0.0));
+            let bound = self.stopping_speed(i, q[i], v, libm::fabs(v) * dt_s);
             if libm::fabs(v) > bound {
                 let slowest = (libm::fabs(previous[i]) - self.acceleration_max[i] * dt_s).max(0.0);
                 next[i] = libm::copysign(bound.max(slowest), v);

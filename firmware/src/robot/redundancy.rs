@@ -18,7 +18,7 @@ pub const DAMPING_THRESHOLD: f64 = 0.05;
 /// The damping at an exact singularity: ‖J⁺‖ ≤ 1/(2 λ_max) = 5.
 pub const MAX_DAMPING: f64 = 0.1;
 /// Sweeps allowed to the 7×6 SVD.
-const SVD_SWEEPS: u32 = 40;
+pub(super) const SVD_SWEEPS: u32 = 40;
 
 /// The secondary task of (7): the cost H and its gain K_r.
 #[derive(Clone, Copy, Debug, PartialEq)]

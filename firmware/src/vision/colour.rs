@@ -184,7 +184,7 @@ impl<'t> Classifier<'t> {
             let Some(&[bl, bs, gl, gs]) = self.chroma.get(usize::from(max)) else { continue };
             let (in_ball, in_glove) = (d.wrapping_sub(bl) <= bs, d.wrapping_sub(gl) <= gs);
             if in_ball || in_glove {
-                let p = HlsPixel::chroma(r, g, b).with_hue(r, g, b);
+                let p = HlsPixel::new(r, g, b);
                 let bit = 1u64 << (x % 64);
                 if in_ball && self.tests[0].admits_hue(&p) {
                     ball[x / 64] |= bit;
