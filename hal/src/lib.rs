@@ -9,10 +9,15 @@
 #![deny(unsafe_code)]
 #![deny(missing_docs)]
 
+#[cfg(feature = "recording")]
+extern crate std;
+
+#[cfg(feature = "recording")]
+pub mod recording;
 mod runner;
 
 pub use firmware;
-pub use runner::{Device, DeviceFailure, Runner, TickTiming};
+pub use runner::{Device, DeviceFailure, Runner, TickSink, TickTiming};
 
 use firmware::catcher::{ArmCommand, ArmState};
 use firmware::hand::{HandCommand, HandState};

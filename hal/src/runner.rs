@@ -54,6 +54,33 @@ impl TickTiming {
     }
 }
 
+/// Where a runner hands every tick's inputs and outputs: a recorder. It must not block
+/// the tick (DESIGN.md §3).
+pub trait TickSink {
+    /// Takes one tick's inputs and the firmware's outputs for them.
+    fn record(&mut self, inputs: &Inputs<'_>, outputs: &Outputs);
+}
+
+/// No log.
+impl TickSink for () {
+    fn record(&mut self, _: &Inputs<'_>, _: &Outputs) {}
+}
+
+/// A log, or none.
+impl<T: TickSink> TickSink for Option<T> {
+    fn record(&mut self, inputs: &Inputs<'_>, outputs: &Outputs) {
+        if let Some(sink) = self {
+            sink.record(inputs, outputs);
+        }
+    }
+}
+
+impl<T: TickSink + ?Sized> TickSink for &mut T {
+    fn record(&mut self, inputs: &Inputs<'_>, outputs: &Outputs) {
+        (**self).record(inputs, outputs);
+    }
+}
+
 /// The devices, the catcher and the tick counter.
 pub struct Runner<C, A, H, K> {
     /// The camera.
@@ -112,9 +139,14 @@ impl<C: Camera, A: Arm, H: Hand, K: Clock> Runner<C, A, H, K> {
         self.failure.get_or_insert(DeviceFailure { device, tick: self.tick });
     }
 
-    /// One tick: wait for its start, read, tick, write. Returns the tick's inputs' index
-    /// and the firmware's outputs.
+    /// One tick: wait for its start, read, tick, write. Returns the firmware's outputs.
     pub fn step(&mut self) -> Outputs {
+        self.step_into(&mut ())
+    }
+
+    /// [`Self::step`], handing the tick's inputs and outputs to `sink` (a log) before the
+    /// outputs are written to the devices.
+    pub fn step_into(&mut self, sink: &mut impl TickSink) -> Outputs {
         let start = self.start_ns.saturating_add(self.tick.saturating_mul(TICK_NS));
         if self.clock.wait_until(start).is_err() {
             self.fail(Device::Clock);
@@ -148,12 +180,16 @@ impl<C: Camera, A: Arm, H: Hand, K: Clock> Runner<C, A, H, K> {
                     frames_dropped,
                     device_fault: device_fault_before,
                 };
-                (self.catcher.tick(&inputs), true)
+                let outputs = self.catcher.tick(&inputs);
+                sink.record(&inputs, &outputs);
+                (outputs, true)
             }
             Err(_) => {
                 let inputs =
                     Inputs { tick, now_ns, arm, hand, frame: None, frames_dropped, device_fault: true };
-                (self.catcher.tick(&inputs), false)
+                let outputs = self.catcher.tick(&inputs);
+                sink.record(&inputs, &outputs);
+                (outputs, false)
             }
         };
         self.timing = TickTiming { due_ns: start, woke_ns: now_ns, done_ns: self.clock.now_ns() };

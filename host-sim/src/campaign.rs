@@ -12,7 +12,7 @@ use serde::Serialize;
 
 use crate::config_file::ConfigFileErrorKind;
 use crate::error::FileError;
-use crate::rig::{RigError, ThrowReport, WorldConfig, run_throw};
+use crate::rig::{Recorders, RigError, ThrowReport, WorldConfig, run_throw_recorded};
 
 /// Spread of the intercept errors, m.
 #[derive(Clone, Copy, Debug, Serialize)]
@@ -107,7 +107,24 @@ pub fn run_campaign(
     throws: u64,
     threads: usize,
 ) -> Result<Vec<ThrowReport>, RigError> {
+    run_campaign_recorded(world, firmware, seed, throws, threads, None)
+}
+
+/// [`run_campaign`], each throw recorded into `record_dir/throw_NNNN.mcap` if given.
+pub fn run_campaign_recorded(
+    world: &WorldConfig,
+    firmware: &CatcherConfig,
+    seed: u64,
+    throws: u64,
+    threads: usize,
+    record_dir: Option<&std::path::Path>,
+) -> Result<Vec<ThrowReport>, RigError> {
     use rayon::prelude::*;
+    if let Some(dir) = record_dir {
+        std::fs::create_dir_all(dir).map_err(|error| {
+            RigError::Record(hal::recording::RecordError::Io { path: dir.to_path_buf(), error })
+        })?;
+    }
     let progress = indicatif::ProgressBar::new(throws);
     let pool =
         rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build().map_err(RigError::Threads)?;
@@ -115,7 +132,9 @@ pub fn run_campaign(
         (0..throws)
             .into_par_iter()
             .map(|index| {
-                let report = run_throw(world, firmware, seed, index);
+                let path = record_dir.map(|d| d.join(format!("throw_{index:04}.mcap")));
+                let recorders = Recorders { log: path.as_deref(), ..Default::default() };
+                let report = run_throw_recorded(world, firmware, seed, index, recorders);
                 progress.inc(1);
                 report
             })

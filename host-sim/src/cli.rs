@@ -93,12 +93,32 @@ pub enum Command {
     /// the release states of a scenario file (your own throws), and print it as the
     /// `[prior]` table of a config file.
     Prior {
+        /// Recorded throws (MCAP logs) to fit it to: each one's last estimate.
+        #[arg(value_name = "FILE.mcap")]
+        logs: Vec<PathBuf>,
         /// Simulated throws to fit it to (without `--scenarios`).
         #[arg(long, value_name = "N", default_value_t = 2000)]
         simulated: u64,
         /// Seed and files: `--world` (its thrower) or `--scenarios` (every throw of it).
         #[command(flatten)]
         sim: SimArgs,
+    },
+    /// Replay a recorded run (MCAP) through the firmware: `--verify` checks every output
+    /// bit for bit, `--config` replays with other parameters, `--plot` draws the throw.
+    Replay {
+        /// The log.
+        #[arg(value_name = "FILE.mcap")]
+        file: PathBuf,
+        /// Check that every output is bit-identical to the recorded one (exit 3 if not,
+        /// naming the first tick and field).
+        #[arg(long)]
+        verify: bool,
+        /// Replay with this firmware config (what-if) and report how the outputs change.
+        #[arg(long, value_name = "OTHER.toml")]
+        config: Option<PathBuf>,
+        /// Write the throw's plots (as `eyecatch throw`) here, from the log alone.
+        #[arg(long, value_name = "DIR")]
+        plot: Option<PathBuf>,
     },
     /// Import a ROS camera_info or OpenCV calibration file and print it as the `[camera]`
     /// table of a config file.
@@ -158,6 +178,9 @@ pub struct ThrowArgs {
     /// Where its files go.
     #[arg(long, value_name = "DIR", default_value = DEFAULT_OUT_DIR)]
     pub out: PathBuf,
+    /// Record the run into this MCAP log (replay it with `eyecatch replay`).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
 }
 
 impl Default for ThrowArgs {
@@ -166,6 +189,7 @@ impl Default for ThrowArgs {
             sim: SimArgs { seed: DEFAULT_SEED, config: None, world: None, scenarios: None },
             index: 0,
             out: PathBuf::from(DEFAULT_OUT_DIR),
+            record: None,
         }
     }
 }
@@ -188,6 +212,9 @@ pub struct CampaignArgs {
     /// Rerun the campaign for each value of one world parameter: NAME=a,b,c.
     #[arg(long, value_name = "NAME=a,b,c", value_parser = crate::campaign::parse_sweep)]
     pub sweep: Option<crate::campaign::Sweep>,
+    /// Record every throw into DIR/throw_NNNN.mcap.
+    #[arg(long, value_name = "DIR", conflicts_with = "sweep")]
+    pub record_dir: Option<PathBuf>,
 }
 
 /// Arguments of `eyecatch estimate`.
@@ -263,7 +290,15 @@ pub fn run(cli: Cli, stdout: &mut impl Write) -> Result<(), CliError> {
                 crate::rt_sim::run(&world, &firmware, sim.seed, throws, fifo).map_err(CliError::Rig)?;
             write_json_line(stdout, &report).map_err(CliError::Stdout)
         }
-        Some(Command::Prior { simulated, sim }) => {
+        Some(Command::Replay { file, verify, config, plot }) => crate::replay::run(
+            &file,
+            &crate::replay::ReplayRequest { verify, config: config.as_deref(), plot: plot.as_deref() },
+            stdout,
+        ),
+        Some(Command::Prior { logs, simulated, sim }) => {
+            if !logs.is_empty() {
+                return print_prior(crate::replay::fit_prior(&logs)?, stdout);
+            }
             let (world, _) = sim_configs(&sim)?;
             let prior = match &sim.scenarios {
                 None => crate::campaign::fit_simulated_prior(&world, sim.seed, simulated),
@@ -276,12 +311,7 @@ pub fn run(cli: Cli, stdout: &mut impl Write) -> Result<(), CliError> {
                 ),
             }
             .map_err(CliError::Vision)?;
-            #[derive(serde::Serialize)]
-            struct Table {
-                prior: firmware::estimate::ThrowPrior,
-            }
-            let text = toml::to_string(&Table { prior }).map_err(CliError::Toml)?;
-            stdout.write_all(text.as_bytes()).map_err(CliError::Stdout)
+            print_prior(prior, stdout)
         }
         Some(Command::Config { print_default: _, world }) => {
             let text = if world {
@@ -292,6 +322,16 @@ pub fn run(cli: Cli, stdout: &mut impl Write) -> Result<(), CliError> {
             stdout.write_all(text.as_bytes()).map_err(CliError::Stdout)
         }
     }
+}
+
+/// Prints `prior` as the `[prior]` table of a config file.
+fn print_prior(prior: firmware::estimate::ThrowPrior, stdout: &mut impl Write) -> Result<(), CliError> {
+    #[derive(serde::Serialize)]
+    struct Table {
+        prior: firmware::estimate::ThrowPrior,
+    }
+    let text = toml::to_string(&Table { prior }).map_err(CliError::Toml)?;
+    stdout.write_all(text.as_bytes()).map_err(CliError::Stdout)
 }
 
 /// Runs `cli` as the process: errors go to stderr and become the exit code.
@@ -315,7 +355,9 @@ fn throw(args: &ThrowArgs, stdout: &mut impl Write) -> Result<(), CliError> {
         let throws = world.scripted.len();
         return Err(CliError::ScenarioIndex { path: path.clone(), index: args.index, throws });
     }
-    crate::throw_run::run(&world, &firmware, args.sim.seed, args.index, &args.out, stdout).map(|_| ())
+    let run =
+        crate::throw_run::ThrowRun { seed: args.sim.seed, index: args.index, record: args.record.as_deref() };
+    crate::throw_run::run(&world, &firmware, &run, &args.out, stdout).map(|_| ())
 }
 
 /// The world (with the scenario file's throws, if any) and the firmware config.
@@ -351,8 +393,15 @@ fn campaign(args: &CampaignArgs, stdout: &mut impl Write) -> Result<(), CliError
     };
     let mut summaries = Vec::new();
     for (value, w, f) in runs {
-        let reports = crate::campaign::run_campaign(&w, &f, args.sim.seed, throws, args.threads)
-            .map_err(CliError::Rig)?;
+        let reports = crate::campaign::run_campaign_recorded(
+            &w,
+            &f,
+            args.sim.seed,
+            throws,
+            args.threads,
+            args.record_dir.as_deref(),
+        )
+        .map_err(CliError::Rig)?;
         let summary = crate::campaign::Summary::of(&reports);
         summaries.push(summary.clone());
         let label = match (&args.sweep, value) {

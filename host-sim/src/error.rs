@@ -112,6 +112,46 @@ pub enum CliError {
     },
     /// The plots could not be drawn or written.
     Plot(crate::plots::PlotError),
+    /// A log that cannot be read, or is damaged (after what could be used of it).
+    Log {
+        /// The log.
+        path: PathBuf,
+        /// What is wrong.
+        error: hal::recording::LogError,
+    },
+    /// A log that cannot be replayed.
+    Replay {
+        /// The log.
+        path: PathBuf,
+        /// Why.
+        error: hal::recording::ReplayError,
+    },
+    /// `--verify`: an output differs from the recorded one.
+    Diverged {
+        /// The log.
+        path: PathBuf,
+        /// Where first.
+        divergence: hal::recording::Divergence,
+    },
+    /// `--verify`: some recorded ticks could not be replayed (a gap of dropped ticks).
+    Unverified {
+        /// The log.
+        path: PathBuf,
+        /// Ticks verified.
+        verified: u64,
+        /// Ticks in the log.
+        recorded: u64,
+    },
+    /// `--plot` on a log without the simulator's ground truth.
+    NoTruth {
+        /// The log.
+        path: PathBuf,
+    },
+    /// `prior` on a log whose throw was never estimated.
+    NoEstimateInLog {
+        /// The log.
+        path: PathBuf,
+    },
 }
 
 impl CliError {
@@ -131,7 +171,13 @@ impl CliError {
             | Self::Sweep(_)
             | Self::Scenarios(_)
             | Self::ScenarioIndex { .. }
+            | Self::Log { .. }
+            | Self::Replay { .. }
+            | Self::NoTruth { .. }
+            | Self::NoEstimateInLog { .. }
             | Self::Rig(_) => ExitCode::from(2),
+            // A replay that does not reproduce the recording.
+            Self::Diverged { .. } | Self::Unverified { .. } => ExitCode::from(3),
             Self::Estimate { .. }
             | Self::Toml(_)
             | Self::Write { .. }
@@ -178,6 +224,31 @@ impl fmt::Display for CliError {
                 write!(f, "--index {index}: {} has {throws} throw(s), numbered from 0", path.display())
             }
             Self::Plot(e) => write!(f, "{e}"),
+            Self::Log { path, error } => write!(f, "{}: {error}", path.display()),
+            Self::Replay { path, error } => write!(f, "{}: {error}", path.display()),
+            Self::Diverged { path, divergence: d } => write!(
+                f,
+                "{}: replay diverged at tick {} (t = {:.3} s) in `{}`: recorded {}, replayed {}",
+                path.display(),
+                d.tick,
+                d.tick as f64 * firmware::catcher::TICK_S,
+                d.field,
+                d.recorded,
+                d.replayed
+            ),
+            Self::Unverified { path, verified, recorded } => write!(
+                f,
+                "{}: only {verified} of {recorded} ticks could be verified (the log has a gap of dropped ticks)",
+                path.display()
+            ),
+            Self::NoTruth { path } => write!(
+                f,
+                "{}: no ground truth (/sim/truth and the world config): plots need a simulated throw's log",
+                path.display()
+            ),
+            Self::NoEstimateInLog { path } => {
+                write!(f, "{}: no trajectory estimate was published in this log", path.display())
+            }
             Self::RealTime(e) => {
                 write!(
                     f,

@@ -805,7 +805,7 @@ mod tests {
         static RUN: OnceLock<(ThrowReport, Trace)> = OnceLock::new();
         RUN.get_or_init(|| {
             let mut trace = Trace::new();
-            let recorders = Recorders { trace: Some(&mut trace), real_time: None };
+            let recorders = Recorders { trace: Some(&mut trace), ..Default::default() };
             let report =
                 run_throw_recorded(&WorldConfig::default(), &CatcherConfig::default(), 1, 0, recorders)
                     .unwrap();

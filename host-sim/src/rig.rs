@@ -8,6 +8,7 @@
 //! world does not depend on which thread ran it or what ran before.
 
 use std::cell::RefCell;
+use std::path::Path;
 use std::rc::Rc;
 
 use firmware::catcher::{
@@ -180,6 +181,8 @@ pub enum RigError {
     Parameter(String),
     /// The campaign's worker threads could not start.
     Threads(rayon::ThreadPoolBuildError),
+    /// The throw's log could not be written.
+    Record(hal::recording::RecordError),
 }
 
 impl std::fmt::Display for RigError {
@@ -193,6 +196,7 @@ impl std::fmt::Display for RigError {
             Self::Judge(e) => write!(f, "world.judge: {e}"),
             Self::Parameter(e) => write!(f, "world: {e}"),
             Self::Threads(e) => write!(f, "campaign threads: {e}"),
+            Self::Record(e) => write!(f, "{e}"),
         }
     }
 }
@@ -670,6 +674,8 @@ pub struct Recorders<'a> {
     pub trace: Option<&'a mut Trace>,
     /// Paced in real time, every tick's timing on the host's clock.
     pub real_time: Option<&'a mut Vec<RealTick>>,
+    /// Record the run into this MCAP log, with the world's truth ([`crate::sim_log`]).
+    pub log: Option<&'a Path>,
 }
 
 /// Runs throw `index` of campaign `seed` on virtual time.
@@ -690,12 +696,16 @@ pub fn run_throw_recorded(
     index: u64,
     recorders: Recorders<'_>,
 ) -> Result<ThrowReport, RigError> {
-    let Recorders { mut trace, mut real_time } = recorders;
+    let Recorders { mut trace, mut real_time, log } = recorders;
     let q0 = firmware_config.robot.home();
     let world = World::new(world_config, seed, index, &q0)?;
     // The firmware is told the calibrated (slightly wrong) intrinsics.
     let config = CatcherConfig { camera: world.given_intrinsics(), ..*firmware_config };
     let catcher = Catcher::new(&config).map_err(RigError::Firmware)?;
+    let mut recorder = log
+        .map(|path| crate::sim_log::create(path, world_config, &config, seed, index))
+        .transpose()
+        .map_err(RigError::Record)?;
     let release_ns = world.release_ns();
     let shared: Shared = Rc::new(RefCell::new(world));
     let roi = (world_config.camera.roi_width_px, world_config.camera.roi_height_px);
@@ -737,7 +747,7 @@ pub fn run_throw_recorded(
     let mut thrown = false;
     let mut phases = Vec::new();
     loop {
-        let out = runner.step();
+        let out = runner.step_into(&mut recorder);
         if let (Some(times), Some(pace)) = (real_time.as_deref_mut(), &runner.clock.pace) {
             let deadline = pace.origin + std::time::Duration::from_nanos(runner.timing().due_ns);
             let nanos = |d: std::time::Duration| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX);
@@ -788,6 +798,9 @@ pub fn run_throw_recorded(
     let ticks = runner.tick_index();
     drop(runner);
     let world = Rc::try_unwrap(shared).map_err(|_| RigError::Judge(JudgeError::Empty))?.into_inner();
+    if let Some(recorder) = recorder {
+        crate::sim_log::finish(recorder, world.truth()).map_err(RigError::Record)?;
+    }
     let verdict = judge(&world_config.judge, world.truth()).map_err(RigError::Judge)?;
     let miss = if verdict.caught {
         None

@@ -89,7 +89,7 @@ pub fn run(
     let mut ticks: Vec<RealTick> = Vec::new();
     let mut reports = Vec::new();
     for index in 0..throws {
-        let recorders = Recorders { trace: None, real_time: Some(&mut ticks) };
+        let recorders = Recorders { real_time: Some(&mut ticks), ..Default::default() };
         reports.push(run_throw_recorded(world, firmware, seed, index, recorders)?);
     }
     let slept: Vec<&RealTick> = ticks.iter().filter(|t| !t.world_overran).collect();

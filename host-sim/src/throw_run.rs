@@ -18,18 +18,28 @@ use crate::error::CliError;
 use crate::output::{write_file, write_json};
 use crate::rig::{Recorders, ThrowReport, Trace, WorldConfig, run_throw_recorded};
 
-/// Runs throw `index` of campaign `seed`, writes its files into `out_dir` and its summary
-/// to `out`.
+/// Which throw, and whether to record it.
+#[derive(Clone, Copy, Debug)]
+pub struct ThrowRun<'a> {
+    /// The campaign seed.
+    pub seed: u64,
+    /// The throw's index in it.
+    pub index: u64,
+    /// Record it into this MCAP log.
+    pub record: Option<&'a Path>,
+}
+
+/// Runs a throw, writes its files into `out_dir` and its summary to `out`.
 pub fn run(
     world: &WorldConfig,
     firmware: &CatcherConfig,
-    seed: u64,
-    index: u64,
+    run: &ThrowRun<'_>,
     out_dir: &Path,
     out: &mut impl Write,
 ) -> Result<ThrowReport, CliError> {
+    let &ThrowRun { seed, index, record } = run;
     let mut trace = Trace::new();
-    let recorders = Recorders { trace: Some(&mut trace), real_time: None };
+    let recorders = Recorders { trace: Some(&mut trace), real_time: None, log: record };
     let report = run_throw_recorded(world, firmware, seed, index, recorders).map_err(CliError::Rig)?;
     std::fs::create_dir_all(out_dir)
         .map_err(|error| CliError::Write { path: out_dir.to_path_buf(), error })?;
@@ -39,6 +49,7 @@ pub fn run(
     write_file(&files[1], |w| write_ticks(w, &trace))?;
     write_file(&files[2], |w| write_truth(w, &report))?;
     files.extend(crate::plots::write_throw_plots(out_dir, &report, &trace).map_err(CliError::Plot)?);
+    files.extend(record.map(Path::to_path_buf));
     summary(out, seed, &report, &files).map_err(CliError::Stdout)?;
     Ok(report)
 }

@@ -59,7 +59,7 @@ const GOLDEN: u64 = 0xfd15_57e9_1e21_7e44;
 fn catch_digest(seed: u64) -> u64 {
     use host_sim::rig::{Recorders, WorldConfig, run_throw_recorded};
     let mut trace = Vec::new();
-    let recorders = Recorders { trace: Some(&mut trace), real_time: None };
+    let recorders = Recorders { trace: Some(&mut trace), ..Default::default() };
     run_throw_recorded(
         &WorldConfig::default(),
         &firmware::catcher::CatcherConfig::default(),

@@ -56,7 +56,7 @@ pub struct Inputs<'a> {
 }
 
 /// What the tick measured and decided, for the log and the plots.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Telemetry {
     /// This tick's ball detection, if a frame found it.
     pub detection: Option<Detection>,
@@ -76,7 +76,7 @@ pub struct Telemetry {
 }
 
 /// Everything one tick writes.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Outputs {
     /// The arm's command; `None` only before the first arm state (nothing to hold yet).
     pub arm: Option<ArmCommand>,

@@ -2,6 +2,8 @@
 //! tick's cost is bounded by construction, and a test checks every tick of a campaign
 //! against these counts.
 
+use serde::{Deserialize, Serialize};
+
 use crate::catcher::config::MAX_REACH_STEPS_PER_TICK;
 use crate::estimate::ObservationBuffer;
 use crate::plan::MAX_CANDIDATES;
@@ -13,7 +15,7 @@ pub const TICK_NS: u64 = 2_000_000;
 pub const TICK_S: f64 = 0.002;
 
 /// Work done by one tick, per task.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct TickWork {
     /// Vision: pixels classified (one window of one frame).
     pub pixels: usize,

@@ -13,6 +13,7 @@
 //! schedule spreads a refinement over ticks this way.
 
 use nalgebra::{Cholesky, SMatrix, SVector, Vector3};
+use serde::{Deserialize, Serialize};
 
 use super::ballistics::Sweep;
 use super::observation::check_sequence;
@@ -28,7 +29,7 @@ type Vector7 = SVector<f64, 7>;
 const MAX_DAMPING: f64 = 1e30;
 
 /// Why a refinement run stopped with a solution.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Termination {
     /// Every Jacobian column is orthogonal to the residual (within tolerance).
     GradientSmall,
@@ -41,7 +42,7 @@ pub enum Termination {
 }
 
 /// A refined trajectory estimate.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BallEstimate {
     /// θ = (p0, v0, k_d).
     pub params: Params,

@@ -251,7 +251,7 @@ impl<'a> Frame<'a> {
     }
 
     /// The bytes of row `y` (frame coordinates), exactly `row_bytes` long.
-    pub(crate) fn row(&self, y: u32) -> &'a [u8] {
+    pub fn row(&self, y: u32) -> &'a [u8] {
         let start = y as usize * self.stride;
         // In bounds by construction: y < height and the buffer holds every row.
         self.data.get(start..start + self.format.row_bytes(self.width)).unwrap_or(&[])

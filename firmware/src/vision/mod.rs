@@ -32,6 +32,7 @@ pub use release::{Release, ReleaseDetector, Sighting};
 pub use roi::{Tracker, Window};
 
 use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
 
 use crate::camera::{Intrinsics, LensError};
 use crate::config::ConfigError;
@@ -41,7 +42,7 @@ use config::MAX_WINDOW_WIDTH;
 use mask::Mask;
 
 /// The ball, measured in one frame.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Detection {
     /// Blob centroid, sensor pixels (distorted image, u right).
     pub u_px: f64,

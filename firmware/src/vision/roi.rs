@@ -3,10 +3,12 @@
 //! extrapolates further; after `misses_before_full_search` misses the whole image is
 //! searched in overlapping stripes, one per frame, so no call exceeds the pixel bound.
 
+use serde::{Deserialize, Serialize};
+
 use super::config::{MAX_ROI_SIDE, MAX_WINDOW_WIDTH, VisionConfig};
 
 /// A rectangle of sensor pixels.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Window {
     /// Left column.
     pub x: u32,

@@ -82,7 +82,7 @@ impl JudgeConfig {
 }
 
 /// The true state of ball, palm and fingers at one instant (world frame).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TruthSample {
     /// Time, s; strictly increasing along the record.
     pub t_s: f64,

@@ -1,0 +1,204 @@
+//! Replay: the recorded inputs through a fresh firmware. With the recorded config every
+//! output must come out bit for bit ([`verify`]); with another config the outputs are
+//! compared, not checked ([`what_if`]). The arm does not move differently in a replay:
+//! the recorded joint states and frames are what they were, so a what-if is valid only
+//! while the changed outputs would not have changed the inputs.
+
+use std::fmt;
+use std::string::String;
+use std::vec::Vec;
+
+use firmware::catcher::{Catcher, CatcherConfig, Outputs, Phase};
+use firmware::config::ConfigError;
+use firmware::vision::FrameError;
+
+use super::reader::Log;
+use super::{TickInput, first_difference};
+
+/// Why a log cannot be replayed.
+#[derive(Debug, PartialEq)]
+pub enum ReplayError {
+    /// The config makes no firmware.
+    Config(ConfigError),
+    /// A recorded frame makes no frame (the log is corrupted).
+    Frame {
+        /// The tick.
+        tick: u64,
+        /// Why.
+        error: FrameError,
+    },
+}
+
+impl fmt::Display for ReplayError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Config(e) => write!(f, "config: {}: {}", e.field, e.requirement),
+            Self::Frame { tick, error } => write!(f, "tick {tick}: the recorded frame is invalid: {error:?}"),
+        }
+    }
+}
+
+impl std::error::Error for ReplayError {}
+
+/// Runs `inputs` through a firmware built from `config`, handing each tick's inputs and
+/// outputs to `each` until it returns false. Returns the ticks run. The ticks must be
+/// consecutive from 0: replay stops before a gap (ticks the recorder dropped).
+pub fn replay_outputs(
+    config: &CatcherConfig,
+    inputs: &[TickInput],
+    mut each: impl FnMut(&TickInput, &Outputs) -> bool,
+) -> Result<u64, ReplayError> {
+    let mut catcher = Catcher::new(config).map_err(ReplayError::Config)?;
+    let sensor = (config.camera.width_px, config.camera.height_px);
+    let mut ran = 0;
+    for (k, input) in inputs.iter().enumerate() {
+        if input.tick != k as u64 {
+            break;
+        }
+        let tick_inputs =
+            input.inputs(sensor).map_err(|error| ReplayError::Frame { tick: input.tick, error })?;
+        let outputs = catcher.tick(&tick_inputs);
+        ran += 1;
+        if !each(input, &outputs) {
+            break;
+        }
+    }
+    Ok(ran)
+}
+
+/// The first output that differs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Divergence {
+    /// The tick.
+    pub tick: u64,
+    /// The field, dotted (`telemetry.estimate`).
+    pub field: &'static str,
+    /// Its recorded value (Debug).
+    pub recorded: String,
+    /// Its replayed value (Debug).
+    pub replayed: String,
+}
+
+/// What [`verify`] found.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Verification {
+    /// Ticks whose outputs matched bit for bit.
+    pub ticks_verified: u64,
+    /// Ticks in the log.
+    pub ticks_recorded: u64,
+    /// The first difference, if any.
+    pub divergence: Option<Divergence>,
+}
+
+/// Replays `log` with its own config and checks every output bit for bit.
+pub fn verify(log: &Log) -> Result<Verification, ReplayError> {
+    let mut divergence = None;
+    let mut verified = 0;
+    let mut recorded = log.outputs.iter();
+    replay_outputs(&log.config, &log.inputs, |input, replayed| {
+        let Some(r) = recorded.next().filter(|r| r.tick == input.tick) else { return false };
+        match first_difference(&r.outputs, replayed) {
+            None => {
+                verified += 1;
+                true
+            }
+            Some(field) => {
+                divergence = Some(Divergence {
+                    tick: input.tick,
+                    field,
+                    recorded: field_debug(&r.outputs, field),
+                    replayed: field_debug(replayed, field),
+                });
+                false
+            }
+        }
+    })?;
+    Ok(Verification { ticks_verified: verified, ticks_recorded: log.inputs.len() as u64, divergence })
+}
+
+fn field_debug(o: &Outputs, field: &str) -> String {
+    let t = &o.telemetry;
+    match field {
+        "arm" => std::format!("{:?}", o.arm),
+        "hand" => std::format!("{:?}", o.hand),
+        "roi" => std::format!("{:?}", o.roi),
+        "phase" => std::format!("{:?}", o.phase),
+        "fault" => std::format!("{:?}", o.fault),
+        "work" => std::format!("{:?}", o.work),
+        "telemetry.detection" => std::format!("{:?}", t.detection),
+        "telemetry.estimate" => std::format!("{:?}", t.estimate.map(|e| e.params)),
+        "telemetry.interception" => std::format!("{:?}", t.interception),
+        "telemetry.committed" => std::format!("{:?}", t.committed),
+        "telemetry.twist" => std::format!("{:?}", t.twist.as_slice()),
+        "telemetry.planned_position" => std::format!("{:?}", t.planned_position.as_slice()),
+        _ => std::format!("{:?}", t.observations),
+    }
+}
+
+/// How a what-if replay's outputs differ from the recording's.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WhatIf {
+    /// Ticks replayed.
+    pub ticks: u64,
+    /// Ticks whose outputs differ in any bit.
+    pub ticks_differing: u64,
+    /// The first difference.
+    pub first: Option<Divergence>,
+    /// Ticks whose arm command differs.
+    pub arm_commands_differing: u64,
+    /// Phase changes (tick, phase), recorded and replayed.
+    pub phases_recorded: Vec<(u64, Phase)>,
+    /// See `phases_recorded`.
+    pub phases_replayed: Vec<(u64, Phase)>,
+    /// The last catch committed to (contact ns, point), recorded and replayed.
+    pub committed_recorded: Option<(u64, [f64; 3])>,
+    /// See `committed_recorded`.
+    pub committed_replayed: Option<(u64, [f64; 3])>,
+    /// Estimates published, recorded and replayed.
+    pub estimates: (u64, u64),
+}
+
+/// Replays `log`'s inputs through a firmware with `config` and reports how its outputs
+/// differ from the recorded ones.
+pub fn what_if(log: &Log, config: &CatcherConfig) -> Result<WhatIf, ReplayError> {
+    let mut report = WhatIf {
+        ticks: 0,
+        ticks_differing: 0,
+        first: None,
+        arm_commands_differing: 0,
+        phases_recorded: Vec::new(),
+        phases_replayed: Vec::new(),
+        committed_recorded: None,
+        committed_replayed: None,
+        estimates: (0, 0),
+    };
+    let mut recorded = log.outputs.iter();
+    let phase_change = |list: &mut Vec<(u64, Phase)>, tick, phase| {
+        if list.last().is_none_or(|(_, p)| *p != phase) {
+            list.push((tick, phase));
+        }
+    };
+    let committed = |o: &Outputs| o.telemetry.committed.map(|(t, p)| (t, [p.x, p.y, p.z]));
+    report.ticks = replay_outputs(config, &log.inputs, |input, replayed| {
+        let Some(r) = recorded.next().filter(|r| r.tick == input.tick) else { return false };
+        let r = &r.outputs;
+        if let Some(field) = first_difference(r, replayed) {
+            report.ticks_differing += 1;
+            report.first.get_or_insert_with(|| Divergence {
+                tick: input.tick,
+                field,
+                recorded: field_debug(r, field),
+                replayed: field_debug(replayed, field),
+            });
+        }
+        report.arm_commands_differing += u64::from(r.arm != replayed.arm);
+        phase_change(&mut report.phases_recorded, input.tick, r.phase);
+        phase_change(&mut report.phases_replayed, input.tick, replayed.phase);
+        report.committed_recorded = committed(r).or(report.committed_recorded);
+        report.committed_replayed = committed(replayed).or(report.committed_replayed);
+        report.estimates.0 += u64::from(r.telemetry.estimate.is_some());
+        report.estimates.1 += u64::from(replayed.telemetry.estimate.is_some());
+        true
+    })?;
+    Ok(report)
+}

@@ -1,0 +1,197 @@
+//! `eyecatch replay FILE.mcap`: a recorded run through the firmware again — bit for bit
+//! with `--verify`, with other parameters with `--config`, as plots with `--plot` — and
+//! the prior fitted from recorded throws (`eyecatch prior FILE.mcap...`).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use firmware::catcher::{CatcherConfig, Phase, TICK_S};
+use firmware::estimate::ThrowPrior;
+use hal::recording::{Log, LogError, read_log, verify, what_if};
+use nalgebra::Vector3;
+use serde::Serialize;
+
+use crate::config_file::load_config;
+use crate::error::CliError;
+use crate::output::write_json_line;
+use crate::rig::{Miss, ThrowReport};
+use crate::world::judge::judge;
+
+/// What `eyecatch replay` does with the log.
+#[derive(Debug, Default)]
+pub struct ReplayRequest<'a> {
+    /// Check every output bit for bit.
+    pub verify: bool,
+    /// Replay with this firmware config instead (what-if).
+    pub config: Option<&'a Path>,
+    /// Write the throw's plots here.
+    pub plot: Option<&'a Path>,
+}
+
+/// Reads `path`, or says why not (naming the file).
+pub fn open(path: &Path) -> Result<Log, CliError> {
+    read_log(path).map_err(|error| CliError::Log { path: path.to_path_buf(), error })
+}
+
+/// Runs `eyecatch replay`.
+pub fn run(path: &Path, request: &ReplayRequest<'_>, out: &mut impl Write) -> Result<(), CliError> {
+    let log = open(path)?;
+    let stdout = CliError::Stdout;
+    let ticks = log.inputs.len();
+    let name = |key: &str| log.metadata.get(key).map_or("?", String::as_str).to_string();
+    writeln!(
+        out,
+        "{}: {ticks} ticks ({:.3} s), written by eyecatch {} (source {}), log format {}",
+        path.display(),
+        ticks as f64 * TICK_S,
+        name("eyecatch_version"),
+        name("source_hash"),
+        name("log_format")
+    )
+    .map_err(stdout)?;
+    if let Some(damage) = &log.damage {
+        writeln!(out, "  the log is damaged: {damage}; what precedes it is used").map_err(stdout)?;
+    }
+    let dropped = log.notices.iter().map(|n| n.dropped_ticks).max().unwrap_or(0);
+    if dropped > 0 {
+        writeln!(out, "  the recorder dropped {dropped} ticks: replay stops at the first gap")
+            .map_err(stdout)?;
+    }
+    if request.verify {
+        let v = verify(&log).map_err(|error| CliError::Replay { path: path.to_path_buf(), error })?;
+        if let Some(d) = v.divergence {
+            return Err(CliError::Diverged { path: path.to_path_buf(), divergence: d });
+        }
+        writeln!(out, "  verified: {} of {} ticks bit for bit", v.ticks_verified, v.ticks_recorded)
+            .map_err(stdout)?;
+        if v.ticks_verified < v.ticks_recorded {
+            return Err(CliError::Unverified {
+                path: path.to_path_buf(),
+                verified: v.ticks_verified,
+                recorded: v.ticks_recorded,
+            });
+        }
+    }
+    if let Some(config_path) = request.config {
+        // The camera stays the one that took the frames.
+        let config = CatcherConfig {
+            camera: log.config.camera,
+            ..load_config(config_path).map_err(CliError::Config)?
+        };
+        let w =
+            what_if(&log, &config).map_err(|error| CliError::Replay { path: path.to_path_buf(), error })?;
+        writeln!(
+            out,
+            "  what-if with {}: {} of {} ticks differ, {} arm commands; the recorded joint states and frames are replayed as they were, so only the ticks before the first changed arm command are what the robot would have seen",
+            config_path.display(),
+            w.ticks_differing,
+            w.ticks,
+            w.arm_commands_differing
+        )
+        .map_err(stdout)?;
+        write_json_line(out, &WhatIfJson::from(&w)).map_err(stdout)?;
+    }
+    if let Some(dir) = request.plot {
+        let files = plot(path, &log, dir)?;
+        let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
+        writeln!(out, "  plots: {}", names.join(", ")).map_err(stdout)?;
+    }
+    if let Some(error) = log.damage {
+        return Err(CliError::Log { path: path.to_path_buf(), error });
+    }
+    Ok(())
+}
+
+/// The what-if report as JSON.
+#[derive(Serialize)]
+struct WhatIfJson {
+    ticks: u64,
+    ticks_differing: u64,
+    arm_commands_differing: u64,
+    first_difference: Option<(u64, &'static str)>,
+    phases_recorded: Vec<(u64, String)>,
+    phases_replayed: Vec<(u64, String)>,
+    committed_recorded: Option<(u64, [f64; 3])>,
+    committed_replayed: Option<(u64, [f64; 3])>,
+    estimates_recorded: u64,
+    estimates_replayed: u64,
+}
+
+impl From<&hal::recording::WhatIf> for WhatIfJson {
+    fn from(w: &hal::recording::WhatIf) -> Self {
+        let phases = |p: &[(u64, Phase)]| p.iter().map(|(t, p)| (*t, format!("{p:?}"))).collect();
+        Self {
+            ticks: w.ticks,
+            ticks_differing: w.ticks_differing,
+            arm_commands_differing: w.arm_commands_differing,
+            first_difference: w.first.as_ref().map(|d| (d.tick, d.field)),
+            phases_recorded: phases(&w.phases_recorded),
+            phases_replayed: phases(&w.phases_replayed),
+            committed_recorded: w.committed_recorded,
+            committed_replayed: w.committed_replayed,
+            estimates_recorded: w.estimates.0,
+            estimates_replayed: w.estimates.1,
+        }
+    }
+}
+
+/// The plots of `eyecatch throw` from a simulated throw's log: its outputs, its truth, its
+/// world's judge.
+fn plot(path: &Path, log: &Log, dir: &Path) -> Result<Vec<PathBuf>, CliError> {
+    let bad = |problem: String| CliError::Log {
+        path: path.to_path_buf(),
+        error: LogError::Decode { topic: crate::sim_log::TRUTH_TOPIC.into(), sequence: 0, error: problem },
+    };
+    let truth = crate::sim_log::truth(log)
+        .ok_or_else(|| CliError::NoTruth { path: path.to_path_buf() })?
+        .map_err(|e| bad(e.to_string()))?;
+    let world = crate::sim_log::world(log)
+        .ok_or_else(|| CliError::NoTruth { path: path.to_path_buf() })?
+        .map_err(|e| bad(format!("world_toml: {e}")))?;
+    let verdict = judge(&world.judge, &truth).map_err(|e| bad(e.to_string()))?;
+    let trace: Vec<_> = log.outputs.iter().map(|o| o.outputs).collect();
+    let mut phases: Vec<(u64, String)> = Vec::new();
+    for o in &log.outputs {
+        let phase = format!("{:?}", o.outputs.phase);
+        if phases.last().is_none_or(|(_, p)| *p != phase) {
+            phases.push((o.tick, phase));
+        }
+    }
+    let report = ThrowReport {
+        index: log.metadata.get("index").and_then(|i| i.parse().ok()).unwrap_or(0),
+        verdict: Some(verdict),
+        caught: verdict.caught,
+        intercepted: verdict.intercepted,
+        miss: verdict.miss.map(Miss::Judge),
+        outcome: None,
+        ticks: log.outputs.len() as u64,
+        estimates: trace.iter().filter(|o| o.telemetry.estimate.is_some()).count() as u32,
+        max_work: Default::default(),
+        within_bounds: trace.iter().all(|o| o.work.within(&firmware::catcher::WORK_BOUNDS)),
+        truth,
+        phases,
+        final_interception_error_m: None,
+        joint_limit_hits: [0; 7],
+        intercept_error_m: None,
+    };
+    std::fs::create_dir_all(dir).map_err(|error| CliError::Write { path: dir.to_path_buf(), error })?;
+    crate::plots::write_throw_plots(dir, &report, &trace).map_err(CliError::Plot)
+}
+
+/// The prior fitted from the throws of `logs`: each throw's last published estimate,
+/// taken back from the first sighting to the release (the prior's drag-free model, over
+/// the configured release lead).
+pub fn fit_prior(logs: &[PathBuf]) -> Result<ThrowPrior, CliError> {
+    let mut releases = Vec::new();
+    for path in logs {
+        let log = open(path)?;
+        let Some(estimate) = log.outputs.iter().rev().find_map(|o| o.outputs.telemetry.estimate) else {
+            return Err(CliError::NoEstimateInLog { path: path.clone() });
+        };
+        let lead = log.config.catch.release_lead_s;
+        let g: Vector3<f64> = log.config.estimator.gravity_m_s2;
+        let (p0, v0) = (estimate.p0(), estimate.v0());
+        releases.push((p0 - v0 * lead + 0.5 * g * lead * lead, v0 - g * lead));
+    }
+    ThrowPrior::fit(&releases).map_err(CliError::Vision)
+}
