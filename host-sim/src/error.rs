@@ -238,7 +238,7 @@ impl fmt::Display for CliError {
             ),
             Self::Unverified { path, verified, recorded } => write!(
                 f,
-                "{}: only {verified} of {recorded} ticks could be verified (the log has a gap of dropped ticks)",
+                "{}: only {verified} of {recorded} recorded ticks could be verified: the recorder dropped ticks",
                 path.display()
             ),
             Self::NoTruth { path } => write!(

@@ -58,6 +58,9 @@ pub struct Inputs<'a> {
 /// What the tick measured and decided, for the log and the plots.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Telemetry {
+    /// The window of this tick's frame the detector read (sensor pixels): all a log
+    /// needs of the frame.
+    pub searched: Option<Window>,
     /// This tick's ball detection, if a frame found it.
     pub detection: Option<Detection>,
     /// An estimate published this tick.

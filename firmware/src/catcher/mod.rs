@@ -243,6 +243,7 @@ impl Catcher {
         let now = inputs.now_ns;
         let mut work = TickWork::default();
         let mut telemetry = Telemetry {
+            searched: None,
             detection: None,
             estimate: None,
             interception: None,
@@ -266,6 +267,7 @@ impl Catcher {
             match self.detector.process(frame) {
                 Ok(report) => {
                     work.pixels = report.work.pixels;
+                    telemetry.searched = Some(report.window);
                     release = report.release;
                     if let Ok(d) = report.ball {
                         telemetry.detection = Some(d);

@@ -22,7 +22,7 @@ use std::vec::Vec;
 
 use firmware::catcher::{ArmState, Inputs, Outputs};
 use firmware::hand::HandState;
-use firmware::vision::{Frame, FrameError, PixelFormat};
+use firmware::vision::{Frame, FrameError, PixelFormat, Window};
 use serde::{Deserialize, Serialize};
 
 pub use reader::{Log, LogError, read_log};
@@ -66,23 +66,41 @@ pub struct FrameRecord {
     pub offset: (u32, u32),
     /// Middle of the exposure, ns.
     pub t_mid_exposure_ns: u64,
-    /// The pixels, row after row.
+    /// The pixels, row after row (as bytes: postcard's wire format is the same, and it
+    /// decodes them in one copy).
+    #[serde(with = "serde_bytes")]
     pub pixels: Vec<u8>,
 }
 
+/// Pixels kept around the window the detector read: a Bayer mosaic is demosaiced from
+/// each pixel's neighbours.
+const CROP_MARGIN_PX: u32 = 2;
+
 impl FrameRecord {
-    /// The pixels of `frame`, copied.
-    pub fn of(frame: &Frame<'_>) -> Self {
-        let mut pixels =
-            Vec::with_capacity(frame.format().row_bytes(frame.width()) * frame.height() as usize);
-        for y in 0..frame.height() {
-            pixels.extend_from_slice(frame.row(y));
+    /// The pixels of `frame` the firmware saw, copied: `searched` (the window its
+    /// detector read) and a margin of [`CROP_MARGIN_PX`], on even columns and rows so the
+    /// crop keeps YUYV pairs; the whole frame without a window (a frame it refused).
+    pub fn of(frame: &Frame<'_>, searched: Option<Window>) -> Self {
+        let (ox, oy) = frame.offset();
+        let extent = Window { x: ox, y: oy, width: frame.width(), height: frame.height() };
+        let crop = searched.and_then(|w| w.intersect(&extent)).map_or(extent, |w| {
+            let x0 = (w.x.saturating_sub(CROP_MARGIN_PX) & !1).max(ox);
+            let y0 = (w.y.saturating_sub(CROP_MARGIN_PX) & !1).max(oy);
+            let x1 = ((w.x + w.width + CROP_MARGIN_PX + 1) & !1).min(ox + extent.width);
+            let y1 = ((w.y + w.height + CROP_MARGIN_PX + 1) & !1).min(oy + extent.height);
+            Window { x: x0, y: y0, width: x1 - x0, height: y1 - y0 }
+        });
+        let format = frame.format();
+        let (skip, len) = (format.row_bytes(crop.x - ox), format.row_bytes(crop.width));
+        let mut pixels = Vec::with_capacity(len * crop.height as usize);
+        for y in crop.y - oy..crop.y - oy + crop.height {
+            pixels.extend_from_slice(frame.row(y).get(skip..skip + len).unwrap_or(&[]));
         }
         Self {
-            format: frame.format(),
-            width: frame.width(),
-            height: frame.height(),
-            offset: frame.offset(),
+            format,
+            width: crop.width,
+            height: crop.height,
+            offset: (crop.x, crop.y),
             t_mid_exposure_ns: frame.t_mid_exposure_ns(),
             pixels,
         }
@@ -125,14 +143,15 @@ pub struct TickInput {
 }
 
 impl TickInput {
-    /// `inputs`, owned.
-    pub fn of(inputs: &Inputs<'_>) -> Self {
+    /// `inputs`, owned, with the part of the frame the firmware's detector read
+    /// (`searched`, from its outputs).
+    pub fn of(inputs: &Inputs<'_>, searched: Option<Window>) -> Self {
         Self {
             tick: inputs.tick,
             now_ns: inputs.now_ns,
             arm: inputs.arm,
             hand: inputs.hand,
-            frame: inputs.frame.as_ref().map(FrameRecord::of),
+            frame: inputs.frame.as_ref().map(|f| FrameRecord::of(f, searched)),
             frames_dropped: inputs.frames_dropped,
             device_fault: inputs.device_fault,
         }
@@ -189,8 +208,14 @@ impl BuildInfo {
 /// FNV-1a over the firmware's and hal's sources, from the build script.
 pub const SOURCE_HASH: &str = env!("EYECATCH_SOURCE_HASH");
 
+/// Each output field's postcard bytes, in order: together, the outputs' (a test checks
+/// that no field is missing from [`first_difference`]'s list).
+pub fn output_fields(o: &Outputs) -> [Vec<u8>; 14] {
+    fields(o).map(|(_, bytes)| bytes)
+}
+
 /// The output fields, by name, each as its postcard bytes: where two outputs differ.
-fn fields(o: &Outputs) -> [(&'static str, Vec<u8>); 13] {
+fn fields(o: &Outputs) -> [(&'static str, Vec<u8>); 14] {
     fn bytes<T: Serialize>(v: &T) -> Vec<u8> {
         postcard::to_stdvec(v).unwrap_or_default()
     }
@@ -202,6 +227,7 @@ fn fields(o: &Outputs) -> [(&'static str, Vec<u8>); 13] {
         ("phase", bytes(&o.phase)),
         ("fault", bytes(&o.fault)),
         ("work", bytes(&o.work)),
+        ("telemetry.searched", bytes(&t.searched)),
         ("telemetry.detection", bytes(&t.detection)),
         ("telemetry.estimate", bytes(&t.estimate)),
         ("telemetry.interception", bytes(&t.interception)),

@@ -84,7 +84,8 @@ pub struct Divergence {
 pub struct Verification {
     /// Ticks whose outputs matched bit for bit.
     pub ticks_verified: u64,
-    /// Ticks in the log.
+    /// Ticks recorded: those in the log with inputs and outputs, and those the recorder
+    /// dropped.
     pub ticks_recorded: u64,
     /// The first difference, if any.
     pub divergence: Option<Divergence>,
@@ -113,7 +114,11 @@ pub fn verify(log: &Log) -> Result<Verification, ReplayError> {
             }
         }
     })?;
-    Ok(Verification { ticks_verified: verified, ticks_recorded: log.inputs.len() as u64, divergence })
+    // A tick counts as recorded with both its inputs and its outputs (a cut log may end
+    // between them); ticks the recorder dropped are recorded but cannot be verified.
+    let dropped = log.notices.iter().map(|n| n.dropped_ticks).max().unwrap_or(0);
+    let ticks_recorded = log.inputs.len().min(log.outputs.len()) as u64 + dropped;
+    Ok(Verification { ticks_verified: verified, ticks_recorded, divergence })
 }
 
 fn field_debug(o: &Outputs, field: &str) -> String {
@@ -125,6 +130,7 @@ fn field_debug(o: &Outputs, field: &str) -> String {
         "phase" => std::format!("{:?}", o.phase),
         "fault" => std::format!("{:?}", o.fault),
         "work" => std::format!("{:?}", o.work),
+        "telemetry.searched" => std::format!("{:?}", t.searched),
         "telemetry.detection" => std::format!("{:?}", t.detection),
         "telemetry.estimate" => std::format!("{:?}", t.estimate.map(|e| e.params)),
         "telemetry.interception" => std::format!("{:?}", t.interception),

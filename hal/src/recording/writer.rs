@@ -275,7 +275,10 @@ impl TickSink for Recorder {
         }
         self.last_time_ns = inputs.now_ns;
         let output = TickOutput { tick: inputs.tick, outputs: *outputs };
-        if !self.send(Message::Tick(std::boxed::Box::new((TickInput::of(inputs), output)))) {
+        if !self.send(Message::Tick(std::boxed::Box::new((
+            TickInput::of(inputs, outputs.telemetry.searched),
+            output,
+        )))) {
             self.dropped += 1;
             self.notice_due = true;
         }

@@ -1,0 +1,359 @@
+//! Recording and replay end to end, through the built `eyecatch` binary: logs of
+//! simulated throws replay bit for bit in another process and are the same whatever the
+//! campaign's thread count; a perturbed input fails `--verify` at its tick; every kind of
+//! bad log is refused with an error naming the problem.
+
+use std::collections::BTreeMap;
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use firmware::catcher::{Outputs, Phase};
+use hal::recording::{
+    INPUTS_TOPIC, Log, RUST_SCHEMA, Recorder, RecorderOptions, TickInput, first_difference, read_log,
+};
+
+/// A fresh directory under the system temp dir, unique to this process and test.
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(name: &str) -> Self {
+        let dir = std::env::temp_dir().join(format!("eyecatch-replay-{}-{name}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        fs::create_dir_all(&dir).unwrap();
+        Self(dir)
+    }
+
+    fn path(&self, file: &str) -> PathBuf {
+        self.0.join(file)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = fs::remove_dir_all(&self.0);
+    }
+}
+
+fn eyecatch(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_eyecatch")).args(args).output().unwrap()
+}
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Records throw `index` of campaign `seed` into `dir/name`.
+fn record(dir: &TempDir, name: &str, seed: u64, index: u64) -> PathBuf {
+    let log = dir.path(name);
+    let out = dir.path(&format!("{name}.out"));
+    let (seed, index) = (seed.to_string(), index.to_string());
+    let run = eyecatch(&["throw", "--seed", &seed, "--index", &index, "--out", s(&out), "--record", s(&log)]);
+    assert!(run.status.success(), "{}", text(&run.stderr));
+    log
+}
+
+/// Writes `log`'s ticks into a new log at `path`, `edit` applied to each tick's inputs.
+fn rewrite(log: &Log, path: &Path, mut edit: impl FnMut(&mut TickInput)) {
+    let sensor = (log.config.camera.width_px, log.config.camera.height_px);
+    let mut recorder = Recorder::create(
+        path,
+        &log.config,
+        "",
+        &log.metadata,
+        &[],
+        RecorderOptions { wait_when_full: true, ..RecorderOptions::default() },
+    )
+    .unwrap();
+    for (input, output) in log.inputs.iter().zip(&log.outputs) {
+        let mut input = input.clone();
+        edit(&mut input);
+        hal::TickSink::record(&mut recorder, &input.inputs(sensor).unwrap(), &output.outputs);
+    }
+    recorder.finish().unwrap();
+}
+
+#[test]
+fn twenty_throws_replay_bit_for_bit_in_another_process_and_logs_do_not_depend_on_threads() {
+    let dir = TempDir::new("twenty");
+    let (two, one) = (dir.path("two"), dir.path("one"));
+    for (threads, d) in [("2", &two), ("1", &one)] {
+        let run = eyecatch(&[
+            "campaign",
+            "--throws",
+            "20",
+            "--seed",
+            "5",
+            "--threads",
+            threads,
+            "--record-dir",
+            s(d),
+        ]);
+        assert!(run.status.success(), "{}", text(&run.stderr));
+    }
+    let mut logs = Vec::new();
+    for index in 0..20 {
+        let name = format!("throw_{index:04}.mcap");
+        let (a, b) = (two.join(&name), one.join(&name));
+        // The same ticks, bit for bit (the files' summaries may list channels in another
+        // order).
+        let (log, other) = (read_log(&a).unwrap(), read_log(&b).unwrap());
+        let bits =
+            |l: &Log| -> Vec<Vec<u8>> { l.inputs.iter().map(|i| postcard::to_stdvec(i).unwrap()).collect() };
+        assert!(bits(&log) == bits(&other), "{name}: inputs differ between 1 and 2 threads");
+        assert_eq!(log.outputs.len(), other.outputs.len());
+        for (x, y) in log.outputs.iter().zip(&other.outputs) {
+            assert_eq!(first_difference(&x.outputs, &y.outputs), None, "{name}, tick {}", x.tick);
+        }
+        let run = eyecatch(&["replay", s(&a), "--verify"]);
+        let out = text(&run.stdout);
+        assert!(run.status.success(), "{name}: {out}{}", text(&run.stderr));
+        let ticks = log.inputs.len();
+        assert!(ticks > 500 && log.outputs.len() == ticks && log.damage.is_none(), "{name}: {ticks} ticks");
+        assert!(out.contains(&format!("verified: {ticks} of {ticks} ticks bit for bit")), "{out}");
+        // The field list that names a divergence covers every bit of the outputs.
+        for o in &log.outputs {
+            let whole = postcard::to_stdvec(&o.outputs).unwrap();
+            assert_eq!(hal::recording::output_fields(&o.outputs).concat(), whole, "{name}, tick {}", o.tick);
+        }
+        logs.push(a);
+    }
+    // The prior from the recorded throws: each throw's last estimate taken back to the
+    // firmware's release (its first sighting less the release lead), against the world's
+    // truth at that instant, averaged over the throws.
+    let mut args = vec!["prior"];
+    args.extend(logs.iter().map(|p| s(p)));
+    let run = eyecatch(&args);
+    assert!(run.status.success(), "{}", text(&run.stderr));
+    #[derive(serde::Deserialize)]
+    struct Table {
+        prior: firmware::estimate::ThrowPrior,
+    }
+    let fitted: Table = toml::from_str(&text(&run.stdout)).unwrap();
+    let mut truth_mean = [0.0; 6];
+    for path in &logs {
+        let log = read_log(path).unwrap();
+        let first = log.outputs.iter().find(|o| o.outputs.phase == Phase::Baseline).unwrap();
+        let c = &log.config.catch;
+        let seen_ns =
+            first.outputs.telemetry.detection.unwrap().t_mid_exposure_ns as i64 + c.camera_time_offset_ns;
+        let release_s = seen_ns as f64 * 1e-9 - c.release_lead_s;
+        let truth = host_sim::sim_log::truth(&log).unwrap().unwrap();
+        let k = truth.partition_point(|t| t.t_s < release_s);
+        for i in 0..3 {
+            truth_mean[i] += truth[k].ball_p[i] / logs.len() as f64;
+            truth_mean[i + 3] += truth[k].ball_v[i] / logs.len() as f64;
+        }
+    }
+    for i in 0..6 {
+        // 5 cm and 0.1 m/s: the estimates' own error, and the prior's drag-free 30 ms.
+        let tolerance = if i < 3 { 0.05 } else { 0.1 };
+        let gap = (fitted.prior.mean[i] - truth_mean[i]).abs();
+        assert!(gap < tolerance, "prior mean {i}: {} vs truth {}", fitted.prior.mean[i], truth_mean[i]);
+    }
+}
+
+/// The first tick at which `pick` holds, with its index.
+fn first_tick(log: &Log, pick: impl Fn(&TickInput, &Outputs) -> bool) -> u64 {
+    log.inputs.iter().zip(&log.outputs).find(|(i, o)| pick(i, &o.outputs)).map(|(i, _)| i.tick).unwrap()
+}
+
+#[test]
+fn one_changed_pixel_or_joint_reading_fails_verify_at_its_tick() {
+    let dir = TempDir::new("perturbed");
+    let log = read_log(&record(&dir, "throw.mcap", 1, 0)).unwrap();
+    // One pixel of the first ball seen while tracking, blue instead of orange: the first
+    // along the row through its centroid, outward, that the blob's cleaning does not
+    // erase (the firmware's opening and closing are made to ignore lone pixels).
+    let tick = first_tick(&log, |_, o| o.telemetry.detection.is_some() && o.phase == Phase::Tracking);
+    let d = log.outputs[tick as usize].outputs.telemetry.detection.unwrap();
+    let blue = |input: &mut TickInput, dx: u32| {
+        let f = input.frame.as_mut().unwrap();
+        let (x, y) = (d.u_px.round() as u32 + dx - f.offset.0, d.v_px.round() as u32 - f.offset.1);
+        let at = (y * f.width + x) as usize * 3;
+        f.pixels[at..at + 3].copy_from_slice(&[0, 0, 255]);
+    };
+    let sensor = (log.config.camera.width_px, log.config.camera.height_px);
+    let changes = |dx: u32| {
+        let mut inputs = log.inputs[..=tick as usize].to_vec();
+        blue(&mut inputs[tick as usize], dx);
+        let mut last = None;
+        hal::recording::replay_outputs(&log.config, &inputs, |_, o| {
+            last = Some(*o);
+            true
+        })
+        .unwrap();
+        first_difference(&last.unwrap(), &log.outputs[tick as usize].outputs).is_some()
+    };
+    let dx = (0..40).find(|&dx| changes(dx)).expect("some pixel of the blob matters");
+    let pixel = dir.path("pixel.mcap");
+    rewrite(&log, &pixel, |input| {
+        if input.tick == tick {
+            blue(input, dx);
+        }
+    });
+    let run = eyecatch(&["replay", s(&pixel), "--verify"]);
+    let err = text(&run.stderr);
+    assert_eq!(run.status.code(), Some(3), "{err}");
+    assert!(err.contains(&format!("diverged at tick {tick} ")), "{err}");
+    // A joint reading beyond its limit: the supervisor's fault, at that tick.
+    let tick = first_tick(&log, |i, o| i.arm.is_some() && o.phase == Phase::Baseline);
+    let joint = dir.path("joint.mcap");
+    rewrite(&log, &joint, |input| {
+        if input.tick == tick {
+            input.arm.as_mut().unwrap().q[3] = 0.5;
+        }
+    });
+    let run = eyecatch(&["replay", s(&joint), "--verify"]);
+    let err = text(&run.stderr);
+    assert_eq!(run.status.code(), Some(3), "{err}");
+    assert!(err.contains(&format!("diverged at tick {tick} ")), "{err}");
+    // Unchanged, the rewritten log verifies: the rewriting is not what fails.
+    let same = dir.path("same.mcap");
+    rewrite(&log, &same, |_| {});
+    assert!(eyecatch(&["replay", s(&same), "--verify"]).status.success());
+}
+
+#[test]
+fn a_cut_log_verifies_its_readable_prefix_and_says_so() {
+    let dir = TempDir::new("cut");
+    let full = record(&dir, "throw.mcap", 1, 1);
+    let bytes = fs::read(&full).unwrap();
+    let ticks = read_log(&full).unwrap().inputs.len();
+    let cut = dir.path("cut.mcap");
+    fs::write(&cut, &bytes[..bytes.len() * 6 / 10]).unwrap();
+    let log = read_log(&cut).unwrap();
+    assert!(matches!(log.damage, Some(hal::recording::LogError::Truncated { .. })), "{:?}", log.damage);
+    let run = eyecatch(&["replay", s(&cut), "--verify"]);
+    let (out, err) = (text(&run.stdout), text(&run.stderr));
+    let n = log.inputs.len();
+    assert!(n > 100 && n < ticks, "{n} of {ticks}");
+    assert!(out.contains("the log is damaged: cut short") && out.contains("verified: "), "{out}");
+    assert!(!run.status.success() && err.contains("cut short after"), "{err}");
+}
+
+#[test]
+fn a_corrupted_chunk_is_named_and_the_log_before_it_is_used() {
+    let dir = TempDir::new("corrupt");
+    let full = record(&dir, "throw.mcap", 1, 2);
+    let mut bytes = fs::read(&full).unwrap();
+    let middle = bytes.len() / 2;
+    for b in &mut bytes[middle..middle + 64] {
+        *b ^= 0x5a;
+    }
+    let bad = dir.path("bad.mcap");
+    fs::write(&bad, &bytes).unwrap();
+    let run = eyecatch(&["replay", s(&bad), "--verify"]);
+    let err = text(&run.stderr);
+    assert_eq!(run.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("bad.mcap: ") && (err.contains("damaged after") || err.contains("cut short")),
+        "{err}"
+    );
+    let log = read_log(&bad).unwrap();
+    assert!(log.inputs.len() > 10 && log.damage.is_some());
+}
+
+/// A minimal MCAP with the eyecatch metadata `log_format` and one inputs channel with
+/// schema `schema` (`None`: no schema).
+fn handmade(path: &Path, log_format: &str, schema: Option<(&str, &str)>) {
+    let mut w =
+        mcap::WriteOptions::new().create(std::io::BufWriter::new(fs::File::create(path).unwrap())).unwrap();
+    let meta = BTreeMap::from([("log_format".to_string(), log_format.to_string())]);
+    w.write_metadata(&mcap::records::Metadata { name: "eyecatch".into(), metadata: meta }).unwrap();
+    let schema_id = schema.map_or(0, |(name, encoding)| w.add_schema(name, encoding, b"").unwrap());
+    let channel = w.add_channel(schema_id, INPUTS_TOPIC, "postcard", &BTreeMap::new()).unwrap();
+    let header =
+        mcap::records::MessageHeader { channel_id: channel, sequence: 0, log_time: 0, publish_time: 0 };
+    w.write_to_known_channel(&header, &[0]).unwrap();
+    w.finish().unwrap();
+}
+
+#[test]
+fn wrong_or_missing_schemas_other_versions_and_other_files_are_refused_by_name() {
+    let dir = TempDir::new("bad");
+    let cases: [(&str, Box<dyn Fn(&Path)>, &str); 5] = [
+        (
+            "version.mcap",
+            Box::new(|p| handmade(p, "999", None)),
+            "log format 999, but this build reads format 1",
+        ),
+        (
+            "schema.mcap",
+            Box::new(|p| handmade(p, "1", Some(("other.Type", RUST_SCHEMA)))),
+            "schema other.Type",
+        ),
+        ("none.mcap", Box::new(|p| handmade(p, "1", None)), "schema none, expected eyecatch.TickInput"),
+        ("nometa.mcap", Box::new(|p| handmade_without_metadata(p)), "no `eyecatch` metadata"),
+        ("text.mcap", Box::new(|p| fs::write(p, "not a log").unwrap()), "not an MCAP file"),
+    ];
+    for (name, make, expected) in cases {
+        let path = dir.path(name);
+        make(&path);
+        let run = eyecatch(&["replay", s(&path), "--verify"]);
+        let err = text(&run.stderr);
+        assert_eq!(run.status.code(), Some(2), "{name}: {err}");
+        assert!(err.contains(name) && err.contains(expected), "{name}: {err}");
+    }
+}
+
+fn handmade_without_metadata(path: &Path) {
+    let mut w =
+        mcap::WriteOptions::new().create(std::io::BufWriter::new(fs::File::create(path).unwrap())).unwrap();
+    w.finish().unwrap();
+}
+
+#[test]
+fn what_if_reports_changed_outputs_and_plots_come_from_the_log_alone() {
+    let dir = TempDir::new("whatif");
+    let log = record(&dir, "throw.mcap", 1, 3);
+    let config = dir.path("gains.toml");
+    fs::write(&config, "[servo]\nk_p = 10.0\n").unwrap();
+    let plots = dir.path("plots");
+    let run = eyecatch(&["replay", s(&log), "--config", s(&config), "--plot", s(&plots)]);
+    let out = text(&run.stdout);
+    assert!(run.status.success(), "{out}{}", text(&run.stderr));
+    let json: serde_json::Value =
+        serde_json::from_str(out.lines().find(|l| l.starts_with('{')).unwrap()).unwrap();
+    let differing = json["arm_commands_differing"].as_u64().unwrap();
+    assert!(differing > 0 && differing <= json["ticks"].as_u64().unwrap(), "{json}");
+    // The same config changes nothing.
+    let same = dir.path("same.toml");
+    fs::write(&same, "[servo]\nk_p = 5.0\n").unwrap();
+    let run = eyecatch(&["replay", s(&log), "--config", s(&same)]);
+    let json: serde_json::Value =
+        serde_json::from_str(text(&run.stdout).lines().find(|l| l.starts_with('{')).unwrap()).unwrap();
+    assert_eq!(json["ticks_differing"].as_u64(), Some(0), "{json}");
+    for name in ["throw_3d.png", "throw_interceptions.svg", "throw_interception_error.png"] {
+        assert!(fs::metadata(plots.join(name)).unwrap().len() > 1000, "{name}");
+    }
+}
+
+#[test]
+fn a_recorder_that_cannot_keep_up_counts_every_dropped_tick_in_the_log() {
+    let dir = TempDir::new("drops");
+    let log = read_log(&record(&dir, "throw.mcap", 1, 4)).unwrap();
+    let sensor = (log.config.camera.width_px, log.config.camera.height_px);
+    let path = dir.path("dropping.mcap");
+    let options = RecorderOptions { queue_ticks: 1, ..RecorderOptions::default() };
+    let mut recorder = Recorder::create(&path, &log.config, "", &log.metadata, &[], options).unwrap();
+    let sent = log.inputs.len() as u64;
+    for (input, output) in log.inputs.iter().zip(&log.outputs) {
+        hal::TickSink::record(&mut recorder, &input.inputs(sensor).unwrap(), &output.outputs);
+    }
+    let summary = recorder.finish().unwrap();
+    let written = read_log(&path).unwrap();
+    assert!(summary.dropped_ticks > 0, "the writer kept up with a queue of one");
+    assert_eq!(summary.ticks + summary.dropped_ticks, sent);
+    assert_eq!(written.inputs.len() as u64 + summary.dropped_ticks, sent);
+    assert_eq!(written.notices.iter().map(|n| n.dropped_ticks).max(), Some(summary.dropped_ticks));
+    let run = eyecatch(&["replay", s(&path), "--verify"]);
+    let (out, err) = (text(&run.stdout), text(&run.stderr));
+    assert!(out.contains("the recorder dropped"), "{out}");
+    assert_eq!(run.status.code(), Some(3), "{err}");
+    assert!(err.contains("could be verified"), "{err}");
+}
