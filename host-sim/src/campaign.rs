@@ -110,17 +110,18 @@ pub fn run_campaign(
     run_campaign_recorded(world, firmware, seed, throws, threads, None)
 }
 
-/// [`run_campaign`], each throw recorded into `record_dir/throw_NNNN.mcap` if given.
+/// [`run_campaign`], each throw recorded into `dir/throw_NNNN.mcap` if `record` is
+/// `(dir, with frames)`.
 pub fn run_campaign_recorded(
     world: &WorldConfig,
     firmware: &CatcherConfig,
     seed: u64,
     throws: u64,
     threads: usize,
-    record_dir: Option<&std::path::Path>,
+    record: Option<(&std::path::Path, bool)>,
 ) -> Result<Vec<ThrowReport>, RigError> {
     use rayon::prelude::*;
-    if let Some(dir) = record_dir {
+    if let Some((dir, _)) = record {
         std::fs::create_dir_all(dir).map_err(|error| {
             RigError::Record(hal::recording::RecordError::Io { path: dir.to_path_buf(), error })
         })?;
@@ -132,8 +133,9 @@ pub fn run_campaign_recorded(
         (0..throws)
             .into_par_iter()
             .map(|index| {
-                let path = record_dir.map(|d| d.join(format!("throw_{index:04}.mcap")));
-                let recorders = Recorders { log: path.as_deref(), ..Default::default() };
+                let path = record.map(|(d, _)| d.join(format!("throw_{index:04}.mcap")));
+                let log_without_frames = record.is_some_and(|(_, frames)| !frames);
+                let recorders = Recorders { log: path.as_deref(), log_without_frames, ..Default::default() };
                 let report = run_throw_recorded(world, firmware, seed, index, recorders);
                 progress.inc(1);
                 report

@@ -181,6 +181,10 @@ pub struct ThrowArgs {
     /// Record the run into this MCAP log (replay it with `eyecatch replay`).
     #[arg(long, value_name = "FILE.mcap")]
     pub record: Option<PathBuf>,
+    /// Record without the frames' pixels: every output and the Foxglove channels, a
+    /// fraction of the size, but no replay.
+    #[arg(long, requires = "record")]
+    pub no_frames: bool,
 }
 
 impl Default for ThrowArgs {
@@ -190,6 +194,7 @@ impl Default for ThrowArgs {
             index: 0,
             out: PathBuf::from(DEFAULT_OUT_DIR),
             record: None,
+            no_frames: false,
         }
     }
 }
@@ -215,6 +220,9 @@ pub struct CampaignArgs {
     /// Record every throw into DIR/throw_NNNN.mcap.
     #[arg(long, value_name = "DIR", conflicts_with = "sweep")]
     pub record_dir: Option<PathBuf>,
+    /// Record without the frames' pixels (see `throw --no-frames`).
+    #[arg(long, requires = "record_dir")]
+    pub no_frames: bool,
 }
 
 /// Arguments of `eyecatch estimate`.
@@ -355,8 +363,12 @@ fn throw(args: &ThrowArgs, stdout: &mut impl Write) -> Result<(), CliError> {
         let throws = world.scripted.len();
         return Err(CliError::ScenarioIndex { path: path.clone(), index: args.index, throws });
     }
-    let run =
-        crate::throw_run::ThrowRun { seed: args.sim.seed, index: args.index, record: args.record.as_deref() };
+    let run = crate::throw_run::ThrowRun {
+        seed: args.sim.seed,
+        index: args.index,
+        record: args.record.as_deref(),
+        without_frames: args.no_frames,
+    };
     crate::throw_run::run(&world, &firmware, &run, &args.out, stdout).map(|_| ())
 }
 
@@ -399,7 +411,7 @@ fn campaign(args: &CampaignArgs, stdout: &mut impl Write) -> Result<(), CliError
             args.sim.seed,
             throws,
             args.threads,
-            args.record_dir.as_deref(),
+            args.record_dir.as_deref().map(|d| (d, !args.no_frames)),
         )
         .map_err(CliError::Rig)?;
         let summary = crate::campaign::Summary::of(&reports);

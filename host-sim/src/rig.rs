@@ -676,6 +676,8 @@ pub struct Recorders<'a> {
     pub real_time: Option<&'a mut Vec<RealTick>>,
     /// Record the run into this MCAP log, with the world's truth ([`crate::sim_log`]).
     pub log: Option<&'a Path>,
+    /// Leave the frames' pixels out of the log (it cannot be replayed then).
+    pub log_without_frames: bool,
 }
 
 /// Runs throw `index` of campaign `seed` on virtual time.
@@ -696,14 +698,14 @@ pub fn run_throw_recorded(
     index: u64,
     recorders: Recorders<'_>,
 ) -> Result<ThrowReport, RigError> {
-    let Recorders { mut trace, mut real_time, log } = recorders;
+    let Recorders { mut trace, mut real_time, log, log_without_frames } = recorders;
     let q0 = firmware_config.robot.home();
     let world = World::new(world_config, seed, index, &q0)?;
     // The firmware is told the calibrated (slightly wrong) intrinsics.
     let config = CatcherConfig { camera: world.given_intrinsics(), ..*firmware_config };
     let catcher = Catcher::new(&config).map_err(RigError::Firmware)?;
     let mut recorder = log
-        .map(|path| crate::sim_log::create(path, world_config, &config, seed, index))
+        .map(|path| crate::sim_log::create(path, world_config, &config, (seed, index), !log_without_frames))
         .transpose()
         .map_err(RigError::Record)?;
     let release_ns = world.release_ns();

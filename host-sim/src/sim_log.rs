@@ -17,13 +17,13 @@ use crate::world::judge::TruthSample;
 pub const TRUTH_TOPIC: &str = "/sim/truth";
 
 /// Starts the log of throw `index` of campaign `seed`; `config` is the firmware's as the
-/// throw runs it (with the intrinsics the world gave it).
+/// throw runs it (with the intrinsics the world gave it); `frames`: with their pixels.
 pub fn create(
     path: &Path,
     world: &WorldConfig,
     config: &CatcherConfig,
-    seed: u64,
-    index: u64,
+    (seed, index): (u64, u64),
+    frames: bool,
 ) -> Result<Recorder, RecordError> {
     let text =
         |v: Result<String, toml::ser::Error>| v.unwrap_or_else(|e| format!("# not writable as TOML: {e}"));
@@ -41,7 +41,7 @@ pub fn create(
         message_encoding: POSTCARD.into(),
     };
     // Virtual time: waiting for the writer misses no deadline, so nothing is dropped.
-    let options = RecorderOptions { wait_when_full: true, ..RecorderOptions::default() };
+    let options = RecorderOptions { wait_when_full: true, frames, ..RecorderOptions::default() };
     Recorder::create(path, config, &text(toml::to_string(config)), &metadata, &[truth], options)
 }
 

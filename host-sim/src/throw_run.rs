@@ -27,6 +27,8 @@ pub struct ThrowRun<'a> {
     pub index: u64,
     /// Record it into this MCAP log.
     pub record: Option<&'a Path>,
+    /// Without the frames' pixels.
+    pub without_frames: bool,
 }
 
 /// Runs a throw, writes its files into `out_dir` and its summary to `out`.
@@ -37,9 +39,14 @@ pub fn run(
     out_dir: &Path,
     out: &mut impl Write,
 ) -> Result<ThrowReport, CliError> {
-    let &ThrowRun { seed, index, record } = run;
+    let &ThrowRun { seed, index, record, without_frames } = run;
     let mut trace = Trace::new();
-    let recorders = Recorders { trace: Some(&mut trace), real_time: None, log: record };
+    let recorders = Recorders {
+        trace: Some(&mut trace),
+        log: record,
+        log_without_frames: without_frames,
+        ..Default::default()
+    };
     let report = run_throw_recorded(world, firmware, seed, index, recorders).map_err(CliError::Rig)?;
     std::fs::create_dir_all(out_dir)
         .map_err(|error| CliError::Write { path: out_dir.to_path_buf(), error })?;

@@ -149,11 +149,10 @@ fn twenty_throws_replay_bit_for_bit_in_another_process_and_logs_do_not_depend_on
             truth_mean[i + 3] += truth[k].ball_v[i] / logs.len() as f64;
         }
     }
-    for i in 0..6 {
+    for (i, (fit, truth)) in fitted.prior.mean.iter().zip(truth_mean).enumerate() {
         // 5 cm and 0.1 m/s: the estimates' own error, and the prior's drag-free 30 ms.
         let tolerance = if i < 3 { 0.05 } else { 0.1 };
-        let gap = (fitted.prior.mean[i] - truth_mean[i]).abs();
-        assert!(gap < tolerance, "prior mean {i}: {} vs truth {}", fitted.prior.mean[i], truth_mean[i]);
+        assert!((fit - truth).abs() < tolerance, "prior mean {i}: {fit} vs truth {truth}");
     }
 }
 
@@ -177,7 +176,6 @@ fn one_changed_pixel_or_joint_reading_fails_verify_at_its_tick() {
         let at = (y * f.width + x) as usize * 3;
         f.pixels[at..at + 3].copy_from_slice(&[0, 0, 255]);
     };
-    let sensor = (log.config.camera.width_px, log.config.camera.height_px);
     let changes = |dx: u32| {
         let mut inputs = log.inputs[..=tick as usize].to_vec();
         blue(&mut inputs[tick as usize], dx);
@@ -276,7 +274,8 @@ fn handmade(path: &Path, log_format: &str, schema: Option<(&str, &str)>) {
 #[test]
 fn wrong_or_missing_schemas_other_versions_and_other_files_are_refused_by_name() {
     let dir = TempDir::new("bad");
-    let cases: [(&str, Box<dyn Fn(&Path)>, &str); 5] = [
+    type Make = Box<dyn Fn(&Path)>;
+    let cases: [(&str, Make, &str); 5] = [
         (
             "version.mcap",
             Box::new(|p| handmade(p, "999", None)),
@@ -288,7 +287,7 @@ fn wrong_or_missing_schemas_other_versions_and_other_files_are_refused_by_name()
             "schema other.Type",
         ),
         ("none.mcap", Box::new(|p| handmade(p, "1", None)), "schema none, expected eyecatch.TickInput"),
-        ("nometa.mcap", Box::new(|p| handmade_without_metadata(p)), "no `eyecatch` metadata"),
+        ("nometa.mcap", Box::new(handmade_without_metadata), "no `eyecatch` metadata"),
         ("text.mcap", Box::new(|p| fs::write(p, "not a log").unwrap()), "not an MCAP file"),
     ];
     for (name, make, expected) in cases {
@@ -356,4 +355,25 @@ fn a_recorder_that_cannot_keep_up_counts_every_dropped_tick_in_the_log() {
     assert!(out.contains("the recorder dropped"), "{out}");
     assert_eq!(run.status.code(), Some(3), "{err}");
     assert!(err.contains("could be verified"), "{err}");
+}
+
+#[test]
+fn a_log_without_frames_keeps_every_output_but_refuses_replay() {
+    let dir = TempDir::new("noframes");
+    let (full, light) = (dir.path("full.mcap"), dir.path("light.mcap"));
+    for (log, extra) in [(&full, None), (&light, Some("--no-frames"))] {
+        let out = dir.path("out");
+        let mut args = vec!["throw", "--index", "5", "--out", s(&out), "--record", s(log)];
+        args.extend(extra);
+        assert!(eyecatch(&args).status.success());
+    }
+    let (a, b) = (read_log(&full).unwrap(), read_log(&light).unwrap());
+    assert_eq!(a.outputs.len(), b.outputs.len());
+    for (x, y) in a.outputs.iter().zip(&b.outputs) {
+        assert_eq!(first_difference(&x.outputs, &y.outputs), None, "tick {}", x.tick);
+    }
+    assert!(fs::metadata(&light).unwrap().len() * 5 < fs::metadata(&full).unwrap().len());
+    let run = eyecatch(&["replay", s(&light), "--verify"]);
+    assert_eq!(run.status.code(), Some(2));
+    assert!(text(&run.stderr).contains("recorded without the frames' pixels"), "{}", text(&run.stderr));
 }

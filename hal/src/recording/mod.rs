@@ -97,12 +97,23 @@ impl FrameRecord {
             pixels.extend_from_slice(frame.row(y).get(skip..skip + len).unwrap_or(&[]));
         }
         Self {
-            format,
             width: crop.width,
             height: crop.height,
             offset: (crop.x, crop.y),
-            t_mid_exposure_ns: frame.t_mid_exposure_ns(),
             pixels,
+            ..Self::header(frame)
+        }
+    }
+
+    /// `frame` without its pixels (a log without frames).
+    pub fn header(frame: &Frame<'_>) -> Self {
+        Self {
+            format: frame.format(),
+            width: frame.width(),
+            height: frame.height(),
+            offset: frame.offset(),
+            t_mid_exposure_ns: frame.t_mid_exposure_ns(),
+            pixels: Vec::new(),
         }
     }
 
@@ -144,14 +155,17 @@ pub struct TickInput {
 
 impl TickInput {
     /// `inputs`, owned, with the part of the frame the firmware's detector read
-    /// (`searched`, from its outputs).
-    pub fn of(inputs: &Inputs<'_>, searched: Option<Window>) -> Self {
+    /// (`searched`, from its outputs); `None`: the frame without its pixels.
+    pub fn of(inputs: &Inputs<'_>, searched: Option<Option<Window>>) -> Self {
         Self {
             tick: inputs.tick,
             now_ns: inputs.now_ns,
             arm: inputs.arm,
             hand: inputs.hand,
-            frame: inputs.frame.as_ref().map(|f| FrameRecord::of(f, searched)),
+            frame: inputs.frame.as_ref().map(|f| match searched {
+                Some(window) => FrameRecord::of(f, window),
+                None => FrameRecord::header(f),
+            }),
             frames_dropped: inputs.frames_dropped,
             device_fault: inputs.device_fault,
         }

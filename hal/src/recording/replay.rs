@@ -20,6 +20,8 @@ use super::{TickInput, first_difference};
 pub enum ReplayError {
     /// The config makes no firmware.
     Config(ConfigError),
+    /// The log was recorded without the frames' pixels.
+    NoFrames,
     /// A recorded frame makes no frame (the log is corrupted).
     Frame {
         /// The tick.
@@ -33,6 +35,7 @@ impl fmt::Display for ReplayError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::Config(e) => write!(f, "config: {}: {}", e.field, e.requirement),
+            Self::NoFrames => write!(f, "recorded without the frames' pixels: it cannot be replayed"),
             Self::Frame { tick, error } => write!(f, "tick {tick}: the recorded frame is invalid: {error:?}"),
         }
     }
@@ -66,6 +69,14 @@ pub fn replay_outputs(
     Ok(ran)
 }
 
+/// Whether `log` has what a replay needs: its frames.
+fn replayable(log: &Log) -> Result<(), ReplayError> {
+    match log.metadata.get("frames") {
+        Some(f) if f == "false" => Err(ReplayError::NoFrames),
+        _ => Ok(()),
+    }
+}
+
 /// The first output that differs.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Divergence {
@@ -93,6 +104,7 @@ pub struct Verification {
 
 /// Replays `log` with its own config and checks every output bit for bit.
 pub fn verify(log: &Log) -> Result<Verification, ReplayError> {
+    replayable(log)?;
     let mut divergence = None;
     let mut verified = 0;
     let mut recorded = log.outputs.iter();
@@ -167,6 +179,7 @@ pub struct WhatIf {
 /// Replays `log`'s inputs through a firmware with `config` and reports how its outputs
 /// differ from the recorded ones.
 pub fn what_if(log: &Log, config: &CatcherConfig) -> Result<WhatIf, ReplayError> {
+    replayable(log)?;
     let mut report = WhatIf {
         ticks: 0,
         ticks_differing: 0,

@@ -35,6 +35,9 @@ pub struct RecorderOptions {
     /// Also write the frames as images for Foxglove (`/camera/image`, JSON with base64
     /// pixels): the log about doubles, so it is off by default.
     pub images: bool,
+    /// Record the frames' pixels. Without them the log has every output and the
+    /// Foxglove channels, a fraction of the size, but cannot be replayed.
+    pub frames: bool,
     /// Wait for the writer when the queue is full instead of dropping: for virtual time
     /// (the simulator), where no deadline is missed by waiting. Never on a robot.
     pub wait_when_full: bool,
@@ -43,7 +46,7 @@ pub struct RecorderOptions {
 impl Default for RecorderOptions {
     fn default() -> Self {
         // 250 ticks: half a second of slack for a stalled disk.
-        Self { queue_ticks: 250, chunk_bytes: 1 << 20, images: false, wait_when_full: false }
+        Self { queue_ticks: 250, chunk_bytes: 1 << 20, images: false, frames: true, wait_when_full: false }
     }
 }
 
@@ -123,6 +126,7 @@ pub struct Recorder {
     extra_channels: usize,
     last_time_ns: u64,
     wait_when_full: bool,
+    frames: bool,
 }
 
 /// Channel ids of one log.
@@ -164,6 +168,7 @@ impl Recorder {
         meta.insert("eyecatch_version".into(), build.version);
         meta.insert("source_hash".into(), build.source_hash);
         meta.insert("config_toml".into(), config_toml.into());
+        meta.insert("frames".into(), options.frames.to_string());
         writer.write_metadata(&Metadata { name: "eyecatch".into(), metadata: meta }).map_err(mcap)?;
         let mut lossless = |topic: &str, schema: &str| -> Result<u16, RecordError> {
             let text = std::format!("{schema}, postcard, log format {LOG_FORMAT_VERSION}");
@@ -206,6 +211,7 @@ impl Recorder {
             extra_channels: extras.len(),
             last_time_ns: 0,
             wait_when_full: options.wait_when_full,
+            frames: options.frames,
         })
     }
 
@@ -276,7 +282,7 @@ impl TickSink for Recorder {
         self.last_time_ns = inputs.now_ns;
         let output = TickOutput { tick: inputs.tick, outputs: *outputs };
         if !self.send(Message::Tick(std::boxed::Box::new((
-            TickInput::of(inputs, outputs.telemetry.searched),
+            TickInput::of(inputs, self.frames.then_some(outputs.telemetry.searched)),
             output,
         )))) {
             self.dropped += 1;
