@@ -12,7 +12,7 @@ use serde::Serialize;
 
 use crate::config_file::ConfigFileErrorKind;
 use crate::error::FileError;
-use crate::rig::{Recorders, RigError, ThrowReport, WorldConfig, run_throw_recorded};
+use crate::rig::{LogRequest, Recorders, RigError, ThrowReport, WorldConfig, run_throw_recorded};
 
 /// Spread of the intercept errors, m.
 #[derive(Clone, Copy, Debug, Serialize)]
@@ -133,9 +133,9 @@ pub fn run_campaign_recorded(
         (0..throws)
             .into_par_iter()
             .map(|index| {
-                let path = record.map(|(d, _)| d.join(format!("throw_{index:04}.mcap")));
-                let log_without_frames = record.is_some_and(|(_, frames)| !frames);
-                let recorders = Recorders { log: path.as_deref(), log_without_frames, ..Default::default() };
+                let path = record.map(|(d, frames)| (d.join(format!("throw_{index:04}.mcap")), frames));
+                let log = path.as_ref().map(|(path, frames)| LogRequest { path, frames: *frames });
+                let recorders = Recorders { log, ..Default::default() };
                 let report = run_throw_recorded(world, firmware, seed, index, recorders);
                 progress.inc(1);
                 report

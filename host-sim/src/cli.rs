@@ -88,6 +88,10 @@ pub enum Command {
         /// the memory locked.
         #[arg(long, value_name = "PRIORITY", value_parser = clap::value_parser!(i32).range(1..=99))]
         fifo: Option<i32>,
+        /// Record every throw into DIR/throw_NNNN.mcap, as on the robot: a recorder that
+        /// cannot keep up drops ticks (counted in the log) rather than delay the tick.
+        #[arg(long, value_name = "DIR")]
+        record_dir: Option<PathBuf>,
     },
     /// Fit the statistical trajectory prior (paper Sec. IV-D) to simulated throws, or to
     /// the release states of a scenario file (your own throws), and print it as the
@@ -289,13 +293,13 @@ pub fn run(cli: Cli, stdout: &mut impl Write) -> Result<(), CliError> {
         }
         Some(Command::Throw(args)) => throw(&args, stdout),
         Some(Command::Campaign(args)) => campaign(&args, stdout),
-        Some(Command::RtSim { sim, throws, fifo }) => {
+        Some(Command::RtSim { sim, throws, fifo, record_dir }) => {
             let (world, firmware) = sim_configs(&sim)?;
             if let Some(priority) = fifo {
                 crate::rt_sim::enter_real_time(priority).map_err(CliError::RealTime)?;
             }
-            let report =
-                crate::rt_sim::run(&world, &firmware, sim.seed, throws, fifo).map_err(CliError::Rig)?;
+            let report = crate::rt_sim::run(&world, &firmware, sim.seed, throws, fifo, record_dir.as_deref())
+                .map_err(CliError::Rig)?;
             write_json_line(stdout, &report).map_err(CliError::Stdout)
         }
         Some(Command::Replay { file, verify, config, plot }) => crate::replay::run(

@@ -674,10 +674,17 @@ pub struct Recorders<'a> {
     pub trace: Option<&'a mut Trace>,
     /// Paced in real time, every tick's timing on the host's clock.
     pub real_time: Option<&'a mut Vec<RealTick>>,
-    /// Record the run into this MCAP log, with the world's truth ([`crate::sim_log`]).
-    pub log: Option<&'a Path>,
-    /// Leave the frames' pixels out of the log (it cannot be replayed then).
-    pub log_without_frames: bool,
+    /// Record the run into an MCAP log, with the world's truth ([`crate::sim_log`]).
+    pub log: Option<LogRequest<'a>>,
+}
+
+/// Where and how to record a run.
+#[derive(Clone, Copy, Debug)]
+pub struct LogRequest<'a> {
+    /// The log.
+    pub path: &'a Path,
+    /// With the frames' pixels (without, it cannot be replayed).
+    pub frames: bool,
 }
 
 /// Runs throw `index` of campaign `seed` on virtual time.
@@ -698,14 +705,24 @@ pub fn run_throw_recorded(
     index: u64,
     recorders: Recorders<'_>,
 ) -> Result<ThrowReport, RigError> {
-    let Recorders { mut trace, mut real_time, log, log_without_frames } = recorders;
+    let Recorders { mut trace, mut real_time, log } = recorders;
     let q0 = firmware_config.robot.home();
     let world = World::new(world_config, seed, index, &q0)?;
     // The firmware is told the calibrated (slightly wrong) intrinsics.
     let config = CatcherConfig { camera: world.given_intrinsics(), ..*firmware_config };
     let catcher = Catcher::new(&config).map_err(RigError::Firmware)?;
     let mut recorder = log
-        .map(|path| crate::sim_log::create(path, world_config, &config, (seed, index), !log_without_frames))
+        // Paced in real time, the recorder drops rather than waits, as on the robot.
+        .map(|l| {
+            crate::sim_log::create(
+                l.path,
+                world_config,
+                &config,
+                (seed, index),
+                l.frames,
+                real_time.is_none(),
+            )
+        })
         .transpose()
         .map_err(RigError::Record)?;
     let release_ns = world.release_ns();

@@ -12,7 +12,7 @@ use std::io;
 
 use serde::Serialize;
 
-use crate::rig::{RealTick, Recorders, RigError, ThrowReport, WorldConfig, run_throw_recorded};
+use crate::rig::{LogRequest, RealTick, Recorders, RigError, ThrowReport, WorldConfig, run_throw_recorded};
 use firmware::catcher::{CatcherConfig, TICK_NS};
 
 /// The tick's compute budget (DESIGN.md §3: 30 % of the 2 ms tick), ns.
@@ -85,11 +85,19 @@ pub fn run(
     seed: u64,
     throws: u64,
     fifo_priority: Option<i32>,
+    record_dir: Option<&std::path::Path>,
 ) -> Result<RtReport, RigError> {
     let mut ticks: Vec<RealTick> = Vec::new();
     let mut reports = Vec::new();
+    if let Some(dir) = record_dir {
+        std::fs::create_dir_all(dir).map_err(|error| {
+            RigError::Record(hal::recording::RecordError::Io { path: dir.to_path_buf(), error })
+        })?;
+    }
     for index in 0..throws {
-        let recorders = Recorders { real_time: Some(&mut ticks), ..Default::default() };
+        let path = record_dir.map(|d| d.join(format!("throw_{index:04}.mcap")));
+        let log = path.as_deref().map(|path| LogRequest { path, frames: true });
+        let recorders = Recorders { real_time: Some(&mut ticks), log, ..Default::default() };
         reports.push(run_throw_recorded(world, firmware, seed, index, recorders)?);
     }
     let slept: Vec<&RealTick> = ticks.iter().filter(|t| !t.world_overran).collect();

@@ -17,13 +17,15 @@ use crate::world::judge::TruthSample;
 pub const TRUTH_TOPIC: &str = "/sim/truth";
 
 /// Starts the log of throw `index` of campaign `seed`; `config` is the firmware's as the
-/// throw runs it (with the intrinsics the world gave it); `frames`: with their pixels.
+/// throw runs it (with the intrinsics the world gave it); `frames`: with their pixels;
+/// `wait_when_full`: on virtual time, where waiting for the writer misses no deadline.
 pub fn create(
     path: &Path,
     world: &WorldConfig,
     config: &CatcherConfig,
     (seed, index): (u64, u64),
     frames: bool,
+    wait_when_full: bool,
 ) -> Result<Recorder, RecordError> {
     let text =
         |v: Result<String, toml::ser::Error>| v.unwrap_or_else(|e| format!("# not writable as TOML: {e}"));
@@ -40,8 +42,7 @@ pub fn create(
         schema: b"eyecatch.sim.TruthSample, postcard".to_vec(),
         message_encoding: POSTCARD.into(),
     };
-    // Virtual time: waiting for the writer misses no deadline, so nothing is dropped.
-    let options = RecorderOptions { wait_when_full: true, frames, ..RecorderOptions::default() };
+    let options = RecorderOptions { wait_when_full, frames, ..RecorderOptions::default() };
     Recorder::create(path, config, &text(toml::to_string(config)), &metadata, &[truth], options)
 }
 

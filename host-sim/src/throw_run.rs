@@ -16,7 +16,7 @@ use firmware::catcher::{CatcherConfig, TICK_S};
 
 use crate::error::CliError;
 use crate::output::{write_file, write_json};
-use crate::rig::{Recorders, ThrowReport, Trace, WorldConfig, run_throw_recorded};
+use crate::rig::{LogRequest, Recorders, ThrowReport, Trace, WorldConfig, run_throw_recorded};
 
 /// Which throw, and whether to record it.
 #[derive(Clone, Copy, Debug)]
@@ -41,12 +41,8 @@ pub fn run(
 ) -> Result<ThrowReport, CliError> {
     let &ThrowRun { seed, index, record, without_frames } = run;
     let mut trace = Trace::new();
-    let recorders = Recorders {
-        trace: Some(&mut trace),
-        log: record,
-        log_without_frames: without_frames,
-        ..Default::default()
-    };
+    let log = record.map(|path| LogRequest { path, frames: !without_frames });
+    let recorders = Recorders { trace: Some(&mut trace), log, ..Default::default() };
     let report = run_throw_recorded(world, firmware, seed, index, recorders).map_err(CliError::Rig)?;
     std::fs::create_dir_all(out_dir)
         .map_err(|error| CliError::Write { path: out_dir.to_path_buf(), error })?;

@@ -377,3 +377,27 @@ fn a_log_without_frames_keeps_every_output_but_refuses_replay() {
     assert_eq!(run.status.code(), Some(2));
     assert!(text(&run.stderr).contains("recorded without the frames' pixels"), "{}", text(&run.stderr));
 }
+
+#[test]
+fn a_recorder_killed_mid_throw_leaves_a_log_that_verifies_up_to_its_last_chunk() {
+    let dir = TempDir::new("killed");
+    let logs = dir.path("logs");
+    // Paced in real time, the throw takes about 2 s: kill it halfway.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_eyecatch"))
+        .args(["rt-sim", "--throws", "1", "--record-dir", s(&logs)])
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1000));
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let path = logs.join("throw_0000.mcap");
+    let log = read_log(&path).unwrap();
+    assert!(log.inputs.len() > 50, "{} ticks before the kill", log.inputs.len());
+    assert!(matches!(log.damage, Some(hal::recording::LogError::Truncated { .. })), "{:?}", log.damage);
+    let run = eyecatch(&["replay", s(&path), "--verify"]);
+    let out = text(&run.stdout);
+    let n = log.inputs.len().min(log.outputs.len());
+    assert!(out.contains(&format!("verified: {n} of {n} ticks bit for bit")), "{out}");
+    assert_eq!(run.status.code(), Some(2), "{}", text(&run.stderr));
+}
