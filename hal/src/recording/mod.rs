@@ -254,5 +254,12 @@ fn fields(o: &Outputs) -> [(&'static str, Vec<u8>); 14] {
 
 /// The first field in which `a` and `b` differ in any bit, by name.
 pub fn first_difference(a: &Outputs, b: &Outputs) -> Option<&'static str> {
+    // Whole first: the fields only to name a difference.
+    let mut buffers = ([0u8; 2048], [0u8; 2048]);
+    if let (Ok(x), Ok(y)) = (postcard::to_slice(a, &mut buffers.0), postcard::to_slice(b, &mut buffers.1))
+        && x == y
+    {
+        return None;
+    }
     fields(a).into_iter().zip(fields(b)).find(|((_, x), (_, y))| x != y).map(|((name, _), _)| name)
 }
