@@ -54,8 +54,8 @@ fn golden_digest() {
 
 const GOLDEN: u64 = 0xfd15_57e9_1e21_7e44;
 
-/// FNV-1a over the bits of every tick's outputs of one simulated catch: the arm command,
-/// the camera twist, the detection and the phase.
+/// FNV-1a over every bit of every tick's outputs of one simulated catch (their postcard
+/// encoding, as a log records them): commands, RoI, phase, fault, work and telemetry.
 fn catch_digest(seed: u64) -> u64 {
     use host_sim::rig::{Recorders, WorldConfig, run_throw_recorded};
     let mut trace = Vec::new();
@@ -69,21 +69,10 @@ fn catch_digest(seed: u64) -> u64 {
     )
     .expect("runs");
     let mut h = 0xcbf2_9ce4_8422_2325_u64;
-    let mut eat = |x: u64| {
-        for byte in x.to_le_bytes() {
+    for o in &trace {
+        for byte in postcard::to_stdvec(o).expect("encodes") {
             h = (h ^ u64::from(byte)).wrapping_mul(0x0000_0100_0000_01b3);
         }
-    };
-    for o in &trace {
-        if let Some(a) = o.arm {
-            a.q.iter().chain(a.qdot.iter()).for_each(|x| eat(x.to_bits()));
-        }
-        o.telemetry.twist.iter().for_each(|x| eat(x.to_bits()));
-        if let Some(d) = o.telemetry.detection {
-            eat(d.s.x.to_bits());
-            eat(d.s.y.to_bits());
-        }
-        eat(format!("{:?}", o.phase).len() as u64);
     }
     h
 }
@@ -99,4 +88,4 @@ fn a_simulated_catch_gives_the_same_bits_on_any_thread_and_the_golden_ones() {
 }
 
 /// Pinned like [`GOLDEN`]: a deliberate change to the firmware or the world moves it.
-const CATCH_GOLDEN: u64 = 0x84e6_6024_7ce1_3b7b;
+const CATCH_GOLDEN: u64 = 0x4232_701c_91ac_af5c;

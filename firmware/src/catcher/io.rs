@@ -5,7 +5,7 @@ use nalgebra::{SVector, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::Phase;
-use crate::estimate::BallEstimate;
+use crate::estimate::{BallEstimate, Observation};
 use crate::hand::{HandCommand, HandState};
 use crate::supervisor::Fault;
 use crate::vision::{Detection, Frame, Window};
@@ -63,6 +63,8 @@ pub struct Telemetry {
     pub searched: Option<Window>,
     /// This tick's ball detection, if a frame found it.
     pub detection: Option<Detection>,
+    /// The observation it made: the detection with the camera pose at its exposure.
+    pub observation: Option<Observation>,
     /// An estimate published this tick.
     pub estimate: Option<BallEstimate>,
     /// The interception point chosen this tick: time (trajectory s) and place (world, m).

@@ -245,6 +245,7 @@ impl Catcher {
         let mut telemetry = Telemetry {
             searched: None,
             detection: None,
+            observation: None,
             estimate: None,
             interception: None,
             committed: None,
@@ -283,7 +284,7 @@ impl Catcher {
                 self.start_throw(&d, now);
             }
             if matches!(self.phase, Phase::Baseline | Phase::Tracking) {
-                self.observe(&d);
+                telemetry.observation = self.observe(&d);
             }
             self.previous_detection = self.last_detection.replace(d);
         }
@@ -416,19 +417,21 @@ impl Catcher {
         self.history.at(self.frame_time(t_mid_ns), self.config.catch.max_pose_extrapolation_ns)
     }
 
-    /// Observation assembly: the sighting with the camera pose at its exposure.
-    fn observe(&mut self, d: &Detection) {
+    /// Observation assembly: the sighting with the camera pose at its exposure; the
+    /// observation stored, if it was.
+    fn observe(&mut self, d: &Detection) -> Option<Observation> {
         let t = self.frame_time(d.t_mid_exposure_ns);
         let stored = match (self.pose_at(d.t_mid_exposure_ns), t >= self.t0_ns) {
-            (Some(pose), true) => self
-                .observations
-                .push(Observation { t_s: (t - self.t0_ns) as f64 * 1e-9, c: pose.c, r: pose.r, s: d.s })
-                .is_ok(),
-            _ => false,
+            (Some(pose), true) => {
+                let o = Observation { t_s: (t - self.t0_ns) as f64 * 1e-9, c: pose.c, r: pose.r, s: d.s };
+                self.observations.push(o).is_ok().then_some(o)
+            }
+            _ => None,
         };
-        if !stored {
+        if stored.is_none() {
             self.observation_errors = self.observation_errors.saturating_add(1);
         }
+        stored
     }
 
     /// One LM iteration on the frozen snapshot; runs start on period boundaries and

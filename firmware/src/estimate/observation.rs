@@ -1,11 +1,12 @@
 //! One sighting of the ball and the fixed-capacity buffer of sightings.
 
 use nalgebra::{UnitQuaternion, Vector2, Vector3};
+use serde::{Deserialize, Serialize};
 
 use super::{EstimateError, ObservationField};
 
 /// The ball seen at time t from a camera at c with rotation R: s = (X, Y) normalized.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Observation {
     /// Time since the first observation (the trajectory's t = 0), s.
     pub t_s: f64,

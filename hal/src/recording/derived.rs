@@ -18,7 +18,7 @@ use serde_json::{Value, json};
 use super::TickInput;
 
 /// The derived topics, in channel order.
-pub const TOPICS: [&str; 9] = [
+pub const TOPICS: [&str; 10] = [
     "/eyecatch/tick",
     "/arm/state",
     "/arm/command",
@@ -27,10 +27,12 @@ pub const TOPICS: [&str; 9] = [
     "/eyecatch/estimate",
     "/eyecatch/interception",
     "/eyecatch/committed",
+    "/eyecatch/observation",
     "/camera/image",
 ];
 
-const IMAGE: usize = 8;
+/// The image channel: last, as it exists only with `images`.
+const IMAGE: usize = 9;
 
 /// Foxglove's RawImage, JSON-encoded (bytes as base64).
 const RAW_IMAGE_SCHEMA: &str = r#"{"title":"foxglove.RawImage","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"frame_id":{"type":"string"},"width":{"type":"integer"},"height":{"type":"integer"},"encoding":{"type":"string"},"step":{"type":"integer"},"data":{"type":"string","contentEncoding":"base64"}}}"#;
@@ -114,6 +116,13 @@ fn messages(input: &TickInput, o: &Outputs, images: bool) -> Vec<(usize, Value)>
             4,
             json!({"u_px": d.u_px, "v_px": d.v_px, "s": v(d.s.as_slice()), "area_px": d.area_px,
                    "t_mid_exposure_ns": d.t_mid_exposure_ns}),
+        ));
+    }
+    if let Some(ob) = &t.observation {
+        out.push((
+            8,
+            json!({"t_s": ob.t_s, "camera": v(ob.c.as_slice()), "rotation_wxyz": v(ob.r.coords.as_slice()),
+                   "s": v(ob.s.as_slice())}),
         ));
     }
     if let Some(e) = &t.estimate {

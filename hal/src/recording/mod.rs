@@ -224,12 +224,12 @@ pub const SOURCE_HASH: &str = env!("EYECATCH_SOURCE_HASH");
 
 /// Each output field's postcard bytes, in order: together, the outputs' (a test checks
 /// that no field is missing from [`first_difference`]'s list).
-pub fn output_fields(o: &Outputs) -> [Vec<u8>; 14] {
+pub fn output_fields(o: &Outputs) -> [Vec<u8>; 15] {
     fields(o).map(|(_, bytes)| bytes)
 }
 
 /// The output fields, by name, each as its postcard bytes: where two outputs differ.
-fn fields(o: &Outputs) -> [(&'static str, Vec<u8>); 14] {
+fn fields(o: &Outputs) -> [(&'static str, Vec<u8>); 15] {
     fn bytes<T: Serialize>(v: &T) -> Vec<u8> {
         postcard::to_stdvec(v).unwrap_or_default()
     }
@@ -243,6 +243,7 @@ fn fields(o: &Outputs) -> [(&'static str, Vec<u8>); 14] {
         ("work", bytes(&o.work)),
         ("telemetry.searched", bytes(&t.searched)),
         ("telemetry.detection", bytes(&t.detection)),
+        ("telemetry.observation", bytes(&t.observation)),
         ("telemetry.estimate", bytes(&t.estimate)),
         ("telemetry.interception", bytes(&t.interception)),
         ("telemetry.committed", bytes(&t.committed)),

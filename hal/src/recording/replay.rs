@@ -144,6 +144,7 @@ fn field_debug(o: &Outputs, field: &str) -> String {
         "work" => std::format!("{:?}", o.work),
         "telemetry.searched" => std::format!("{:?}", t.searched),
         "telemetry.detection" => std::format!("{:?}", t.detection),
+        "telemetry.observation" => std::format!("{:?}", t.observation),
         "telemetry.estimate" => std::format!("{:?}", t.estimate.map(|e| e.params)),
         "telemetry.interception" => std::format!("{:?}", t.interception),
         "telemetry.committed" => std::format!("{:?}", t.committed),
