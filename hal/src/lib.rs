@@ -9,9 +9,13 @@
 #![deny(unsafe_code)]
 #![deny(missing_docs)]
 
-#[cfg(feature = "recording")]
+#[cfg(feature = "std")]
 extern crate std;
 
+#[cfg(feature = "canopen")]
+pub mod canopen;
+#[cfg(feature = "dynamixel")]
+pub mod dynamixel;
 #[cfg(feature = "recording")]
 pub mod recording;
 mod runner;
