@@ -12,6 +12,8 @@ use crate::robot::JointLimits;
 pub enum Fault {
     /// A device reported a failure (disconnected, timed out).
     Device,
+    /// A tick missed its deadline: what the arm was told is a period old.
+    Overrun,
     /// No arm state for longer than the arm timeout.
     ArmSilent,
     /// The arm state is not finite, or outside the joint limits by more than the margin.

@@ -93,7 +93,9 @@ pub struct Runner<C, A, H, K> {
     pub clock: K,
     catcher: Catcher,
     tick: u64,
-    start_ns: u64,
+    /// When the next tick is due.
+    due_ns: u64,
+    overruns: u64,
     failure: Option<DeviceFailure>,
     timing: TickTiming,
 }
@@ -101,7 +103,7 @@ pub struct Runner<C, A, H, K> {
 impl<C: Camera, A: Arm, H: Hand, K: Clock> Runner<C, A, H, K> {
     /// A runner whose tick 0 starts now.
     pub fn new(camera: C, arm: A, hand: H, mut clock: K, catcher: Catcher) -> Self {
-        let start_ns = clock.now_ns();
+        let due_ns = clock.now_ns();
         Self {
             camera,
             arm,
@@ -109,7 +111,8 @@ impl<C: Camera, A: Arm, H: Hand, K: Clock> Runner<C, A, H, K> {
             clock,
             catcher,
             tick: 0,
-            start_ns,
+            due_ns,
+            overruns: 0,
             failure: None,
             timing: TickTiming::default(),
         }
@@ -135,6 +138,11 @@ impl<C: Camera, A: Arm, H: Hand, K: Clock> Runner<C, A, H, K> {
         self.tick
     }
 
+    /// Ticks that started a whole period late (missed deadlines).
+    pub fn overruns(&self) -> u64 {
+        self.overruns
+    }
+
     fn fail(&mut self, device: Device) {
         self.failure.get_or_insert(DeviceFailure { device, tick: self.tick });
     }
@@ -147,11 +155,17 @@ impl<C: Camera, A: Arm, H: Hand, K: Clock> Runner<C, A, H, K> {
     /// [`Self::step`], handing the tick's inputs and outputs to `sink` (a log) before the
     /// outputs are written to the devices.
     pub fn step_into(&mut self, sink: &mut impl TickSink) -> Outputs {
-        let start = self.start_ns.saturating_add(self.tick.saturating_mul(TICK_NS));
+        let start = self.due_ns;
         if self.clock.wait_until(start).is_err() {
             self.fail(Device::Clock);
         }
         let now_ns = self.clock.now_ns();
+        // A whole period late: the deadline is missed; the firmware stops the arm, and the
+        // next tick is the next period boundary, not a burst of late ones.
+        let late_periods = now_ns.saturating_sub(start) / TICK_NS;
+        let overrun = late_periods > 0;
+        self.overruns += u64::from(overrun);
+        self.due_ns = start.saturating_add((late_periods + 1).saturating_mul(TICK_NS));
         let (arm, arm_ok) = match self.arm.read() {
             Ok(a) => (a, true),
             Err(_) => (None, false),
@@ -169,28 +183,16 @@ impl<C: Camera, A: Arm, H: Hand, K: Clock> Runner<C, A, H, K> {
         let frames_dropped = self.camera.take_dropped();
         let tick = self.tick;
         let device_fault_before = self.failure.is_some();
-        let (outputs, camera_ok) = match self.camera.poll() {
-            Ok(frame) => {
-                let inputs = Inputs {
-                    tick,
-                    now_ns,
-                    arm,
-                    hand,
-                    frame,
-                    frames_dropped,
-                    device_fault: device_fault_before,
-                };
-                let outputs = self.catcher.tick(&inputs);
-                sink.record(&inputs, &outputs);
-                (outputs, true)
-            }
-            Err(_) => {
-                let inputs =
-                    Inputs { tick, now_ns, arm, hand, frame: None, frames_dropped, device_fault: true };
-                let outputs = self.catcher.tick(&inputs);
-                sink.record(&inputs, &outputs);
-                (outputs, false)
-            }
+        let (outputs, camera_ok) = {
+            let (frame, camera_ok) = match self.camera.poll() {
+                Ok(frame) => (frame, true),
+                Err(_) => (None, false),
+            };
+            let device_fault = device_fault_before || !camera_ok;
+            let inputs = Inputs { tick, now_ns, arm, hand, frame, frames_dropped, device_fault, overrun };
+            let outputs = self.catcher.tick(&inputs);
+            sink.record(&inputs, &outputs);
+            (outputs, camera_ok)
         };
         self.timing = TickTiming { due_ns: start, woke_ns: now_ns, done_ns: self.clock.now_ns() };
         if !camera_ok {
@@ -211,5 +213,94 @@ impl<C: Camera, A: Arm, H: Hand, K: Clock> Runner<C, A, H, K> {
         }
         self.tick += 1;
         outputs
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use core::cell::Cell;
+
+    use firmware::catcher::{ArmCommand, ArmState, CatcherConfig, Phase};
+    use firmware::hand::{HandCommand, HandState};
+    use firmware::robot::HOME;
+    use firmware::supervisor::Fault;
+    use firmware::vision::{Frame, Window};
+
+    use super::*;
+    use crate::ErrorType;
+
+    /// Devices with nothing to say but the arm at home, and a clock that oversleeps by
+    /// `late_ns` at tick `late_at`.
+    struct Quiet<'a> {
+        now: &'a Cell<u64>,
+        waits: &'a Cell<u32>,
+        late_at: u32,
+        late_ns: u64,
+    }
+
+    impl ErrorType for Quiet<'_> {
+        type Error = ();
+    }
+
+    impl Camera for Quiet<'_> {
+        fn poll(&mut self) -> Result<Option<Frame<'_>>, ()> {
+            Ok(None)
+        }
+        fn request_window(&mut self, _: Window) -> Result<(), ()> {
+            Ok(())
+        }
+        fn take_dropped(&mut self) -> u32 {
+            0
+        }
+    }
+
+    impl Arm for Quiet<'_> {
+        fn read(&mut self) -> Result<Option<ArmState>, ()> {
+            let q = firmware::catcher::Joints::from(HOME);
+            Ok(Some(ArmState { stamp_ns: self.now.get(), q, qdot: Default::default() }))
+        }
+        fn send(&mut self, _: &ArmCommand) -> Result<(), ()> {
+            Ok(())
+        }
+    }
+
+    impl Hand for Quiet<'_> {
+        fn read(&mut self) -> Result<Option<HandState>, ()> {
+            Ok(None)
+        }
+        fn send(&mut self, _: &HandCommand) -> Result<(), ()> {
+            Ok(())
+        }
+    }
+
+    impl Clock for Quiet<'_> {
+        fn now_ns(&mut self) -> u64 {
+            self.now.get()
+        }
+        fn wait_until(&mut self, t_ns: u64) -> Result<(), ()> {
+            let late = if self.waits.get() == self.late_at { self.late_ns } else { 0 };
+            self.waits.set(self.waits.get() + 1);
+            self.now.set(self.now.get().max(t_ns) + late);
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn a_tick_a_period_late_stops_the_arm_and_the_next_one_is_on_the_next_boundary() {
+        let (now, waits) = (Cell::new(1_000), Cell::new(0));
+        let device = || Quiet { now: &now, waits: &waits, late_at: 3, late_ns: 5_000_000 };
+        let catcher = Catcher::new(&CatcherConfig::default()).unwrap();
+        let mut runner = Runner::new(device(), device(), device(), device(), catcher);
+        for _ in 0..3 {
+            assert_eq!(runner.step().fault, None);
+        }
+        // Tick 3 wakes 5 ms late: two whole periods missed.
+        let out = runner.step();
+        assert_eq!((out.phase, out.fault, runner.overruns()), (Phase::SafeStop, Some(Fault::Overrun), 1));
+        assert_eq!(runner.timing().lateness_ns(), 5_000_000);
+        // The next tick is due at tick 3's start + 3 periods, and starts on time.
+        runner.step();
+        assert_eq!(runner.timing().due_ns, 1_000 + 6 * TICK_NS);
+        assert_eq!((runner.timing().lateness_ns(), runner.overruns(), runner.tick_index()), (0, 1, 5));
     }
 }

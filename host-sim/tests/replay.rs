@@ -238,22 +238,27 @@ fn a_cut_log_verifies_its_readable_prefix_and_says_so() {
 fn a_corrupted_chunk_is_named_and_the_log_before_it_is_used() {
     let dir = TempDir::new("corrupt");
     let full = record(&dir, "throw.mcap", 1, 2);
-    let mut bytes = fs::read(&full).unwrap();
-    let middle = bytes.len() / 2;
-    for b in &mut bytes[middle..middle + 64] {
-        *b ^= 0x5a;
+    let clean = fs::read(&full).unwrap();
+    let ticks = read_log(&full).unwrap().inputs.len();
+    // Damage at a quarter, half and three quarters of the file: inside a chunk's data, so
+    // only its checksum can tell, and none of its records may be used.
+    for quarter in 1..4 {
+        let mut bytes = clean.clone();
+        let at = bytes.len() * quarter / 4;
+        for b in &mut bytes[at..at + 64] {
+            *b ^= 0x5a;
+        }
+        let bad = dir.path("bad.mcap");
+        fs::write(&bad, &bytes).unwrap();
+        let run = eyecatch(&["replay", s(&bad), "--verify"]);
+        let (out, err) = (text(&run.stdout), text(&run.stderr));
+        assert_eq!(run.status.code(), Some(2), "{err}");
+        assert!(err.contains("bad.mcap: damaged after") && err.contains("CRC"), "{err}");
+        let log = read_log(&bad).unwrap();
+        let n = log.inputs.len().min(log.outputs.len());
+        assert!(n > 10 && n < ticks, "{n} of {ticks}");
+        assert!(out.contains(&format!("verified: {n} of {n} ticks bit for bit")), "{out}");
     }
-    let bad = dir.path("bad.mcap");
-    fs::write(&bad, &bytes).unwrap();
-    let run = eyecatch(&["replay", s(&bad), "--verify"]);
-    let err = text(&run.stderr);
-    assert_eq!(run.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains("bad.mcap: ") && (err.contains("damaged after") || err.contains("cut short")),
-        "{err}"
-    );
-    let log = read_log(&bad).unwrap();
-    assert!(log.inputs.len() > 10 && log.damage.is_some());
 }
 
 /// A minimal MCAP with the eyecatch metadata `log_format` and one inputs channel with

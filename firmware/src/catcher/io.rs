@@ -53,6 +53,9 @@ pub struct Inputs<'a> {
     pub frames_dropped: u32,
     /// Set by a device that failed (disconnected, timed out): the arm goes to a safe stop.
     pub device_fault: bool,
+    /// Set by the runner when this tick started a whole period late (a missed deadline):
+    /// the arm goes to a safe stop; the runner does not catch up.
+    pub overrun: bool,
 }
 
 /// What the tick measured and decided, for the log and the plots.

@@ -326,6 +326,9 @@ impl Catcher {
         if inputs.device_fault {
             return Some(Fault::Device);
         }
+        if inputs.overrun {
+            return Some(Fault::Overrun);
+        }
         if let Some(a) = inputs.arm {
             let Some(stamp) = a.stamp_ns.checked_add_signed(self.config.catch.arm_time_offset_ns) else {
                 return Some(Fault::ArmStampInvalid);

@@ -16,6 +16,7 @@ fn inputs(tick: u64, arm: Option<ArmState>) -> Inputs<'static> {
         frame: None,
         frames_dropped: 0,
         device_fault: false,
+        overrun: false,
     }
 }
 
@@ -68,4 +69,9 @@ fn a_silent_or_invalid_arm_latches_a_safe_stop_that_brakes() {
     let mut c = Catcher::new(&config).unwrap();
     let out = c.tick(&Inputs { device_fault: true, ..inputs(0, Some(arm_at(home, 0))) });
     assert_eq!(out.fault, Some(Fault::Device));
+    // A missed deadline.
+    let mut c = Catcher::new(&config).unwrap();
+    assert_eq!(c.tick(&inputs(0, Some(arm_at(home, 0)))).fault, None);
+    let out = c.tick(&Inputs { overrun: true, ..inputs(1, Some(arm_at(home, TICK_NS))) });
+    assert_eq!((out.phase, out.fault), (Phase::SafeStop, Some(Fault::Overrun)));
 }

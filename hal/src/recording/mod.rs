@@ -151,6 +151,8 @@ pub struct TickInput {
     pub frames_dropped: u32,
     /// A device failed.
     pub device_fault: bool,
+    /// The tick missed its deadline.
+    pub overrun: bool,
 }
 
 impl TickInput {
@@ -168,6 +170,7 @@ impl TickInput {
             }),
             frames_dropped: inputs.frames_dropped,
             device_fault: inputs.device_fault,
+            overrun: inputs.overrun,
         }
     }
 
@@ -181,6 +184,7 @@ impl TickInput {
             frame: self.frame.as_ref().map(|f| f.frame(sensor)).transpose()?,
             frames_dropped: self.frames_dropped,
             device_fault: self.device_fault,
+            overrun: self.overrun,
         })
     }
 }

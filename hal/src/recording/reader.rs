@@ -11,8 +11,8 @@ use std::vec::Vec;
 
 use firmware::catcher::CatcherConfig;
 use mcap::McapError;
-use mcap::read::{LinearReader, MessageStream, Options};
 use mcap::records::Record;
+use mcap::sans_io::{LinearReadEvent, LinearReader as SansIo, LinearReaderOptions};
 
 use super::{
     CONFIG_SCHEMA, CONFIG_TOPIC, INPUTS_SCHEMA, INPUTS_TOPIC, LOG_FORMAT_VERSION, OUTPUTS_SCHEMA,
@@ -140,70 +140,118 @@ pub fn read_log(path: &Path) -> Result<Log, LogError> {
     if !bytes.starts_with(mcap::MAGIC) {
         return Err(LogError::NotMcap { path: path.to_path_buf() });
     }
-    let metadata = read_metadata(&bytes)?;
-    let found = metadata.get("log_format").cloned().unwrap_or_else(|| "?".into());
-    if found != LOG_FORMAT_VERSION.to_string() {
-        return Err(LogError::Version { found, supported: LOG_FORMAT_VERSION });
-    }
+    let mut metadata = None;
     let mut config = None;
     let (mut inputs, mut outputs, mut notices) = (Vec::new(), Vec::new(), Vec::new());
     let mut extras: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
     let mut counts: BTreeMap<String, u64> = BTreeMap::new();
+    // Schema id → (name, encoding); channel id → (topic, schema id, message encoding).
+    let mut schemas: BTreeMap<u16, (String, String)> = BTreeMap::new();
+    let mut channels: BTreeMap<u16, (String, u16, String)> = BTreeMap::new();
     let mut damage = None;
-    let stream = MessageStream::new_with_options(&bytes, Options::IgnoreEndMagic.into())
-        .map_err(|e| LogError::Corrupted { messages: 0, detail: e.to_string() })?;
-    for (read, message) in (0u64..).zip(stream) {
-        let message = match message {
-            Ok(m) => m,
+    let mut read = 0u64;
+    for record in Records::new(&bytes) {
+        let (header, data) = match record {
             Err(e) => {
                 damage = Some(classify(e, read));
                 break;
             }
+            Ok(Record::Metadata(m)) if m.name == "eyecatch" => {
+                let found = m.metadata.get("log_format").cloned().unwrap_or_else(|| "?".into());
+                if found != LOG_FORMAT_VERSION.to_string() {
+                    return Err(LogError::Version { found, supported: LOG_FORMAT_VERSION });
+                }
+                metadata = Some(m.metadata);
+                continue;
+            }
+            Ok(Record::Schema { header, .. }) => {
+                schemas.insert(header.id, (header.name, header.encoding));
+                continue;
+            }
+            Ok(Record::Channel(c)) => {
+                channels.insert(c.id, (c.topic, c.schema_id, c.message_encoding));
+                continue;
+            }
+            Ok(Record::Message { header, data }) => (header, data),
+            Ok(_) => continue,
         };
-        let topic = message.channel.topic.as_str();
+        if metadata.is_none() {
+            return Err(LogError::NoMetadata);
+        }
+        let Some((topic, schema_id, encoding)) = channels.get(&header.channel_id) else {
+            damage = Some(LogError::Corrupted { messages: read, detail: "a message of no channel".into() });
+            break;
+        };
+        read += 1;
+        let topic = topic.as_str();
         *counts.entry(topic.to_owned()).or_default() += 1;
         let Some(&(_, schema)) = LOSSLESS.iter().find(|(t, _)| *t == topic) else {
-            extras.entry(topic.to_owned()).or_default().push((message.log_time, message.data.into_owned()));
+            extras.entry(topic.to_owned()).or_default().push((header.log_time, data.into_owned()));
             continue;
         };
-        let found = message.channel.schema.as_ref().map_or_else(
-            || "none".to_string(),
-            |s| std::format!("{} ({}, {})", s.name, s.encoding, message.channel.message_encoding),
-        );
+        let found = schemas
+            .get(schema_id)
+            .map_or_else(|| "none".to_string(), |(name, e)| std::format!("{name} ({e}, {encoding})"));
         let expected = std::format!("{schema} ({RUST_SCHEMA}, {})", super::POSTCARD);
         if found != expected {
             return Err(LogError::Schema { topic: topic.to_owned(), found, expected });
         }
         let decode = |error: postcard::Error| LogError::Decode {
             topic: topic.to_owned(),
-            sequence: message.sequence,
+            sequence: header.sequence,
             error: error.to_string(),
         };
         match topic {
-            CONFIG_TOPIC => {
-                config = Some(postcard::from_bytes::<CatcherConfig>(&message.data).map_err(decode)?)
-            }
-            INPUTS_TOPIC => inputs.push(postcard::from_bytes::<TickInput>(&message.data).map_err(decode)?),
-            OUTPUTS_TOPIC => outputs.push(postcard::from_bytes::<TickOutput>(&message.data).map_err(decode)?),
-            _ => notices.push(postcard::from_bytes::<RecorderNotice>(&message.data).map_err(decode)?),
+            CONFIG_TOPIC => config = Some(postcard::from_bytes::<CatcherConfig>(&data).map_err(decode)?),
+            INPUTS_TOPIC => inputs.push(postcard::from_bytes::<TickInput>(&data).map_err(decode)?),
+            OUTPUTS_TOPIC => outputs.push(postcard::from_bytes::<TickOutput>(&data).map_err(decode)?),
+            _ => notices.push(postcard::from_bytes::<RecorderNotice>(&data).map_err(decode)?),
         }
     }
+    let metadata = metadata.ok_or(LogError::NoMetadata)?;
     let config = config.ok_or(LogError::MissingChannel { topic: CONFIG_TOPIC })?;
     Ok(Log { metadata, config, inputs, outputs, notices, extras, counts, damage })
 }
 
-/// The `eyecatch` metadata record (written before any chunk).
-fn read_metadata(bytes: &[u8]) -> Result<BTreeMap<String, String>, LogError> {
-    let records = LinearReader::new_with_options(bytes, Options::IgnoreEndMagic.into())
-        .map_err(|e| LogError::Corrupted { messages: 0, detail: e.to_string() })?;
-    for record in records {
-        match record {
-            Ok(Record::Metadata(m)) if m.name == "eyecatch" => return Ok(m.metadata),
-            Ok(Record::Chunk { .. } | Record::Message { .. }) | Err(_) => break,
-            Ok(_) => {}
-        }
+/// The file's records in order, chunks unpacked, each chunk's checksum checked before any
+/// of its records is given out: a damaged chunk yields an error, never its records.
+struct Records<'a> {
+    buf: &'a [u8],
+    reader: SansIo,
+}
+
+impl<'a> Records<'a> {
+    fn new(buf: &'a [u8]) -> Self {
+        let options = LinearReaderOptions::default()
+            .with_skip_end_magic(true)
+            .with_validate_chunk_crcs(true)
+            .with_prevalidate_chunk_crcs(true)
+            .with_record_length_limit(buf.len());
+        Self { buf, reader: SansIo::new_with_options(options) }
     }
-    Err(LogError::NoMetadata)
+}
+
+impl Iterator for Records<'_> {
+    type Item = Result<Record<'static>, McapError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        // Every read request consumes the file: bounded by its length.
+        while let Some(event) = self.reader.next_event() {
+            match event {
+                Ok(LinearReadEvent::ReadRequest(need)) => {
+                    let (now, rest) = self.buf.split_at(need.min(self.buf.len()));
+                    self.reader.insert(now.len()).copy_from_slice(now);
+                    self.reader.notify_read(now.len());
+                    self.buf = rest;
+                }
+                Ok(LinearReadEvent::Record { data, opcode }) => {
+                    return Some(mcap::parse_record(opcode, data).map(Record::into_owned));
+                }
+                Err(e) => return Some(Err(e)),
+            }
+        }
+        None
+    }
 }
 
 fn classify(error: McapError, messages: u64) -> LogError {
