@@ -30,4 +30,5 @@ pub mod rt_sim;
 pub mod scenario_file;
 pub mod sim_log;
 pub mod throw_run;
+pub mod wcet;
 pub mod world;

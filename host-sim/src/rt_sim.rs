@@ -21,6 +21,8 @@ pub const COMPUTE_BUDGET_NS: u64 = 600_000;
 /// Percentiles of a set of durations, µs.
 #[derive(Clone, Copy, Debug, Serialize)]
 pub struct Spread {
+    /// Smallest.
+    pub min_us: f64,
     /// Median.
     pub p50_us: f64,
     /// 99th percentile.
@@ -32,13 +34,14 @@ pub struct Spread {
 }
 
 impl Spread {
-    fn of(mut ns: Vec<u64>) -> Self {
+    /// The spread of `ns` (ns); all zero if empty.
+    pub fn of(mut ns: Vec<u64>) -> Self {
         ns.sort_unstable();
         let at = |q: f64| {
             let i = ((ns.len() as f64 - 1.0) * q).round() as usize;
             ns.get(i).map_or(0.0, |&x| x as f64 * 1e-3)
         };
-        Self { p50_us: at(0.5), p99_us: at(0.99), p999_us: at(0.999), max_us: at(1.0) }
+        Self { min_us: at(0.0), p50_us: at(0.5), p99_us: at(0.99), p999_us: at(0.999), max_us: at(1.0) }
     }
 }
 

@@ -1,0 +1,266 @@
+//! `eyecatch-rt wcet`: the worst-case timing test, cyclictest-style. The firmware tick is
+//! timed on recorded inputs — simulated throws (by default) or a robot's own logs — each
+//! tick run `repeats` times on copies of the catcher's state before it (so every run of a
+//! tick does the same work), optionally under SCHED_FIFO with locked memory.
+//!
+//! Per tick it keeps the fastest run (the code's cost) and the slowest (with whatever the
+//! machine added); it reports their spread over all ticks, the same per class of tick (by
+//! the task that did the most work in it), the heaviest work counts against the declared
+//! bounds, and the tick with the most work, which `--only-tick` runs once for callgrind.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use firmware::catcher::{Catcher, Outputs, TICK_NS, TickWork, WORK_BOUNDS};
+use hal::recording::{Log, TickInput, read_log};
+use serde::Serialize;
+
+use crate::error::CliError;
+use crate::rig::{LogRequest, Recorders, WorldConfig, run_throw_recorded};
+use crate::rt_sim::{COMPUTE_BUDGET_NS, Spread};
+
+/// What to time.
+#[derive(Clone, Debug)]
+pub struct WcetRequest {
+    /// Ticks to time (throws are simulated until there are as many).
+    pub ticks: usize,
+    /// Runs of each tick.
+    pub repeats: u32,
+    /// Campaign seed of the simulated throws.
+    pub seed: u64,
+    /// Time these logs' ticks instead of simulated throws.
+    pub logs: Vec<PathBuf>,
+}
+
+/// The classes of tick, by the task that worked most in it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TickClass {
+    /// A planner selection (interception candidates priced).
+    Planner,
+    /// An estimator slice (a linear solve or an LM iteration).
+    Estimator,
+    /// A frame searched, nothing else heavy.
+    Vision,
+    /// Servo laws, redundancy and supervisor only.
+    Servo,
+}
+
+impl TickClass {
+    fn of(w: &TickWork) -> Self {
+        if w.candidates > 0 || w.reach_steps > 0 {
+            Self::Planner
+        } else if w.lm_iterations > 0 || w.linear_solves > 0 {
+            Self::Estimator
+        } else if w.pixels > 0 {
+            Self::Vision
+        } else {
+            Self::Servo
+        }
+    }
+}
+
+/// One class's timing.
+#[derive(Clone, Debug, Serialize)]
+pub struct ClassTiming {
+    /// The class.
+    pub class: TickClass,
+    /// Ticks in it.
+    pub ticks: usize,
+    /// The fastest run of each tick.
+    pub fastest: Spread,
+    /// The slowest run of each tick.
+    pub slowest: Spread,
+}
+
+/// What `wcet` measured.
+#[derive(Clone, Debug, Serialize)]
+pub struct WcetReport {
+    /// Ticks timed.
+    pub ticks: usize,
+    /// Runs per tick.
+    pub repeats: u32,
+    /// SCHED_FIFO priority, if in force.
+    pub fifo_priority: Option<i32>,
+    /// The fastest run of each tick, over all ticks.
+    pub fastest: Spread,
+    /// The slowest run of each tick, over all ticks.
+    pub slowest: Spread,
+    /// Per class of tick.
+    pub classes: Vec<ClassTiming>,
+    /// The whole-tick budget (DESIGN.md §3), µs, and the worst fastest run's share of the
+    /// 2 ms tick.
+    pub budget_us: f64,
+    /// Worst fastest run / 2 ms.
+    pub tick_fraction: f64,
+    /// The largest work of any tick, per task, and the declared bounds.
+    pub max_work: TickWork,
+    /// See `max_work`.
+    pub work_bounds: TickWork,
+    /// The tick with the most work: the one to count with callgrind
+    /// (`--only-tick LOG:TICK`).
+    pub heaviest: Heaviest,
+}
+
+/// Where the tick with the most work is.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Heaviest {
+    /// Which log (or simulated throw), from 0.
+    pub log_index: usize,
+    /// Its file, for `--log` runs.
+    pub log: Option<String>,
+    /// The tick.
+    pub tick: u64,
+}
+
+/// The logs to time: `request.logs`, or simulated throws recorded into `scratch` until
+/// there are `request.ticks` ticks, or `throws` throws if given.
+fn logs(request: &WcetRequest, scratch: &Path, throws: Option<usize>) -> Result<Vec<Log>, CliError> {
+    let open = |p: &Path| read_log(p).map_err(|error| CliError::Log { path: p.to_path_buf(), error });
+    if !request.logs.is_empty() {
+        return request.logs.iter().map(|p| open(p)).collect();
+    }
+    std::fs::create_dir_all(scratch)
+        .map_err(|error| CliError::Write { path: scratch.to_path_buf(), error })?;
+    let (world, firmware) = (WorldConfig::default(), firmware::catcher::CatcherConfig::default());
+    let (mut logs, mut ticks) = (Vec::new(), 0);
+    for index in 0.. {
+        if throws.map_or(ticks >= request.ticks, |n| logs.len() >= n) {
+            break;
+        }
+        let path = scratch.join(format!("throw_{index:04}.mcap"));
+        let recorders =
+            Recorders { log: Some(LogRequest { path: &path, frames: true }), ..Default::default() };
+        run_throw_recorded(&world, &firmware, request.seed, index, recorders).map_err(CliError::Rig)?;
+        let log = open(&path)?;
+        ticks += log.inputs.len();
+        logs.push(log);
+        let _ = std::fs::remove_file(&path);
+    }
+    Ok(logs)
+}
+
+/// One run of one tick: kept out of line so callgrind can count it alone
+/// (`--toggle-collect=*measured_tick*`).
+#[inline(never)]
+pub fn measured_tick(catcher: &mut Catcher, input: &TickInput, sensor: (u32, u32)) -> Option<Outputs> {
+    input.inputs(sensor).ok().map(|inputs| catcher.tick(&inputs))
+}
+
+/// How much work a tick did, as one number: the work counts weighted by the per-unit
+/// costs of the benchmarks (ns), to find the heaviest tick without a clock.
+fn weight(w: &TickWork) -> f64 {
+    w.pixels as f64 * 10.0
+        + (w.lm_iterations as f64 + w.linear_solves as f64) * w.lm_observations as f64 * 100.0
+        + w.candidates as f64 * 500.0
+        + w.reach_steps as f64 * 1500.0
+}
+
+/// Times every tick of the logs; with `only_tick = Some((log, tick))`, runs just that
+/// tick once (after replaying up to it) and times nothing.
+pub fn run(
+    request: &WcetRequest,
+    fifo: Option<i32>,
+    only_tick: Option<(usize, u64)>,
+) -> Result<WcetReport, CliError> {
+    let scratch = std::env::temp_dir().join(format!("eyecatch-wcet-{}", std::process::id()));
+    let logs = logs(request, &scratch, only_tick.map(|(k, _)| k + 1));
+    let _ = std::fs::remove_dir_all(&scratch);
+    let logs = logs?;
+    let mut fastest = Vec::new();
+    let mut slowest = Vec::new();
+    let mut by_class: Vec<(TickClass, u64, u64)> = Vec::new();
+    let mut max_work = TickWork::default();
+    let mut heaviest = (0usize, 0u64, -1.0f64);
+    for (k, log) in logs.iter().enumerate() {
+        let sensor = (log.config.camera.width_px, log.config.camera.height_px);
+        let mut catcher = Catcher::new(&log.config).map_err(CliError::Vision)?;
+        for input in &log.inputs {
+            if fastest.len() >= request.ticks && only_tick.is_none() {
+                break;
+            }
+            if let Some((l, t)) = only_tick {
+                if (l, t) == (k, input.tick) {
+                    std::hint::black_box(measured_tick(&mut catcher, input, sensor));
+                    return Ok(empty_report(request, fifo));
+                }
+                // Up to it, uncounted.
+                if let Ok(inputs) = input.inputs(sensor) {
+                    catcher.tick(&inputs);
+                }
+                continue;
+            }
+            let (mut low, mut high) = (u64::MAX, 0u64);
+            for _ in 0..request.repeats.max(1) {
+                let mut copy = catcher.clone();
+                let start = Instant::now();
+                let out = measured_tick(&mut copy, input, sensor);
+                let ns = u64::try_from(start.elapsed().as_nanos()).unwrap_or(u64::MAX);
+                std::hint::black_box(out);
+                (low, high) = (low.min(ns), high.max(ns));
+            }
+            let Ok(inputs) = input.inputs(sensor) else { break };
+            let out = catcher.tick(&inputs);
+            let w = out.work;
+            max_work = TickWork {
+                pixels: max_work.pixels.max(w.pixels),
+                linear_solves: max_work.linear_solves.max(w.linear_solves),
+                lm_iterations: max_work.lm_iterations.max(w.lm_iterations),
+                lm_observations: max_work.lm_observations.max(w.lm_observations),
+                candidates: max_work.candidates.max(w.candidates),
+                reach_steps: max_work.reach_steps.max(w.reach_steps),
+            };
+            if weight(&w) > heaviest.2 {
+                heaviest = (k, input.tick, weight(&w));
+            }
+            fastest.push(low);
+            slowest.push(high);
+            by_class.push((TickClass::of(&w), low, high));
+        }
+    }
+    by_class.sort_by_key(|c| c.0);
+    let classes = by_class
+        .chunk_by(|a, b| a.0 == b.0)
+        .map(|group| ClassTiming {
+            class: group[0].0,
+            ticks: group.len(),
+            fastest: Spread::of(group.iter().map(|c| c.1).collect()),
+            slowest: Spread::of(group.iter().map(|c| c.2).collect()),
+        })
+        .collect();
+    let fastest = Spread::of(fastest);
+    Ok(WcetReport {
+        ticks: slowest.len(),
+        repeats: request.repeats.max(1),
+        fifo_priority: fifo,
+        slowest: Spread::of(slowest),
+        classes,
+        budget_us: COMPUTE_BUDGET_NS as f64 * 1e-3,
+        tick_fraction: fastest.max_us * 1e3 / TICK_NS as f64,
+        fastest,
+        max_work,
+        work_bounds: WORK_BOUNDS,
+        heaviest: Heaviest {
+            log_index: heaviest.0,
+            log: request.logs.get(heaviest.0).map(|p| p.display().to_string()),
+            tick: heaviest.1,
+        },
+    })
+}
+
+fn empty_report(request: &WcetRequest, fifo: Option<i32>) -> WcetReport {
+    let none = Spread::of(Vec::new());
+    WcetReport {
+        ticks: 0,
+        repeats: request.repeats,
+        fifo_priority: fifo,
+        fastest: none,
+        slowest: none,
+        classes: Vec::new(),
+        budget_us: COMPUTE_BUDGET_NS as f64 * 1e-3,
+        tick_fraction: 0.0,
+        max_work: TickWork::default(),
+        work_bounds: WORK_BOUNDS,
+        heaviest: Heaviest::default(),
+    }
+}
