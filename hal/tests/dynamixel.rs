@@ -1,0 +1,556 @@
+//! The Dynamixel hand over a pseudo-terminal, against a simulated AX-12 bus written from
+//! the Robotis Protocol 1.0 manual, independently of the client: its own parser, its own
+//! control table per servo. A pty ignores the baud rate, so the bus imposes the byte
+//! timing (10 µs a byte at 1 Mbit/s, 8N1) and the return delay itself, by sleeping.
+//!
+//! Nothing here asserts on wall-clock time: costs are counted from the bus's own log, and
+//! waits have only generous limits so a loaded machine cannot make them fail.
+#![cfg(all(feature = "dynamixel", target_os = "linux"))]
+
+use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use firmware::hand::{HandCommand, SERVOS};
+use hal::Hand;
+use hal::dynamixel::{
+    Bus, BusOptions, DynamixelError, DynamixelHand, ErrorBits, Problem, SerialPort, default_ids,
+};
+
+// ---- The simulated bus -------------------------------------------------------------
+
+/// One byte on the wire at 1 Mbit/s: start, 8 data, stop bits.
+const BYTE_US: u64 = 10;
+/// Return delay time register default (250 × 2 µs).
+const RETURN_DELAY_US: u64 = 500;
+/// AX-12 position units per second per speed unit: 0.111 rpm over 300°/1024.
+const UNITS_PER_S_PER_SPEED: f64 = 0.111 * 360.0 / 60.0 / (300.0 / 1024.0);
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Fault {
+    /// Never answers.
+    Silent,
+    /// Answers with the checksum byte flipped.
+    CorruptChecksum,
+    /// Answers with this error byte.
+    ErrorByte(u8),
+    /// Noise, and a packet-shaped fake with a bad checksum, before a good answer.
+    GarbageFirst,
+}
+
+struct Servo {
+    table: [u8; 0x32],
+    present: f64,
+    fault: Option<Fault>,
+}
+
+impl Servo {
+    fn new(id: u8, position: u16) -> Self {
+        let mut table = [0u8; 0x32];
+        table[0x03] = id;
+        table[0x05] = (RETURN_DELAY_US / 2) as u8;
+        table[0x1E..0x20].copy_from_slice(&position.to_le_bytes());
+        table[0x24..0x26].copy_from_slice(&position.to_le_bytes());
+        Self { table, present: f64::from(position), fault: None }
+    }
+
+    fn word(&self, address: usize) -> u16 {
+        u16::from_le_bytes([self.table[address], self.table[address + 1]])
+    }
+
+    /// Moves toward the goal at the moving speed (0: the AX-12's full speed, ≈114 rpm).
+    fn advance(&mut self, dt_s: f64) {
+        let goal = f64::from(self.word(0x1E));
+        let speed = match self.word(0x20) & 0x3FF {
+            0 => 1027.0,
+            s => f64::from(s),
+        };
+        let step = speed * UNITS_PER_S_PER_SPEED * dt_s;
+        self.present = if (goal - self.present).abs() <= step {
+            goal
+        } else {
+            self.present + step.copysign(goal - self.present)
+        };
+        let p = self.present.round() as u16;
+        self.table[0x24..0x26].copy_from_slice(&p.to_le_bytes());
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+enum Event {
+    Read { id: u8, address: u8, count: u8 },
+    SyncWrite { packet: Vec<u8> },
+    Other { id: u8, instruction: u8 },
+    BadInstructionChecksum,
+}
+
+/// What the bus saw, with the bytes each exchange put on the wire both ways.
+struct Logged {
+    event: Event,
+    wire_bytes: u64,
+    replied: bool,
+}
+
+struct BusState {
+    servos: Vec<Servo>,
+    log: Vec<Logged>,
+}
+
+impl BusState {
+    fn servo(&mut self, id: u8) -> Option<&mut Servo> {
+        self.servos.iter_mut().find(|s| s.table[0x03] == id)
+    }
+}
+
+struct SimBus {
+    state: Arc<Mutex<BusState>>,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+}
+
+enum Frame {
+    Instruction { id: u8, instruction: u8, params: Vec<u8>, raw: Vec<u8> },
+    Corrupt { id: u8 },
+}
+
+/// The manual's packet rule: FF FF ID LEN INSTR P.. CHK, LEN = params + 2,
+/// CHK = !(ID + LEN + INSTR + P..). Drops garbage before a header.
+fn take_frame(buf: &mut Vec<u8>) -> Option<Frame> {
+    loop {
+        let start = buf.windows(2).position(|w| w == [0xFF, 0xFF])?;
+        buf.drain(..start);
+        if buf.len() < 4 {
+            return None;
+        }
+        if buf[2] == 0xFF {
+            buf.remove(0);
+            continue;
+        }
+        let len = buf[3] as usize;
+        if len < 2 {
+            buf.drain(..2);
+            continue;
+        }
+        if buf.len() < 4 + len {
+            return None;
+        }
+        let raw: Vec<u8> = buf.drain(..4 + len).collect();
+        let sum: u32 = raw[2..3 + len].iter().map(|&b| u32::from(b)).sum();
+        let id = raw[2];
+        if (!sum & 0xFF) as u8 != raw[3 + len] {
+            return Some(Frame::Corrupt { id });
+        }
+        return Some(Frame::Instruction { id, instruction: raw[4], params: raw[5..3 + len].to_vec(), raw });
+    }
+}
+
+fn status_packet(id: u8, error: u8, params: &[u8]) -> Vec<u8> {
+    let mut p = vec![0xFF, 0xFF, id, params.len() as u8 + 2, error];
+    p.extend_from_slice(params);
+    let sum: u32 = p[2..].iter().map(|&b| u32::from(b)).sum();
+    p.push(!sum as u8);
+    p
+}
+
+impl BusState {
+    /// Executes one frame; returns the answer to put on the wire, if any.
+    fn execute(&mut self, frame: Frame) -> Option<Vec<u8>> {
+        let (id, instruction, params, raw) = match frame {
+            Frame::Corrupt { id } => {
+                self.log.push(Logged { event: Event::BadInstructionChecksum, wire_bytes: 0, replied: false });
+                // The AX-12 answers a bad instruction checksum with error bit 4.
+                return self.servo(id).map(|_| status_packet(id, ErrorBits::CHECKSUM, &[]));
+            }
+            Frame::Instruction { id, instruction, params, raw } => (id, instruction, params, raw),
+        };
+        let (event, reply) = match (instruction, id) {
+            (0x83, 0xFE) if params.len() >= 2 => {
+                let (address, n) = (params[0] as usize, params[1] as usize);
+                for chunk in params[2..].chunks(n + 1).filter(|c| c.len() == n + 1) {
+                    if let Some(servo) = self.servo(chunk[0]) {
+                        servo.table[address..address + n].copy_from_slice(&chunk[1..]);
+                    }
+                }
+                (Event::SyncWrite { packet: raw.clone() }, None)
+            }
+            (0x02, _) if params.len() == 2 => {
+                let (address, count) = (params[0], params[1]);
+                let event = Event::Read { id, address, count };
+                let reply = self.servo(id).map(|servo| {
+                    let data = &servo.table[address as usize..address as usize + count as usize];
+                    status_packet(id, 0, data)
+                });
+                (event, reply)
+            }
+            (0x01, _) => {
+                (Event::Other { id, instruction }, self.servo(id).map(|_| status_packet(id, 0, &[])))
+            }
+            _ => (Event::Other { id, instruction }, None),
+        };
+        let fault = self.servo(id).and_then(|s| s.fault);
+        let reply = match (reply, fault) {
+            (_, Some(Fault::Silent)) | (None, _) => None,
+            (Some(mut r), Some(Fault::CorruptChecksum)) => {
+                *r.last_mut().unwrap() ^= 0x5A;
+                Some(r)
+            }
+            (Some(mut r), Some(Fault::ErrorByte(bits))) => {
+                r[4] = bits;
+                let sum: u32 = r[2..r.len() - 1].iter().map(|&b| u32::from(b)).sum();
+                *r.last_mut().unwrap() = !sum as u8;
+                Some(r)
+            }
+            (Some(r), Some(Fault::GarbageFirst)) => {
+                let mut g = vec![0x00, 0xFF, 0x13, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0x03, 0x02, 0x00, 0x00];
+                g.extend_from_slice(&r);
+                Some(g)
+            }
+            (r, None) => r,
+        };
+        let wire_bytes = (raw.len() + reply.as_ref().map_or(0, Vec::len)) as u64;
+        self.log.push(Logged { event, wire_bytes, replied: reply.is_some() });
+        reply
+    }
+}
+
+fn wait_readable(fd: &OwnedFd, timeout_ms: i32) -> bool {
+    let mut pfd = libc::pollfd { fd: fd.as_raw_fd(), events: libc::POLLIN, revents: 0 };
+    // SAFETY: one valid pollfd.
+    unsafe { libc::poll(&mut pfd, 1, timeout_ms) > 0 && pfd.revents & libc::POLLIN != 0 }
+}
+
+impl SimBus {
+    /// Servos 1..=16 at distinct resting positions, on the master side of `master`.
+    fn start(master: OwnedFd) -> Self {
+        let servos = (1..=SERVOS as u8).map(|id| Servo::new(id, 300 + 20 * u16::from(id))).collect();
+        let state = Arc::new(Mutex::new(BusState { servos, log: Vec::new() }));
+        let stop = Arc::new(AtomicBool::new(false));
+        let (st, sp) = (Arc::clone(&state), Arc::clone(&stop));
+        let thread = std::thread::spawn(move || {
+            let mut buf = Vec::new();
+            let mut last = Instant::now();
+            while !sp.load(Ordering::Relaxed) {
+                if !wait_readable(&master, 5) {
+                    // Nothing, or the client side is closed (EIO until it reopens).
+                    std::thread::sleep(Duration::from_millis(1));
+                    continue;
+                }
+                let mut chunk = [0u8; 512];
+                // SAFETY: valid fd and buffer.
+                let n = unsafe { libc::read(master.as_raw_fd(), chunk.as_mut_ptr().cast(), chunk.len()) };
+                if n <= 0 {
+                    std::thread::sleep(Duration::from_millis(1));
+                    continue;
+                }
+                buf.extend_from_slice(&chunk[..n as usize]);
+                while let Some(frame) = take_frame(&mut buf) {
+                    let request_len = match &frame {
+                        Frame::Instruction { raw, .. } => raw.len() as u64,
+                        Frame::Corrupt { .. } => 0,
+                    };
+                    let reply = {
+                        let mut s = st.lock().unwrap();
+                        let now = Instant::now();
+                        let dt = (now - last).as_secs_f64();
+                        last = now;
+                        s.servos.iter_mut().for_each(|servo| servo.advance(dt));
+                        s.execute(frame)
+                    };
+                    // The request's own time on the wire, then the servo's return delay and
+                    // its answer's.
+                    let mut us = request_len * BYTE_US;
+                    if let Some(r) = &reply {
+                        us += RETURN_DELAY_US + r.len() as u64 * BYTE_US;
+                    }
+                    std::thread::sleep(Duration::from_micros(us));
+                    if let Some(r) = reply {
+                        // SAFETY: valid fd and buffer.
+                        let _ = unsafe { libc::write(master.as_raw_fd(), r.as_ptr().cast(), r.len()) };
+                    }
+                }
+            }
+            // Dropping `master` hangs up the line: the device vanishes.
+        });
+        Self { state, stop, thread: Some(thread) }
+    }
+
+    fn with<T>(&self, f: impl FnOnce(&mut BusState) -> T) -> T {
+        f(&mut self.state.lock().unwrap())
+    }
+
+    fn fault(&self, id: u8, fault: Option<Fault>) {
+        self.with(|s| s.servo(id).unwrap().fault = fault);
+    }
+
+    /// Closes the bus side of the line.
+    fn vanish(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            t.join().unwrap();
+        }
+    }
+}
+
+impl Drop for SimBus {
+    fn drop(&mut self) {
+        self.vanish();
+    }
+}
+
+/// A pty pair: the simulated bus on the master, the client's path to the slave.
+fn line() -> (SimBus, String, OwnedFd) {
+    let (mut master, mut slave) = (-1, -1);
+    // SAFETY: out-pointers to two ints; no name buffer, default termios and size.
+    let rc = unsafe {
+        libc::openpty(&mut master, &mut slave, std::ptr::null_mut(), std::ptr::null(), std::ptr::null())
+    };
+    assert_eq!(rc, 0, "openpty: {}", std::io::Error::last_os_error());
+    // SAFETY: fresh fds owned from here on.
+    let (master, slave) = unsafe { (OwnedFd::from_raw_fd(master), OwnedFd::from_raw_fd(slave)) };
+    let path = std::fs::read_link(format!("/proc/self/fd/{}", slave.as_raw_fd())).unwrap();
+    // The slave stays open until the test ends, so the line has no hang-up of its own.
+    (SimBus::start(master), path.to_str().unwrap().to_string(), slave)
+}
+
+fn bus(path: &str, reply_timeout_ms: u64, retries: u8) -> Bus<SerialPort> {
+    let options = BusOptions { reply_timeout: Duration::from_millis(reply_timeout_ms), retries };
+    Bus::new(SerialPort::open(path).unwrap(), options)
+}
+
+/// Polls `f` until it gives something; the limit only stops a broken test from hanging.
+fn eventually<T>(what: &str, mut f: impl FnMut() -> Option<T>) -> T {
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while Instant::now() < deadline {
+        if let Some(t) = f() {
+            return t;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    panic!("{what} did not happen");
+}
+
+fn command(goal: impl Fn(usize) -> u16, speed: impl Fn(usize) -> u16) -> HandCommand {
+    HandCommand { goals: std::array::from_fn(&goal), speeds: std::array::from_fn(&speed) }
+}
+
+fn reads(log: &[Logged]) -> Vec<u8> {
+    log.iter()
+        .filter_map(|l| match l.event {
+            Event::Read { id, .. } => Some(id),
+            _ => None,
+        })
+        .collect()
+}
+
+// ---- Tests --------------------------------------------------------------------------
+
+#[test]
+fn opening_a_missing_or_non_tty_device_names_it() {
+    let missing = "/dev/eyecatch-no-such-tty";
+    let e = SerialPort::open(missing).unwrap_err();
+    assert_eq!(
+        e,
+        DynamixelError {
+            device: missing.into(),
+            problem: Problem::Os { during: "open", errno: libc::ENOENT }
+        }
+    );
+    assert!(e.to_string().contains(missing), "{e}");
+    let e = DynamixelHand::open(missing, BusOptions::default()).err().unwrap();
+    assert_eq!(e.device, missing);
+    let e = SerialPort::open("/dev/null").unwrap_err();
+    assert_eq!(
+        (e.device.as_str(), e.problem),
+        ("/dev/null", Problem::Os { during: "tcgetattr (not a terminal?)", errno: libc::ENOTTY })
+    );
+    assert_eq!(SerialPort::open("a\0b").unwrap_err().problem, Problem::InvalidPath);
+}
+
+#[test]
+fn one_sync_write_packet_reaches_every_servo() {
+    let (sim, path, _slave) = line();
+    let mut bus = bus(&path, 200, 0);
+    let cmd = command(|i| 100 + 50 * i as u16, |i| 200 + i as u16);
+    bus.sync_write_hand(&default_ids(), &cmd).unwrap();
+    // The manual's layout: FF FF FE LEN 83 1E 04, then ID GOAL_L GOAL_H SPEED_L SPEED_H
+    // per servo, LEN = 16 × 5 + 2 params + 2 = 0x54, and the checksum.
+    let mut expected = vec![0xFF, 0xFF, 0xFE, 0x54, 0x83, 0x1E, 0x04];
+    for i in 0..SERVOS {
+        let (g, s) = (100 + 50 * i as u16, 200 + i as u16);
+        expected.extend_from_slice(&[i as u8 + 1, (g & 0xFF) as u8, (g >> 8) as u8, s as u8, (s >> 8) as u8]);
+    }
+    let sum: u32 = expected[2..].iter().map(|&b| u32::from(b)).sum();
+    expected.push(!(sum as u8));
+    assert_eq!(expected.len(), 88);
+    let packet = eventually("the sync-write", || {
+        sim.with(|s| {
+            s.log.iter().find_map(|l| match &l.event {
+                Event::SyncWrite { packet } => Some(packet.clone()),
+                _ => None,
+            })
+        })
+    });
+    assert_eq!(packet, expected);
+    sim.with(|s| {
+        for (i, servo) in s.servos.iter().enumerate() {
+            assert_eq!(
+                (servo.word(0x1E), servo.word(0x20)),
+                (cmd.goals[i], cmd.speeds[i]),
+                "servo {}",
+                i + 1
+            );
+        }
+        assert_eq!(s.log.len(), 1, "one packet, nothing else");
+    });
+    // Out-of-range values are refused before anything is written.
+    let e =
+        bus.sync_write_hand(&default_ids(), &command(|i| if i == 4 { 1024 } else { 0 }, |_| 1)).unwrap_err();
+    assert_eq!(e.problem, Problem::CommandOutOfRange { servo: 5, value: 1024 });
+}
+
+#[test]
+fn positions_read_back_one_servo_at_a_time() {
+    let (sim, path, _slave) = line();
+    let mut bus = bus(&path, 1000, 2);
+    for id in 1..=SERVOS as u8 {
+        let p = bus.read_position(id).unwrap();
+        assert_eq!(p, sim.with(|s| s.servo(id).unwrap().word(0x24)), "servo {id}");
+        assert_eq!(p, 300 + 20 * u16::from(id));
+    }
+    sim.with(|s| {
+        assert_eq!(reads(&s.log), (1..=SERVOS as u8).collect::<Vec<_>>());
+        assert!(s.log.iter().all(|l| matches!(l.event, Event::Read { address: 0x24, count: 2, .. })));
+    });
+}
+
+#[test]
+fn each_fault_gives_its_typed_error_naming_the_servo() {
+    let (sim, path, _slave) = line();
+    let mut bus = bus(&path, 250, 1);
+    let err = |problem| DynamixelError { device: path.clone(), problem };
+
+    sim.fault(5, Some(Fault::Silent));
+    assert_eq!(bus.read_position(5), Err(err(Problem::Timeout { servo: 5 })));
+    sim.fault(6, Some(Fault::CorruptChecksum));
+    assert_eq!(bus.read_position(6), Err(err(Problem::BadChecksum { servo: 6 })));
+    let bits = ErrorBits(ErrorBits::OVERLOAD | ErrorBits::OVERHEATING);
+    sim.fault(7, Some(Fault::ErrorByte(bits.0)));
+    let e = bus.read_position(7).unwrap_err();
+    assert_eq!(e, err(Problem::ServoError { servo: 7, bits }));
+    assert!(e.to_string().contains("servo 7 reports overheating overload"), "{e}");
+    sim.fault(8, Some(Fault::ErrorByte(ErrorBits::INPUT_VOLTAGE | ErrorBits::ANGLE_LIMIT)));
+    let e = bus.read_position(8).unwrap_err();
+    assert!(e.to_string().contains("input voltage angle limit"), "{e}");
+    // Garbage before an answer is skipped, and the answer still read.
+    sim.fault(9, Some(Fault::GarbageFirst));
+    assert_eq!(bus.read_position(9), Ok(300 + 20 * 9));
+    // After the faults, the bus is clean: late answers are not taken for new ones.
+    assert_eq!(bus.read_position(1), Ok(320));
+
+    sim.with(|s| {
+        let ids = reads(&s.log);
+        let count = |id| ids.iter().filter(|&&i| i == id).count();
+        // Timeouts and bad checksums are retried once; error bits are final.
+        assert_eq!((count(5), count(6), count(7), count(8), count(9), count(1)), (2, 2, 1, 1, 1, 1));
+    });
+}
+
+#[test]
+fn hand_writes_changes_and_reads_round_robin_at_bounded_cost() {
+    let (sim, path, _slave) = line();
+    // A counting clock: the k-th reading is stamped k, so each state's stamp says which
+    // readings it holds.
+    let ticks = Arc::new(AtomicU64::new(0));
+    let clock = {
+        let ticks = Arc::clone(&ticks);
+        move || ticks.fetch_add(1, Ordering::Relaxed)
+    };
+    let options = BusOptions { reply_timeout: Duration::from_secs(1), retries: 2 };
+    let mut hand =
+        DynamixelHand::start(SerialPort::open(&path).unwrap(), options, default_ids(), clock).unwrap();
+    let cmd = command(|i| 200 + 30 * i as u16, |_| 1023);
+    let mut stamps = Vec::new();
+    // Like the runner: the same command every tick.
+    let last = eventually("the fingers at their goals", || {
+        hand.send(&cmd).unwrap();
+        let state = hand.read().unwrap()?;
+        // All 16 readings it holds were started before now: none is older than the stamp.
+        assert!(state.stamp_ns + SERVOS as u64 <= ticks.load(Ordering::Relaxed));
+        stamps.push(state.stamp_ns);
+        (state.positions == cmd.goals).then_some(state)
+    });
+    let cmd2 = command(|i| 600 - 10 * i as u16, |_| 1023);
+    let last2 = eventually("the fingers at the new goals", || {
+        hand.send(&cmd2).unwrap();
+        let state = hand.read().unwrap()?;
+        // All 16 readings it holds were started before now: none is older than the stamp.
+        assert!(state.stamp_ns + SERVOS as u64 <= ticks.load(Ordering::Relaxed));
+        stamps.push(state.stamp_ns);
+        (state.positions == cmd2.goals).then_some(state)
+    });
+    drop(hand);
+
+    // Stamps: strictly newer each time.
+    assert!(stamps.windows(2).all(|w| w[0] < w[1]), "{stamps:?}");
+    assert!(last.stamp_ns < last2.stamp_ns);
+    let taken = ticks.load(Ordering::Relaxed);
+
+    sim.with(|s| {
+        for (i, servo) in s.servos.iter().enumerate() {
+            assert_eq!(servo.word(0x1E), cmd2.goals[i]);
+            assert_eq!(servo.word(0x24), cmd2.goals[i]);
+        }
+        // One sync-write per change, not per send.
+        let syncs = s.log.iter().filter(|l| matches!(l.event, Event::SyncWrite { .. })).count();
+        assert_eq!(syncs, 2);
+        // Strict round-robin: no retries, no extra reads.
+        let ids = reads(&s.log);
+        assert_eq!(ids.len() as u64, taken);
+        assert!(ids.len() > 2 * SERVOS);
+        assert!(ids.iter().enumerate().all(|(k, &id)| usize::from(id) == k % SERVOS + 1), "{ids:?}");
+        // Cost of every full cycle, from the bus's own byte count: 16 × (8-byte request +
+        // 8-byte answer) plus 16 return delays, plus at most one 88-byte sync-write.
+        let bound_us = SERVOS as u64 * ((8 + 8) * BYTE_US + RETURN_DELAY_US) + 88 * BYTE_US;
+        let cost = |l: &Logged| l.wire_bytes * BYTE_US + if l.replied { RETURN_DELAY_US } else { 0 };
+        let read_at: Vec<usize> = s
+            .log
+            .iter()
+            .enumerate()
+            .filter(|(_, l)| matches!(l.event, Event::Read { .. }))
+            .map(|(k, _)| k)
+            .collect();
+        for w in read_at.windows(SERVOS) {
+            let cycle_us: u64 = s.log[w[0]..=w[SERVOS - 1]].iter().map(cost).sum();
+            assert!(cycle_us <= bound_us, "cycle of {cycle_us} µs over {bound_us} µs");
+        }
+    });
+}
+
+#[test]
+fn a_servo_fault_fails_the_hand_naming_the_servo() {
+    let (sim, path, _slave) = line();
+    let options = BusOptions { reply_timeout: Duration::from_secs(1), retries: 1 };
+    let mut hand =
+        DynamixelHand::start(SerialPort::open(&path).unwrap(), options, default_ids(), || 0).unwrap();
+    eventually("a first state", || hand.read().unwrap());
+    sim.fault(3, Some(Fault::ErrorByte(ErrorBits::OVERLOAD)));
+    let e = eventually("the overload", || hand.read().err());
+    let expected = Problem::ServoError { servo: 3, bits: ErrorBits(ErrorBits::OVERLOAD) };
+    assert_eq!((e.device.as_str(), e.problem), (path.as_str(), expected));
+    assert_eq!(hand.send(&command(|_| 512, |_| 100)).unwrap_err(), e);
+}
+
+#[test]
+fn a_vanished_device_fails_read_and_send_naming_its_path() {
+    let (mut sim, path, slave) = line();
+    let mut hand = DynamixelHand::open(&path, BusOptions::default()).unwrap();
+    drop(slave);
+    eventually("a first state", || hand.read().unwrap());
+    sim.vanish();
+    let e = eventually("the hang-up", || hand.read().err());
+    assert_eq!(e, DynamixelError { device: path.clone(), problem: Problem::Disconnected });
+    assert!(e.to_string().contains(&path), "{e}");
+    assert_eq!(hand.send(&command(|_| 512, |_| 100)), Err(e));
+}
