@@ -406,3 +406,20 @@ fn a_recorder_killed_mid_throw_leaves_a_log_that_verifies_up_to_its_last_chunk()
     assert!(out.contains(&format!("verified: {n} of {n} ticks bit for bit")), "{out}");
     assert_eq!(run.status.code(), Some(2), "{}", text(&run.stderr));
 }
+
+#[test]
+fn a_throw_paced_in_real_time_gives_the_virtual_time_outputs_bit_for_bit() {
+    // `rt-sim` is tick-locked: the world advances one tick per 2 ms period of the host's
+    // clock, so its log must hold the outputs of the same throw on virtual time.
+    let dir = TempDir::new("paced");
+    let logs = dir.path("paced");
+    let run = eyecatch(&["rt-sim", "--throws", "1", "--seed", "2", "--record-dir", s(&logs)]);
+    assert!(run.status.success(), "{}", text(&run.stderr));
+    let paced = read_log(&logs.join("throw_0000.mcap")).unwrap();
+    let virtual_time = read_log(&record(&dir, "virtual.mcap", 2, 0)).unwrap();
+    assert!(paced.notices.is_empty(), "the paced recorder dropped ticks: {:?}", paced.notices);
+    assert_eq!(paced.outputs.len(), virtual_time.outputs.len());
+    for (p, v) in paced.outputs.iter().zip(&virtual_time.outputs) {
+        assert_eq!(first_difference(&p.outputs, &v.outputs), None, "tick {}", p.tick);
+    }
+}
