@@ -162,6 +162,8 @@ pub struct Catcher {
     commit: Option<Commit>,
     catch_q: Option<Joints>,
     t0_ns: u64,
+    /// The first tick's clock: the arm's first state is awaited from then.
+    first_tick_ns: Option<u64>,
     release_ns: u64,
     last_detection: Option<Detection>,
     previous_detection: Option<Detection>,
@@ -210,6 +212,7 @@ impl Catcher {
             commit: None,
             catch_q: None,
             t0_ns: 0,
+            first_tick_ns: None,
             release_ns: 0,
             last_detection: None,
             previous_detection: None,
@@ -298,7 +301,12 @@ impl Catcher {
         // 6. Decisions.
         self.decide(now);
 
-        // 7. Servo laws and redundancy; 8. hand; 9. post-checks.
+        // 7. Servo laws and redundancy; 8. hand; 9. post-checks. Before the arm's first
+        // state there is nothing to hold, so no command (a long wait is `ArmSilent`).
+        if self.arm.is_none() {
+            let roi = self.detector.next_window();
+            return Outputs { arm: None, hand: None, roi, phase: self.phase, fault: None, work, telemetry };
+        }
         let command = match self.servo(now, &mut telemetry) {
             Ok(c) => c,
             Err(f) => {
@@ -354,7 +362,10 @@ impl Catcher {
             Some(a) if inputs.now_ns.saturating_sub(a.stamp_ns) > self.config.catch.arm_timeout_ns => {
                 Some(Fault::ArmSilent)
             }
-            None if inputs.now_ns > self.config.catch.arm_timeout_ns => Some(Fault::ArmSilent),
+            None => {
+                let since = inputs.now_ns.saturating_sub(*self.first_tick_ns.get_or_insert(inputs.now_ns));
+                (since > self.config.catch.arm_timeout_ns).then_some(Fault::ArmSilent)
+            }
             _ => None,
         }
     }

@@ -21,6 +21,27 @@ fn inputs(tick: u64, arm: Option<ArmState>) -> Inputs<'static> {
 }
 
 #[test]
+fn before_the_first_arm_state_it_commands_nothing_until_the_arm_timeout() {
+    let config = CatcherConfig::default();
+    let mut c = Catcher::new(&config).unwrap();
+    // A real clock starts far from zero.
+    let start = 3_600_000_000_000;
+    let at = |k: u64| Inputs { now_ns: start + k * TICK_NS, ..inputs(k, None) };
+    let grace = config.catch.arm_timeout_ns / TICK_NS;
+    for k in 0..=grace {
+        let out = c.tick(&at(k));
+        assert_eq!((out.arm, out.fault, out.phase), (None, None, Phase::WaitForThrow), "tick {k}");
+    }
+    assert_eq!(c.tick(&at(grace + 1)).fault, Some(Fault::ArmSilent));
+    // With a state in time, it holds it.
+    let mut c = Catcher::new(&config).unwrap();
+    assert_eq!(c.tick(&at(0)).arm, None);
+    let home = config.robot.home();
+    let out = c.tick(&Inputs { arm: Some(arm_at(home, start + TICK_NS)), ..at(1) });
+    assert_eq!((out.fault, out.arm.map(|a| a.q)), (None, Some(home)));
+}
+
+#[test]
 fn at_rest_it_holds_still_and_waits() {
     let config = CatcherConfig::default();
     let mut c = Catcher::new(&config).unwrap();
