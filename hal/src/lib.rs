@@ -16,9 +16,13 @@ extern crate std;
 pub mod canopen;
 #[cfg(feature = "dynamixel")]
 pub mod dynamixel;
+#[cfg(feature = "aravis")]
+pub mod genicam;
 #[cfg(feature = "recording")]
 pub mod recording;
 mod runner;
+#[cfg(feature = "v4l2")]
+pub mod v4l2;
 
 pub use firmware;
 pub use runner::{Device, DeviceFailure, Runner, TickSink, TickTiming};

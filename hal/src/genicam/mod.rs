@@ -1,0 +1,1 @@
+//! The camera, GenICam (GigE Vision / USB3 Vision) through Aravis (module docs to come).

@@ -1,0 +1,1 @@
+//! The camera, UVC through V4L2 (module docs to come).
