@@ -20,6 +20,8 @@ pub mod dynamixel;
 pub mod genicam;
 #[cfg(feature = "recording")]
 pub mod recording;
+#[cfg(feature = "rt")]
+pub mod rt;
 mod runner;
 #[cfg(feature = "v4l2")]
 pub mod v4l2;

@@ -296,7 +296,7 @@ pub fn run(cli: Cli, stdout: &mut impl Write) -> Result<(), CliError> {
         Some(Command::RtSim { sim, throws, fifo, record_dir }) => {
             let (world, firmware) = sim_configs(&sim)?;
             if let Some(priority) = fifo {
-                crate::rt_sim::enter_real_time(priority).map_err(CliError::RealTime)?;
+                hal::rt::enter_real_time(priority, None).map_err(CliError::RealTime)?;
             }
             let report = crate::rt_sim::run(&world, &firmware, sim.seed, throws, fifo, record_dir.as_deref())
                 .map_err(CliError::Rig)?;

@@ -94,7 +94,7 @@ pub enum CliError {
     /// A bad world file.
     World(crate::campaign::WorldFileError),
     /// SCHED_FIFO or the memory lock was refused.
-    RealTime(io::Error),
+    RealTime(hal::rt::RtError),
     /// A `--sweep` that names no parameter, or gives it an invalid value.
     Sweep(String),
     /// A simulated throw could not run (a bad world parameter, a failed device model).
@@ -249,12 +249,7 @@ impl fmt::Display for CliError {
             Self::NoEstimateInLog { path } => {
                 write!(f, "{}: no trajectory estimate was published in this log", path.display())
             }
-            Self::RealTime(e) => {
-                write!(
-                    f,
-                    "--fifo: cannot enter SCHED_FIFO with locked memory: {e} (root or CAP_SYS_NICE needed)"
-                )
-            }
+            Self::RealTime(e) => write!(f, "--fifo: {e}"),
         }
     }
 }

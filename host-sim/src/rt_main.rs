@@ -56,14 +56,9 @@ fn main() -> ExitCode {
     let Command::Wcet { ticks, repeats, seed, logs, no_rt, priority, only_tick } = Cli::parse().command;
     let fifo = (!no_rt).then_some(priority);
     if let Some(p) = fifo
-        && let Err(e) = host_sim::rt_sim::enter_real_time(p)
+        && let Err(e) = hal::rt::enter_real_time(p, None)
     {
-        let _ = writeln!(
-            std::io::stderr(),
-            "error: cannot enter SCHED_FIFO {p} with locked memory: {e}\n\
-             grant it with `ulimit -r 99 -l unlimited` (or rtprio/memlock in /etc/security/limits.conf), \
-             or `setcap cap_sys_nice,cap_ipc_lock+ep` on the binary; or run with --no-rt to report only"
-        );
+        let _ = writeln!(std::io::stderr(), "error: SCHED_FIFO {p}: {e}");
         return ExitCode::from(2);
     }
     let request = host_sim::wcet::WcetRequest { ticks, repeats, seed, logs };

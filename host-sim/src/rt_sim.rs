@@ -8,8 +8,6 @@
 //! wake-up latency is measured on the ticks that were slept for. Timing on a shared, noisy machine is indicative only; the
 //! numbers that count come from the target PC.
 
-use std::io;
-
 use serde::Serialize;
 
 use crate::rig::{LogRequest, RealTick, Recorders, RigError, ThrowReport, WorldConfig, run_throw_recorded};
@@ -64,21 +62,6 @@ pub struct RtReport {
     pub missed_deadlines: usize,
     /// The throws, judged.
     pub throws: Vec<ThrowReport>,
-}
-
-/// Puts this thread under SCHED_FIFO at `priority` and locks the process's memory.
-#[allow(unsafe_code)]
-pub fn enter_real_time(priority: i32) -> io::Result<()> {
-    let param = libc::sched_param { sched_priority: priority };
-    // SAFETY: sched_setscheduler reads the parameter struct we pass, for this thread (0).
-    if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } != 0 {
-        return Err(io::Error::last_os_error());
-    }
-    // SAFETY: mlockall takes flags only; it pins the pages this process has and will have.
-    if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } != 0 {
-        return Err(io::Error::last_os_error());
-    }
-    Ok(())
 }
 
 /// Runs throws `0..throws` of campaign `seed`, paced in real time on this thread.

@@ -1,0 +1,125 @@
+//! The real-time host's process setup and clock (Linux): SCHED_FIFO at a priority, CPU
+//! affinity, all memory locked, and a monotonic clock whose waits are absolute
+//! (`clock_nanosleep(TIMER_ABSTIME)`), so a late wake-up never shifts the later periods.
+
+#![allow(unsafe_code)]
+
+use std::fmt;
+use std::io;
+
+use crate::{Clock, ErrorType};
+
+/// Why the process could not enter real time, and how to grant it.
+#[derive(Debug)]
+pub struct RtError {
+    /// The call that failed.
+    pub during: &'static str,
+    /// The OS error.
+    pub error: io::Error,
+}
+
+impl fmt::Display for RtError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{} failed: {}; grant real-time rights with `ulimit -r 99 -l unlimited` (or rtprio and \
+             memlock in /etc/security/limits.conf), or `setcap cap_sys_nice,cap_ipc_lock+ep` on the \
+             binary, or run with --no-rt",
+            self.during, self.error
+        )
+    }
+}
+
+impl std::error::Error for RtError {}
+
+fn check(during: &'static str, result: i32) -> Result<(), RtError> {
+    if result == 0 { Ok(()) } else { Err(RtError { during, error: io::Error::last_os_error() }) }
+}
+
+/// Puts the calling thread under SCHED_FIFO at `priority` (1–99), pins it to `cpu` if
+/// given, and locks the process's memory, present and future.
+pub fn enter_real_time(priority: i32, cpu: Option<usize>) -> Result<(), RtError> {
+    let param = libc::sched_param { sched_priority: priority };
+    // SAFETY: sched_setscheduler reads the parameter struct we pass, for this thread (0).
+    check("sched_setscheduler(SCHED_FIFO)", unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) })?;
+    if let Some(cpu) = cpu {
+        // SAFETY: a zeroed cpu_set_t is the empty set; CPU_SET writes within it for any cpu
+        // below CPU_SETSIZE, which the check ensures; sched_setaffinity reads it.
+        unsafe {
+            let mut set: libc::cpu_set_t = core::mem::zeroed();
+            if cpu >= libc::CPU_SETSIZE as usize {
+                return Err(RtError { during: "CPU_SET", error: io::Error::from(io::ErrorKind::InvalidInput) });
+            }
+            libc::CPU_SET(cpu, &mut set);
+            check("sched_setaffinity", libc::sched_setaffinity(0, size_of::<libc::cpu_set_t>(), &set))?;
+        }
+    }
+    // SAFETY: mlockall takes flags only; it pins the pages this process has and will have.
+    check("mlockall", unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) })
+}
+
+/// CLOCK_MONOTONIC, ns.
+pub fn monotonic_ns() -> u64 {
+    let mut t = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime writes the timespec we own; CLOCK_MONOTONIC always exists.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut t) };
+    (t.tv_sec as u64).saturating_mul(1_000_000_000).saturating_add(t.tv_nsec as u64)
+}
+
+/// The host's monotonic clock; [`Clock::wait_until`] sleeps to an absolute time.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct MonotonicClock;
+
+/// A sleep the OS refused.
+#[derive(Debug)]
+pub struct SleepError(pub io::Error);
+
+impl ErrorType for MonotonicClock {
+    type Error = SleepError;
+}
+
+impl Clock for MonotonicClock {
+    fn now_ns(&mut self) -> u64 {
+        monotonic_ns()
+    }
+
+    fn wait_until(&mut self, t_ns: u64) -> Result<(), SleepError> {
+        let t = libc::timespec {
+            tv_sec: (t_ns / 1_000_000_000) as libc::time_t,
+            tv_nsec: (t_ns % 1_000_000_000) as libc::c_long,
+        };
+        // A signal interrupts the sleep: sleep again to the same absolute time (a
+        // handful of signals at most; each retry is to the same deadline).
+        for _ in 0..16 {
+            // SAFETY: clock_nanosleep reads `t`; the remainder is unused with TIMER_ABSTIME.
+            let r = unsafe {
+                libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &t, core::ptr::null_mut())
+            };
+            match r {
+                0 => return Ok(()),
+                libc::EINTR => continue,
+                e => return Err(SleepError(io::Error::from_raw_os_error(e))),
+            }
+        }
+        Err(SleepError(io::Error::from(io::ErrorKind::Interrupted)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn absolute_waits_never_return_early_and_the_past_returns_at_once() {
+        let mut clock = MonotonicClock;
+        let start = clock.now_ns();
+        for k in 1..=20u64 {
+            let due = start + k * 500_000;
+            clock.wait_until(due).unwrap();
+            assert!(clock.now_ns() >= due, "woke before {due}");
+        }
+        // A deadline already past: no sleep, and still no error.
+        let now = clock.now_ns();
+        clock.wait_until(now - 1_000_000).unwrap();
+    }
+}
