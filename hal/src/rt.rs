@@ -41,14 +41,19 @@ fn check(during: &'static str, result: i32) -> Result<(), RtError> {
 pub fn enter_real_time(priority: i32, cpu: Option<usize>) -> Result<(), RtError> {
     let param = libc::sched_param { sched_priority: priority };
     // SAFETY: sched_setscheduler reads the parameter struct we pass, for this thread (0).
-    check("sched_setscheduler(SCHED_FIFO)", unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) })?;
+    check("sched_setscheduler(SCHED_FIFO)", unsafe {
+        libc::sched_setscheduler(0, libc::SCHED_FIFO, &param)
+    })?;
     if let Some(cpu) = cpu {
         // SAFETY: a zeroed cpu_set_t is the empty set; CPU_SET writes within it for any cpu
         // below CPU_SETSIZE, which the check ensures; sched_setaffinity reads it.
         unsafe {
             let mut set: libc::cpu_set_t = core::mem::zeroed();
             if cpu >= libc::CPU_SETSIZE as usize {
-                return Err(RtError { during: "CPU_SET", error: io::Error::from(io::ErrorKind::InvalidInput) });
+                return Err(RtError {
+                    during: "CPU_SET",
+                    error: io::Error::from(io::ErrorKind::InvalidInput),
+                });
             }
             libc::CPU_SET(cpu, &mut set);
             check("sched_setaffinity", libc::sched_setaffinity(0, size_of::<libc::cpu_set_t>(), &set))?;
