@@ -3,8 +3,9 @@
 //! - the tick's side of recording one tick (copy the frame's window and the outputs,
 //!   queue them): what the real-time loop pays;
 //! - a whole throw through the writer thread (encode, compress, write), waiting for it;
-//! - replaying the throw with `verify` from the decoded log (the firmware alone), and from
-//!   the file (read, decompress, decode, replay).
+//! - replaying the throw with `verify` from the decoded log (the firmware alone), from the
+//!   file as `replay --verify` does (a reader thread decoding ahead), and by reading the
+//!   whole log first.
 //!
 //! It also prints the log's size with frames, without them, and with Foxglove images.
 
@@ -14,7 +15,7 @@ use std::path::{Path, PathBuf};
 use criterion::{Criterion, criterion_group, criterion_main};
 use firmware::catcher::CatcherConfig;
 use hal::TickSink;
-use hal::recording::{Log, Recorder, RecorderOptions, read_log, verify};
+use hal::recording::{Log, Recorder, RecorderOptions, read_log, verify, verify_file};
 use host_sim::rig::{LogRequest, Recorders, WorldConfig, run_throw_recorded};
 
 fn temp(name: &str) -> PathBuf {
@@ -98,7 +99,10 @@ fn recording(c: &mut Criterion) {
     group.bench_function("replay the throw (decoded log, firmware only)", |b| {
         b.iter(|| black_box(verify(&log).unwrap()))
     });
-    group.bench_function("read and replay the throw from its file", |b| {
+    group.bench_function("read and replay the throw from its file (replay --verify)", |b| {
+        b.iter(|| black_box(verify_file(&path).unwrap()))
+    });
+    group.bench_function("read the whole log, then replay it", |b| {
         b.iter(|| black_box(verify(&read_log(&path).unwrap()).unwrap()))
     });
     group.finish();

@@ -2,12 +2,13 @@
 //! with `--verify`, with other parameters with `--config`, as plots with `--plot` — and
 //! the prior fitted from recorded throws (`eyecatch prior FILE.mcap...`).
 
+use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use firmware::catcher::{CatcherConfig, Phase, TICK_S};
 use firmware::estimate::ThrowPrior;
-use hal::recording::{Log, LogError, read_log, verify, what_if};
+use hal::recording::{Log, LogError, VerifyError, read_log, verify, what_if};
 use nalgebra::Vector3;
 use serde::Serialize;
 
@@ -35,42 +36,16 @@ pub fn open(path: &Path) -> Result<Log, CliError> {
 
 /// Runs `eyecatch replay`.
 pub fn run(path: &Path, request: &ReplayRequest<'_>, out: &mut impl Write) -> Result<(), CliError> {
+    if request.verify && request.config.is_none() && request.plot.is_none() {
+        return verify_streaming(path, out);
+    }
     let log = open(path)?;
     let stdout = CliError::Stdout;
-    let ticks = log.inputs.len();
-    let name = |key: &str| log.metadata.get(key).map_or("?", String::as_str).to_string();
-    writeln!(
-        out,
-        "{}: {ticks} ticks ({:.3} s), written by eyecatch {} (source {}), log format {}",
-        path.display(),
-        ticks as f64 * TICK_S,
-        name("eyecatch_version"),
-        name("source_hash"),
-        name("log_format")
-    )
-    .map_err(stdout)?;
-    if let Some(damage) = &log.damage {
-        writeln!(out, "  the log is damaged: {damage}; what precedes it is used").map_err(stdout)?;
-    }
     let dropped = log.notices.iter().map(|n| n.dropped_ticks).max().unwrap_or(0);
-    if dropped > 0 {
-        writeln!(out, "  the recorder dropped {dropped} ticks: replay stops at the first gap")
-            .map_err(stdout)?;
-    }
+    describe(out, path, &log.metadata, log.inputs.len() as u64, log.damage.as_ref(), dropped)?;
     if request.verify {
         let v = verify(&log).map_err(|error| CliError::Replay { path: path.to_path_buf(), error })?;
-        if let Some(d) = v.divergence {
-            return Err(CliError::Diverged { path: path.to_path_buf(), divergence: d });
-        }
-        writeln!(out, "  verified: {} of {} ticks bit for bit", v.ticks_verified, v.ticks_recorded)
-            .map_err(stdout)?;
-        if v.ticks_verified < v.ticks_recorded {
-            return Err(CliError::Unverified {
-                path: path.to_path_buf(),
-                verified: v.ticks_verified,
-                recorded: v.ticks_recorded,
-            });
-        }
+        report(out, path, v)?;
     }
     if let Some(config_path) = request.config {
         // The camera stays the one that took the frames.
@@ -98,6 +73,63 @@ pub fn run(path: &Path, request: &ReplayRequest<'_>, out: &mut impl Write) -> Re
     }
     if let Some(error) = log.damage {
         return Err(CliError::Log { path: path.to_path_buf(), error });
+    }
+    Ok(())
+}
+
+/// `--verify` alone: the log replayed as it is read ([`hal::recording::verify_file`]).
+fn verify_streaming(path: &Path, out: &mut impl Write) -> Result<(), CliError> {
+    let f = hal::recording::verify_file(path).map_err(|e| match e {
+        VerifyError::Log(error) => CliError::Log { path: path.to_path_buf(), error },
+        VerifyError::Replay(error) => CliError::Replay { path: path.to_path_buf(), error },
+    })?;
+    let ticks = f.verification.ticks_recorded - f.dropped_ticks;
+    describe(out, path, &f.metadata, ticks, f.damage.as_ref(), f.dropped_ticks)?;
+    report(out, path, f.verification)?;
+    match f.damage {
+        Some(error) => Err(CliError::Log { path: path.to_path_buf(), error }),
+        None => Ok(()),
+    }
+}
+
+/// What wrote the log, its ticks, and what is wrong with it.
+fn describe(
+    out: &mut impl Write,
+    path: &Path,
+    metadata: &BTreeMap<String, String>,
+    ticks: u64,
+    damage: Option<&LogError>,
+    dropped: u64,
+) -> Result<(), CliError> {
+    let name = |key: &str| metadata.get(key).map_or("?", String::as_str).to_string();
+    let mut lines = vec![format!(
+        "{}: {ticks} ticks ({:.3} s), written by eyecatch {} (source {}), log format {}",
+        path.display(),
+        ticks as f64 * TICK_S,
+        name("eyecatch_version"),
+        name("source_hash"),
+        name("log_format")
+    )];
+    lines.extend(damage.map(|d| format!("  the log is damaged: {d}; what precedes it is used")));
+    if dropped > 0 {
+        lines.push(format!("  the recorder dropped {dropped} ticks: replay stops at the first gap"));
+    }
+    lines.iter().try_for_each(|l| writeln!(out, "{l}")).map_err(CliError::Stdout)
+}
+
+/// `--verify`'s verdict: an error on a difference or on ticks it could not verify.
+fn report(out: &mut impl Write, path: &Path, v: hal::recording::Verification) -> Result<(), CliError> {
+    if let Some(d) = v.divergence {
+        return Err(CliError::Diverged { path: path.to_path_buf(), divergence: d });
+    }
+    writeln!(out, "  verified: {} of {} ticks bit for bit", v.ticks_verified, v.ticks_recorded)
+        .map_err(CliError::Stdout)?;
+    if v.ticks_verified < v.ticks_recorded {
+        return Err(CliError::Unverified {
+            path: path.to_path_buf(),
+            verified: v.ticks_verified,
+            recorded: v.ticks_recorded,
+        });
     }
     Ok(())
 }

@@ -25,8 +25,11 @@ use firmware::hand::HandState;
 use firmware::vision::{Frame, FrameError, PixelFormat, Window};
 use serde::{Deserialize, Serialize};
 
-pub use reader::{Log, LogError, read_log};
-pub use replay::{Divergence, ReplayError, Verification, WhatIf, replay_outputs, verify, what_if};
+pub use reader::{Log, LogError, LogItem, LogStream, read_log};
+pub use replay::{
+    Divergence, FileVerification, ReplayError, Verification, VerifyError, WhatIf, replay_outputs, verify,
+    verify_file, what_if,
+};
 pub use writer::{ExtraChannel, RecordError, RecordSummary, Recorder, RecorderOptions};
 
 /// The log format; a reader refuses any other.

@@ -5,6 +5,8 @@
 use std::borrow::ToOwned;
 use std::collections::BTreeMap;
 use std::fmt;
+use std::fs::File;
+use std::io::{BufReader, Read};
 use std::path::{Path, PathBuf};
 use std::string::{String, ToString};
 use std::vec::Vec;
@@ -134,116 +136,77 @@ const LOSSLESS: [(&str, &str); 4] = [
     (RECORDER_TOPIC, RECORDER_SCHEMA),
 ];
 
-/// Reads the log at `path`.
-pub fn read_log(path: &Path) -> Result<Log, LogError> {
-    let bytes = std::fs::read(path).map_err(|error| LogError::Io { path: path.to_path_buf(), error })?;
-    if !bytes.starts_with(mcap::MAGIC) {
-        return Err(LogError::NotMcap { path: path.to_path_buf() });
-    }
-    let mut metadata = None;
-    let mut config = None;
-    let (mut inputs, mut outputs, mut notices) = (Vec::new(), Vec::new(), Vec::new());
-    let mut extras: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
-    let mut counts: BTreeMap<String, u64> = BTreeMap::new();
-    // Schema id → (name, encoding); channel id → (topic, schema id, message encoding).
-    let mut schemas: BTreeMap<u16, (String, String)> = BTreeMap::new();
-    let mut channels: BTreeMap<u16, (String, u16, String)> = BTreeMap::new();
-    let mut damage = None;
-    let mut read = 0u64;
-    for record in Records::new(&bytes) {
-        let (header, data) = match record {
-            Err(e) => {
-                damage = Some(classify(e, read));
-                break;
-            }
-            Ok(Record::Metadata(m)) if m.name == "eyecatch" => {
-                let found = m.metadata.get("log_format").cloned().unwrap_or_else(|| "?".into());
-                if found != LOG_FORMAT_VERSION.to_string() {
-                    return Err(LogError::Version { found, supported: LOG_FORMAT_VERSION });
-                }
-                metadata = Some(m.metadata);
-                continue;
-            }
-            Ok(Record::Schema { header, .. }) => {
-                schemas.insert(header.id, (header.name, header.encoding));
-                continue;
-            }
-            Ok(Record::Channel(c)) => {
-                channels.insert(c.id, (c.topic, c.schema_id, c.message_encoding));
-                continue;
-            }
-            Ok(Record::Message { header, data }) => (header, data),
-            Ok(_) => continue,
-        };
-        if metadata.is_none() {
-            return Err(LogError::NoMetadata);
-        }
-        let Some((topic, schema_id, encoding)) = channels.get(&header.channel_id) else {
-            damage = Some(LogError::Corrupted { messages: read, detail: "a message of no channel".into() });
-            break;
-        };
-        read += 1;
-        let topic = topic.as_str();
-        *counts.entry(topic.to_owned()).or_default() += 1;
-        let Some(&(_, schema)) = LOSSLESS.iter().find(|(t, _)| *t == topic) else {
-            extras.entry(topic.to_owned()).or_default().push((header.log_time, data.into_owned()));
-            continue;
-        };
-        let found = schemas
-            .get(schema_id)
-            .map_or_else(|| "none".to_string(), |(name, e)| std::format!("{name} ({e}, {encoding})"));
-        let expected = std::format!("{schema} ({RUST_SCHEMA}, {})", super::POSTCARD);
-        if found != expected {
-            return Err(LogError::Schema { topic: topic.to_owned(), found, expected });
-        }
-        let decode = |error: postcard::Error| LogError::Decode {
-            topic: topic.to_owned(),
-            sequence: header.sequence,
-            error: error.to_string(),
-        };
-        match topic {
-            CONFIG_TOPIC => config = Some(postcard::from_bytes::<CatcherConfig>(&data).map_err(decode)?),
-            INPUTS_TOPIC => inputs.push(postcard::from_bytes::<TickInput>(&data).map_err(decode)?),
-            OUTPUTS_TOPIC => outputs.push(postcard::from_bytes::<TickOutput>(&data).map_err(decode)?),
-            _ => notices.push(postcard::from_bytes::<RecorderNotice>(&data).map_err(decode)?),
-        }
-    }
-    let metadata = metadata.ok_or(LogError::NoMetadata)?;
-    let config = config.ok_or(LogError::MissingChannel { topic: CONFIG_TOPIC })?;
-    Ok(Log { metadata, config, inputs, outputs, notices, extras, counts, damage })
+/// One item of a log, in file order.
+#[derive(Debug)]
+pub enum LogItem {
+    /// The `eyecatch` metadata (before anything else).
+    Metadata(BTreeMap<String, String>),
+    /// The firmware config.
+    Config(std::boxed::Box<CatcherConfig>),
+    /// A tick's inputs.
+    Input(TickInput),
+    /// A tick's outputs.
+    Output(TickOutput),
+    /// A recorder's notice of dropped ticks.
+    Notice(RecorderNotice),
+    /// A message of another channel.
+    Extra {
+        /// Its topic.
+        topic: String,
+        /// Its log time, ns.
+        log_time: u64,
+        /// Its bytes.
+        data: Vec<u8>,
+    },
 }
 
-/// The file's records in order, chunks unpacked, each chunk's checksum checked before any
-/// of its records is given out: a damaged chunk yields an error, never its records.
-struct Records<'a> {
-    buf: &'a [u8],
+/// A log as it streams from its file: [`LogItem`]s in order, each chunk's checksum checked
+/// before any of its records is given out. A cut or damaged log ends with the damage
+/// ([`LogError::is_damage`]); any other error ends it too.
+pub struct LogStream {
+    path: PathBuf,
+    file: BufReader<File>,
     reader: SansIo,
+    /// Schema id → (name, encoding); channel id → (topic, schema id, message encoding).
+    schemas: BTreeMap<u16, (String, String)>,
+    channels: BTreeMap<u16, (String, u16, String)>,
+    metadata_seen: bool,
+    messages: u64,
+    finished: bool,
 }
 
-impl<'a> Records<'a> {
-    fn new(buf: &'a [u8]) -> Self {
+impl LogStream {
+    /// Opens the log at `path`.
+    pub fn open(path: &Path) -> Result<Self, LogError> {
+        let io = |error| LogError::Io { path: path.to_path_buf(), error };
+        let file = File::open(path).map_err(io)?;
+        let len = file.metadata().map_err(io)?.len();
         let options = LinearReaderOptions::default()
             .with_skip_end_magic(true)
             .with_validate_chunk_crcs(true)
             .with_prevalidate_chunk_crcs(true)
-            .with_record_length_limit(buf.len());
-        Self { buf, reader: SansIo::new_with_options(options) }
+            .with_record_length_limit(usize::try_from(len).unwrap_or(usize::MAX));
+        Ok(Self {
+            path: path.to_path_buf(),
+            file: BufReader::with_capacity(1 << 20, file),
+            reader: SansIo::new_with_options(options),
+            schemas: BTreeMap::new(),
+            channels: BTreeMap::new(),
+            metadata_seen: false,
+            messages: 0,
+            finished: false,
+        })
     }
-}
 
-impl Iterator for Records<'_> {
-    type Item = Result<Record<'static>, McapError>;
-
-    fn next(&mut self) -> Option<Self::Item> {
+    /// The next record, chunks unpacked; `None` at the end of the file.
+    fn record(&mut self) -> Option<Result<Record<'static>, McapError>> {
         // Every read request consumes the file: bounded by its length.
         while let Some(event) = self.reader.next_event() {
             match event {
-                Ok(LinearReadEvent::ReadRequest(need)) => {
-                    let (now, rest) = self.buf.split_at(need.min(self.buf.len()));
-                    self.reader.insert(now.len()).copy_from_slice(now);
-                    self.reader.notify_read(now.len());
-                    self.buf = rest;
-                }
+                Ok(LinearReadEvent::ReadRequest(need)) => match self.file.read(self.reader.insert(need)) {
+                    Ok(n) => self.reader.notify_read(n),
+                    Err(e) => return Some(Err(McapError::Io(e))),
+                },
                 Ok(LinearReadEvent::Record { data, opcode }) => {
                     return Some(mcap::parse_record(opcode, data).map(Record::into_owned));
                 }
@@ -252,6 +215,140 @@ impl Iterator for Records<'_> {
         }
         None
     }
+
+    /// What a record gives: an item, nothing (a schema, a channel), or an error.
+    fn item(&mut self, record: Record<'static>) -> Result<Option<LogItem>, LogError> {
+        let (header, data) = match record {
+            Record::Metadata(m) if m.name == "eyecatch" => {
+                let found = m.metadata.get("log_format").cloned().unwrap_or_else(|| "?".into());
+                if found != LOG_FORMAT_VERSION.to_string() {
+                    return Err(LogError::Version { found, supported: LOG_FORMAT_VERSION });
+                }
+                self.metadata_seen = true;
+                return Ok(Some(LogItem::Metadata(m.metadata)));
+            }
+            Record::Schema { header, .. } => {
+                self.schemas.insert(header.id, (header.name, header.encoding));
+                return Ok(None);
+            }
+            Record::Channel(c) => {
+                self.channels.insert(c.id, (c.topic, c.schema_id, c.message_encoding));
+                return Ok(None);
+            }
+            Record::Message { header, data } => (header, data),
+            _ => return Ok(None),
+        };
+        if !self.metadata_seen {
+            return Err(LogError::NoMetadata);
+        }
+        let Some((topic, schema_id, encoding)) = self.channels.get(&header.channel_id) else {
+            return Err(LogError::Corrupted {
+                messages: self.messages,
+                detail: "a message of no channel".into(),
+            });
+        };
+        self.messages += 1;
+        let Some(&(_, schema)) = LOSSLESS.iter().find(|(t, _)| t == topic) else {
+            let (topic, log_time, data) = (topic.clone(), header.log_time, data.into_owned());
+            return Ok(Some(LogItem::Extra { topic, log_time, data }));
+        };
+        let found = self
+            .schemas
+            .get(schema_id)
+            .map_or_else(|| "none".to_string(), |(name, e)| std::format!("{name} ({e}, {encoding})"));
+        let expected = std::format!("{schema} ({RUST_SCHEMA}, {})", super::POSTCARD);
+        if found != expected {
+            return Err(LogError::Schema { topic: topic.clone(), found, expected });
+        }
+        let decode = |error: postcard::Error| LogError::Decode {
+            topic: topic.clone(),
+            sequence: header.sequence,
+            error: error.to_string(),
+        };
+        Ok(Some(match topic.as_str() {
+            CONFIG_TOPIC => {
+                LogItem::Config(std::boxed::Box::new(postcard::from_bytes(&data).map_err(decode)?))
+            }
+            INPUTS_TOPIC => LogItem::Input(postcard::from_bytes(&data).map_err(decode)?),
+            OUTPUTS_TOPIC => LogItem::Output(postcard::from_bytes(&data).map_err(decode)?),
+            _ => LogItem::Notice(postcard::from_bytes(&data).map_err(decode)?),
+        }))
+    }
+}
+
+impl Iterator for LogStream {
+    type Item = Result<LogItem, LogError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        // Schemas and channels yield no item: at most one per record of the file.
+        while !self.finished {
+            let result = match self.record() {
+                None if self.metadata_seen => None,
+                None => Some(Err(LogError::NoMetadata)),
+                Some(Err(McapError::BadMagic)) if !self.metadata_seen => {
+                    Some(Err(LogError::NotMcap { path: self.path.clone() }))
+                }
+                Some(Err(e)) => Some(Err(classify(e, self.messages))),
+                Some(Ok(record)) => match self.item(record) {
+                    Ok(None) => continue,
+                    Ok(Some(item)) => return Some(Ok(item)),
+                    Err(e) => Some(Err(e)),
+                },
+            };
+            self.finished = true;
+            return result;
+        }
+        None
+    }
+}
+
+impl LogError {
+    /// Whether this is damage to a log that was readable up to it (cut, corrupted), rather
+    /// than a log that cannot be used at all.
+    pub fn is_damage(&self) -> bool {
+        matches!(self, Self::Truncated { .. } | Self::Corrupted { .. })
+    }
+}
+
+/// Reads the log at `path`: what precedes any damage, with the damage in [`Log::damage`].
+pub fn read_log(path: &Path) -> Result<Log, LogError> {
+    let mut metadata = None;
+    let mut config = None;
+    let (mut inputs, mut outputs, mut notices) = (Vec::new(), Vec::new(), Vec::new());
+    let mut extras: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
+    let mut counts: BTreeMap<String, u64> = BTreeMap::new();
+    let mut damage = None;
+    let mut count = |topic: &str| *counts.entry(topic.to_owned()).or_default() += 1;
+    for item in LogStream::open(path)? {
+        match item {
+            Ok(LogItem::Metadata(m)) => metadata = Some(m),
+            Ok(LogItem::Config(c)) => {
+                count(CONFIG_TOPIC);
+                config = Some(*c);
+            }
+            Ok(LogItem::Input(i)) => {
+                count(INPUTS_TOPIC);
+                inputs.push(i);
+            }
+            Ok(LogItem::Output(o)) => {
+                count(OUTPUTS_TOPIC);
+                outputs.push(o);
+            }
+            Ok(LogItem::Notice(n)) => {
+                count(RECORDER_TOPIC);
+                notices.push(n);
+            }
+            Ok(LogItem::Extra { topic, log_time, data }) => {
+                count(&topic);
+                extras.entry(topic).or_default().push((log_time, data));
+            }
+            Err(e) if e.is_damage() => damage = Some(e),
+            Err(e) => return Err(e),
+        }
+    }
+    let metadata = metadata.ok_or(LogError::NoMetadata)?;
+    let config = config.ok_or(LogError::MissingChannel { topic: CONFIG_TOPIC })?;
+    Ok(Log { metadata, config, inputs, outputs, notices, extras, counts, damage })
 }
 
 fn classify(error: McapError, messages: u64) -> LogError {

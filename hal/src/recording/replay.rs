@@ -12,7 +12,7 @@ use firmware::catcher::{Catcher, CatcherConfig, Outputs, Phase};
 use firmware::config::ConfigError;
 use firmware::vision::FrameError;
 
-use super::reader::Log;
+use super::reader::{Log, LogError, LogItem, LogStream};
 use super::{TickInput, first_difference};
 
 /// Why a log cannot be replayed.
@@ -221,4 +221,97 @@ pub fn what_if(log: &Log, config: &CatcherConfig) -> Result<WhatIf, ReplayError>
         true
     })?;
     Ok(report)
+}
+
+/// What [`verify_file`] read and found.
+#[derive(Debug)]
+pub struct FileVerification {
+    /// The log's `eyecatch` metadata.
+    pub metadata: std::collections::BTreeMap<String, String>,
+    /// The verification.
+    pub verification: Verification,
+    /// Ticks the recorder dropped.
+    pub dropped_ticks: u64,
+    /// Where the file is cut or damaged, if it is.
+    pub damage: Option<LogError>,
+}
+
+/// Why [`verify_file`] could not verify.
+#[derive(Debug)]
+pub enum VerifyError {
+    /// The log cannot be read.
+    Log(LogError),
+    /// It cannot be replayed.
+    Replay(ReplayError),
+}
+
+/// [`verify`] on the log at `path` as it is read: a reader thread decodes ahead through a
+/// bounded queue, so reading the file and replaying it overlap, and only a queue's worth
+/// of ticks is held in memory.
+pub fn verify_file(path: &std::path::Path) -> Result<FileVerification, VerifyError> {
+    let stream = LogStream::open(path).map_err(VerifyError::Log)?;
+    let (items, received) = std::sync::mpsc::sync_channel(256);
+    let reader = std::thread::spawn(move || {
+        for item in stream {
+            if items.send(item).is_err() {
+                break;
+            }
+        }
+    });
+    let mut metadata = None;
+    let mut replay: Option<(Catcher, (u32, u32))> = None;
+    let (mut pending, mut pairs, mut verified, mut dropped) = (None::<TickInput>, 0u64, 0u64, 0u64);
+    let (mut divergence, mut damage, mut gap) = (None, None, false);
+    for item in received.iter() {
+        match item {
+            Ok(LogItem::Metadata(m)) => {
+                if m.get("frames").is_some_and(|f| f == "false") {
+                    return Err(VerifyError::Replay(ReplayError::NoFrames));
+                }
+                metadata = Some(m);
+            }
+            Ok(LogItem::Config(c)) => {
+                let catcher = Catcher::new(&c).map_err(|e| VerifyError::Replay(ReplayError::Config(e)))?;
+                replay = Some((catcher, (c.camera.width_px, c.camera.height_px)));
+            }
+            Ok(LogItem::Input(i)) => pending = Some(i),
+            Ok(LogItem::Output(o)) => {
+                let Some(input) = pending.take().filter(|i| i.tick == o.tick) else { continue };
+                pairs += 1;
+                // Replay stops at a gap (dropped ticks) or the first difference.
+                gap |= input.tick != verified;
+                let Some((catcher, sensor)) = replay.as_mut().filter(|_| !gap && divergence.is_none()) else {
+                    continue;
+                };
+                let inputs = input
+                    .inputs(*sensor)
+                    .map_err(|error| VerifyError::Replay(ReplayError::Frame { tick: input.tick, error }))?;
+                let replayed = catcher.tick(&inputs);
+                match first_difference(&o.outputs, &replayed) {
+                    None => verified += 1,
+                    Some(field) => {
+                        divergence = Some(Divergence {
+                            tick: input.tick,
+                            field,
+                            recorded: field_debug(&o.outputs, field),
+                            replayed: field_debug(&replayed, field),
+                        });
+                        break;
+                    }
+                }
+            }
+            Ok(LogItem::Notice(n)) => dropped = dropped.max(n.dropped_ticks),
+            Ok(LogItem::Extra { .. }) => {}
+            Err(e) if e.is_damage() => damage = Some(e),
+            Err(e) => return Err(VerifyError::Log(e)),
+        }
+    }
+    drop(received);
+    let _ = reader.join();
+    let metadata = metadata.ok_or(VerifyError::Log(LogError::NoMetadata))?;
+    if replay.is_none() {
+        return Err(VerifyError::Log(LogError::MissingChannel { topic: super::CONFIG_TOPIC }));
+    }
+    let verification = Verification { ticks_verified: verified, ticks_recorded: pairs + dropped, divergence };
+    Ok(FileVerification { metadata, verification, dropped_ticks: dropped, damage })
 }
