@@ -145,8 +145,8 @@ pub enum LogItem {
     Config(std::boxed::Box<CatcherConfig>),
     /// A tick's inputs.
     Input(TickInput),
-    /// A tick's outputs.
-    Output(TickOutput),
+    /// A tick's outputs (boxed: they are a kilobyte).
+    Output(std::boxed::Box<TickOutput>),
     /// A recorder's notice of dropped ticks.
     Notice(RecorderNotice),
     /// A message of another channel.
@@ -270,7 +270,9 @@ impl LogStream {
                 LogItem::Config(std::boxed::Box::new(postcard::from_bytes(&data).map_err(decode)?))
             }
             INPUTS_TOPIC => LogItem::Input(postcard::from_bytes(&data).map_err(decode)?),
-            OUTPUTS_TOPIC => LogItem::Output(postcard::from_bytes(&data).map_err(decode)?),
+            OUTPUTS_TOPIC => {
+                LogItem::Output(std::boxed::Box::new(postcard::from_bytes(&data).map_err(decode)?))
+            }
             _ => LogItem::Notice(postcard::from_bytes(&data).map_err(decode)?),
         }))
     }
@@ -332,7 +334,7 @@ pub fn read_log(path: &Path) -> Result<Log, LogError> {
             }
             Ok(LogItem::Output(o)) => {
                 count(OUTPUTS_TOPIC);
-                outputs.push(o);
+                outputs.push(*o);
             }
             Ok(LogItem::Notice(n)) => {
                 count(RECORDER_TOPIC);
