@@ -63,12 +63,13 @@ pub fn enter_real_time(priority: i32, cpu: Option<usize>) -> Result<(), RtError>
     check("mlockall", unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) })
 }
 
-/// CLOCK_MONOTONIC, ns.
+/// CLOCK_MONOTONIC, ns: the controller's clock, which device stamps are mapped to.
 pub fn monotonic_ns() -> u64 {
     let mut t = libc::timespec { tv_sec: 0, tv_nsec: 0 };
     // SAFETY: clock_gettime writes the timespec we own; CLOCK_MONOTONIC always exists.
     unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut t) };
-    (t.tv_sec as u64).saturating_mul(1_000_000_000).saturating_add(t.tv_nsec as u64)
+    let (secs, nanos) = (u64::try_from(t.tv_sec).unwrap_or(0), u64::try_from(t.tv_nsec).unwrap_or(0));
+    secs.saturating_mul(1_000_000_000).saturating_add(nanos)
 }
 
 /// The host's monotonic clock; [`Clock::wait_until`] sleeps to an absolute time.

@@ -5,8 +5,7 @@
 //! sync-writes the pending command if there is one.
 
 use std::string::{String, ToString};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::Arc;
 use std::thread::JoinHandle;
 
 use firmware::hand::{HandCommand, HandState, SERVOS};
@@ -25,18 +24,7 @@ struct Slot {
     error: Option<DynamixelError>,
 }
 
-struct Shared {
-    slot: Mutex<Slot>,
-    stop: AtomicBool,
-}
-
-impl Shared {
-    // The slot is plain data, consistent after every store: a panic elsewhere cannot
-    // leave it half-written, so a poisoned lock is still usable.
-    fn lock(&self) -> MutexGuard<'_, Slot> {
-        self.slot.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
-    }
-}
+type Shared = crate::shared::Shared<Slot>;
 
 /// The 16-servo hand on a Dynamixel bus.
 pub struct DynamixelHand {
@@ -53,7 +41,7 @@ impl DynamixelHand {
     #[cfg(target_os = "linux")]
     pub fn open(path: &str, options: BusOptions) -> Result<Self, DynamixelError> {
         let port = super::SerialPort::open(path)?;
-        Self::start(port, options, default_ids(), super::monotonic_ns)
+        Self::start(port, options, default_ids(), crate::rt::monotonic_ns)
     }
 
     /// Starts the poller on `port`: servo `ids[i]` is finger joint `i`; `clock` (ns, the
@@ -69,7 +57,7 @@ impl DynamixelHand {
         C: FnMut() -> u64 + Send + 'static,
     {
         let device = port.device().to_string();
-        let shared = Arc::new(Shared { slot: Mutex::new(Slot::default()), stop: AtomicBool::new(false) });
+        let shared = Arc::new(Shared::new(Slot::default()));
         let bus = Bus::new(port, options);
         let poller_shared = Arc::clone(&shared);
         let poller = std::thread::Builder::new()
@@ -110,7 +98,7 @@ fn poll<P: Port, C: FnMut() -> u64>(mut bus: Bus<P>, ids: [u8; SERVOS], mut cloc
     let mut complete = false;
     let mut seq = 0u64;
     let fail = |e: DynamixelError| shared.lock().error = Some(e);
-    while !shared.stop.load(Ordering::Relaxed) {
+    while !shared.stopping() {
         for (joint, &id) in ids.iter().enumerate() {
             let command = shared.lock().command.take();
             if let Some(command) = command
@@ -133,7 +121,7 @@ fn poll<P: Port, C: FnMut() -> u64>(mut bus: Bus<P>, ids: [u8; SERVOS], mut cloc
                 let stamp_ns = stamps.iter().copied().min().unwrap_or_default();
                 shared.lock().state = Some((seq, HandState { stamp_ns, positions }));
             }
-            if shared.stop.load(Ordering::Relaxed) {
+            if shared.stopping() {
                 return;
             }
         }
@@ -175,7 +163,7 @@ impl Drop for DynamixelHand {
     /// Stops the poller; it notices between two reads, so this waits at most one read's
     /// retries.
     fn drop(&mut self) {
-        self.shared.stop.store(true, Ordering::Relaxed);
+        self.shared.stop();
         if let Some(poller) = self.poller.take() {
             let _ = poller.join();
         }

@@ -23,7 +23,7 @@ pub use client::{Bus, BusOptions};
 pub use hand::{DynamixelHand, default_ids};
 pub use protocol::ErrorBits;
 #[cfg(target_os = "linux")]
-pub use serial::{SerialPort, monotonic_ns};
+pub use serial::SerialPort;
 
 /// What went wrong, on which device (the serial port's path).
 #[derive(Clone, Debug, PartialEq, Eq)]

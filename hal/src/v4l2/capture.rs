@@ -7,8 +7,7 @@
 
 use core::time::Duration;
 use std::string::{String, ToString};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::vec::Vec;
 
@@ -101,18 +100,7 @@ struct Slot {
     error: Option<V4l2Error>,
 }
 
-struct Shared {
-    slot: Mutex<Slot>,
-    stop: AtomicBool,
-}
-
-impl Shared {
-    // The slot is plain data, consistent after every store: a panic elsewhere cannot
-    // leave it half-written, so a poisoned lock is still usable.
-    fn lock(&self) -> MutexGuard<'_, Slot> {
-        self.slot.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
-    }
-}
+type Shared = crate::shared::Shared<Slot>;
 
 /// A V4L2 camera (or any [`FrameSource`]) behind the hal's [`Camera`].
 pub struct V4l2Camera {
@@ -150,7 +138,7 @@ impl V4l2Camera {
         let centre = Window { x: sensor.width / 2, y: sensor.height / 2, width: 0, height: 0 };
         let window = place_window(centre, settings.roi, (sensor.width, sensor.height), sensor.format);
         let slot = Slot { window, newest: None, spare: None, arrived: 0, dropped: 0, error: None };
-        let shared = Arc::new(Shared { slot: Mutex::new(slot), stop: AtomicBool::new(false) });
+        let shared = Arc::new(Shared::new(slot));
         let thread_shared = Arc::clone(&shared);
         let exposure_ns = settings.exposure_ns;
         let thread = std::thread::Builder::new()
@@ -200,7 +188,7 @@ fn capture<S: FrameSource>(mut source: S, exposure_ns: u64, shared: &Shared) {
     let mut work = Vec::new();
     let mut driver_crop: Option<Window> = None;
     let mut withhold = 0u32;
-    while !shared.stop.load(Ordering::Relaxed) {
+    while !shared.stopping() {
         if let Some(latency) = source.crop_latency() {
             let window = shared.lock().window;
             if driver_crop != Some(window) {
@@ -321,7 +309,7 @@ impl Drop for V4l2Camera {
     /// Stops the capture thread; it notices within one buffer wait (50 ms; up to 2 s
     /// while a V4L2 stream is still starting).
     fn drop(&mut self) {
-        self.shared.stop.store(true, Ordering::Relaxed);
+        self.shared.stop();
         if let Some(thread) = self.thread.take() {
             let _ = thread.join();
         }
