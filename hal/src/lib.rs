@@ -43,8 +43,10 @@ pub trait ErrorType {
 
 /// The hand camera.
 pub trait Camera: ErrorType {
-    /// The oldest delivered frame not yet taken, if any: a view of the camera's buffer,
-    /// valid until the next call, stamped with its mid-exposure time.
+    /// A frame not yet taken, if any: a view of the camera's buffer, valid until the next
+    /// call, stamped with its mid-exposure time. The simulator hands frames over in order;
+    /// a real camera's backend hands over the newest and counts those it skipped in
+    /// [`Self::take_dropped`], so a slow tick never builds up latency.
     fn poll(&mut self) -> Result<Option<Frame<'_>>, Self::Error>;
     /// The window the next exposures should capture (the dynamic RoI).
     fn request_window(&mut self, window: Window) -> Result<(), Self::Error>;

@@ -47,7 +47,7 @@ pub struct Inputs<'a> {
     pub arm: Option<ArmState>,
     /// The newest finger positions.
     pub hand: Option<HandState>,
-    /// At most one frame (the oldest undelivered).
+    /// At most one frame (see hal's `Camera::poll` for which).
     pub frame: Option<Frame<'a>>,
     /// Frames the camera dropped since the last tick.
     pub frames_dropped: u32,
