@@ -173,6 +173,7 @@ pub struct LogStream {
     metadata_seen: bool,
     messages: u64,
     finished: bool,
+    extras: bool,
 }
 
 impl LogStream {
@@ -195,7 +196,13 @@ impl LogStream {
             metadata_seen: false,
             messages: 0,
             finished: false,
+            extras: true,
         })
+    }
+
+    /// Without the other channels' messages (a replay needs only the lossless ones).
+    pub fn without_extras(self) -> Self {
+        Self { extras: false, ..self }
     }
 
     /// The next record, chunks unpacked; `None` at the end of the file.
@@ -249,6 +256,9 @@ impl LogStream {
         };
         self.messages += 1;
         let Some(&(_, schema)) = LOSSLESS.iter().find(|(t, _)| t == topic) else {
+            if !self.extras {
+                return Ok(None);
+            }
             let (topic, log_time, data) = (topic.clone(), header.log_time, data.into_owned());
             return Ok(Some(LogItem::Extra { topic, log_time, data }));
         };

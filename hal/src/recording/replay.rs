@@ -249,7 +249,7 @@ pub enum VerifyError {
 /// bounded queue, so reading the file and replaying it overlap, and only a queue's worth
 /// of ticks is held in memory.
 pub fn verify_file(path: &std::path::Path) -> Result<FileVerification, VerifyError> {
-    let stream = LogStream::open(path).map_err(VerifyError::Log)?;
+    let stream = LogStream::open(path).map_err(VerifyError::Log)?.without_extras();
     let (items, received) = std::sync::mpsc::sync_channel(256);
     let reader = std::thread::spawn(move || {
         for item in stream {
