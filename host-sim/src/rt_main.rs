@@ -34,6 +34,10 @@ enum Command {
         /// Time these logs' ticks instead (a robot's recorded throws).
         #[arg(long = "log", value_name = "FILE.mcap")]
         logs: Vec<PathBuf>,
+        /// World config of the simulated throws (e.g. `[camera] frame_period_ns = 2000000`:
+        /// a frame every tick fills the observation buffer, the estimator's worst case).
+        #[arg(long, value_name = "FILE.toml", conflicts_with = "logs")]
+        world: Option<PathBuf>,
         /// Run as an ordinary process (a laptop, CI): report only.
         #[arg(long)]
         no_rt: bool,
@@ -53,7 +57,15 @@ fn parse_tick(s: &str) -> Result<(usize, u64), String> {
 }
 
 fn main() -> ExitCode {
-    let Command::Wcet { ticks, repeats, seed, logs, no_rt, priority, only_tick } = Cli::parse().command;
+    let Command::Wcet { ticks, repeats, seed, logs, world, no_rt, priority, only_tick } =
+        Cli::parse().command;
+    let world = match host_sim::campaign::load_world(world.as_deref()) {
+        Ok(w) => w,
+        Err(e) => {
+            let _ = writeln!(std::io::stderr(), "error: {e}");
+            return ExitCode::from(2);
+        }
+    };
     let fifo = (!no_rt).then_some(priority);
     if let Some(p) = fifo
         && let Err(e) = hal::rt::enter_real_time(p, None)
@@ -61,7 +73,7 @@ fn main() -> ExitCode {
         let _ = writeln!(std::io::stderr(), "error: SCHED_FIFO {p}: {e}");
         return ExitCode::from(2);
     }
-    let request = host_sim::wcet::WcetRequest { ticks, repeats, seed, logs };
+    let request = host_sim::wcet::WcetRequest { ticks, repeats, seed, logs, world };
     match host_sim::wcet::run(&request, fifo, only_tick) {
         Ok(report) => {
             let line = serde_json::to_string(&report).unwrap_or_default();

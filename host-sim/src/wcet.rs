@@ -30,6 +30,8 @@ pub struct WcetRequest {
     pub seed: u64,
     /// Time these logs' ticks instead of simulated throws.
     pub logs: Vec<PathBuf>,
+    /// The world of the simulated throws (a 500 fps camera fills the observation buffer).
+    pub world: WorldConfig,
 }
 
 /// The classes of tick, by the task that worked most in it.
@@ -122,7 +124,7 @@ fn logs(request: &WcetRequest, scratch: &Path, throws: Option<usize>) -> Result<
     }
     std::fs::create_dir_all(scratch)
         .map_err(|error| CliError::Write { path: scratch.to_path_buf(), error })?;
-    let (world, firmware) = (WorldConfig::default(), firmware::catcher::CatcherConfig::default());
+    let (world, firmware) = (&request.world, firmware::catcher::CatcherConfig::default());
     let (mut logs, mut ticks) = (Vec::new(), 0);
     for index in 0.. {
         if throws.map_or(ticks >= request.ticks, |n| logs.len() >= n) {
@@ -131,7 +133,7 @@ fn logs(request: &WcetRequest, scratch: &Path, throws: Option<usize>) -> Result<
         let path = scratch.join(format!("throw_{index:04}.mcap"));
         let recorders =
             Recorders { log: Some(LogRequest { path: &path, frames: true }), ..Default::default() };
-        run_throw_recorded(&world, &firmware, request.seed, index, recorders).map_err(CliError::Rig)?;
+        run_throw_recorded(world, &firmware, request.seed, index, recorders).map_err(CliError::Rig)?;
         let log = open(&path)?;
         ticks += log.inputs.len();
         logs.push(log);
