@@ -778,14 +778,7 @@ pub fn run_throw_recorded(
         }
         let tick = runner.tick_index();
         within &= out.work.within(&firmware::catcher::WORK_BOUNDS);
-        max_work = TickWork {
-            pixels: max_work.pixels.max(out.work.pixels),
-            linear_solves: max_work.linear_solves.max(out.work.linear_solves),
-            lm_iterations: max_work.lm_iterations.max(out.work.lm_iterations),
-            lm_observations: max_work.lm_observations.max(out.work.lm_observations),
-            candidates: max_work.candidates.max(out.work.candidates),
-            reach_steps: max_work.reach_steps.max(out.work.reach_steps),
-        };
+        max_work = max_work.max(&out.work);
         estimates += u32::from(out.telemetry.estimate.is_some());
         if let Some(i) = out.telemetry.interception {
             last_interception = Some(i);

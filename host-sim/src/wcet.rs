@@ -204,14 +204,7 @@ pub fn run(
             let Ok(inputs) = input.inputs(sensor) else { break };
             let out = catcher.tick(&inputs);
             let w = out.work;
-            max_work = TickWork {
-                pixels: max_work.pixels.max(w.pixels),
-                linear_solves: max_work.linear_solves.max(w.linear_solves),
-                lm_iterations: max_work.lm_iterations.max(w.lm_iterations),
-                lm_observations: max_work.lm_observations.max(w.lm_observations),
-                candidates: max_work.candidates.max(w.candidates),
-                reach_steps: max_work.reach_steps.max(w.reach_steps),
-            };
+            max_work = max_work.max(&w);
             if weight(&w) > heaviest.2 {
                 heaviest = (k, input.tick, weight(&w));
             }

@@ -41,6 +41,18 @@ impl TickWork {
             && self.candidates <= bound.candidates
             && self.reach_steps <= bound.reach_steps
     }
+
+    /// The larger of each count: the most work of two ticks, per task.
+    pub fn max(&self, other: &TickWork) -> TickWork {
+        TickWork {
+            pixels: self.pixels.max(other.pixels),
+            linear_solves: self.linear_solves.max(other.linear_solves),
+            lm_iterations: self.lm_iterations.max(other.lm_iterations),
+            lm_observations: self.lm_observations.max(other.lm_observations),
+            candidates: self.candidates.max(other.candidates),
+            reach_steps: self.reach_steps.max(other.reach_steps),
+        }
+    }
 }
 
 /// The declared bound of every task in one tick.
