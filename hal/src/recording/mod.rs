@@ -232,36 +232,65 @@ pub const SOURCE_HASH: &str = env!("EYECATCH_SOURCE_HASH");
 /// Each output field's postcard bytes, in order: together, the outputs' (a test checks
 /// that no field is missing from [`first_difference`]'s list).
 pub fn output_fields(o: &Outputs) -> [Vec<u8>; 15] {
-    fields(o).map(|(_, bytes)| bytes)
+    fields(o).map(|f| f.bytes)
 }
 
-/// The output fields, by name, each as its postcard bytes: where two outputs differ.
-fn fields(o: &Outputs) -> [(&'static str, Vec<u8>); 15] {
+/// One output field: its dotted name, its postcard bytes (where two outputs differ), and
+/// its value for people.
+pub(crate) struct Field {
+    pub(crate) name: &'static str,
+    pub(crate) bytes: Vec<u8>,
+    pub(crate) shown: String,
+}
+
+/// Every output field, in the order postcard encodes them.
+pub(crate) fn fields(o: &Outputs) -> [Field; 15] {
     fn bytes<T: Serialize>(v: &T) -> Vec<u8> {
         postcard::to_stdvec(v).unwrap_or_default()
     }
+    fn field<T: Serialize + core::fmt::Debug>(name: &'static str, v: &T) -> Field {
+        Field { name, bytes: bytes(v), shown: std::format!("{v:?}") }
+    }
     let t = &o.telemetry;
     [
-        ("arm", bytes(&o.arm)),
-        ("hand", bytes(&o.hand)),
-        ("roi", bytes(&o.roi)),
-        ("phase", bytes(&o.phase)),
-        ("fault", bytes(&o.fault)),
-        ("work", bytes(&o.work)),
-        ("telemetry.searched", bytes(&t.searched)),
-        ("telemetry.detection", bytes(&t.detection)),
-        ("telemetry.observation", bytes(&t.observation)),
-        ("telemetry.estimate", bytes(&t.estimate)),
-        ("telemetry.interception", bytes(&t.interception)),
-        ("telemetry.committed", bytes(&t.committed)),
-        ("telemetry.twist", bytes(&t.twist)),
-        ("telemetry.planned_position", bytes(&t.planned_position)),
-        ("telemetry.observations", bytes(&t.observations)),
+        field("arm", &o.arm),
+        field("hand", &o.hand),
+        field("roi", &o.roi),
+        field("phase", &o.phase),
+        field("fault", &o.fault),
+        field("work", &o.work),
+        field("telemetry.searched", &t.searched),
+        field("telemetry.detection", &t.detection),
+        field("telemetry.observation", &t.observation),
+        // Shown by its parameters: the covariance would bury them.
+        Field {
+            name: "telemetry.estimate",
+            bytes: bytes(&t.estimate),
+            shown: std::format!("{:?}", t.estimate.map(|e| e.params)),
+        },
+        field("telemetry.interception", &t.interception),
+        field("telemetry.committed", &t.committed),
+        Field {
+            name: "telemetry.twist",
+            bytes: bytes(&t.twist),
+            shown: std::format!("{:?}", t.twist.as_slice()),
+        },
+        Field {
+            name: "telemetry.planned_position",
+            bytes: bytes(&t.planned_position),
+            shown: std::format!("{:?}", t.planned_position.as_slice()),
+        },
+        field("telemetry.observations", &t.observations),
     ]
 }
 
 /// The first field in which `a` and `b` differ in any bit, by name.
 pub fn first_difference(a: &Outputs, b: &Outputs) -> Option<&'static str> {
+    first_differing_fields(a, b).map(|(x, _)| x.name)
+}
+
+/// The first field of `a` and of `b` that differ in any bit.
+pub(crate) fn first_differing_fields(a: &Outputs, b: &Outputs) -> Option<(Field, Field)> {
     // Whole first: the fields only to name a difference.
     let mut buffers = ([0u8; 2048], [0u8; 2048]);
     if let (Ok(x), Ok(y)) = (postcard::to_slice(a, &mut buffers.0), postcard::to_slice(b, &mut buffers.1))
@@ -269,5 +298,5 @@ pub fn first_difference(a: &Outputs, b: &Outputs) -> Option<&'static str> {
     {
         return None;
     }
-    fields(a).into_iter().zip(fields(b)).find(|((_, x), (_, y))| x != y).map(|((name, _), _)| name)
+    fields(a).into_iter().zip(fields(b)).find(|(x, y)| x.bytes != y.bytes)
 }

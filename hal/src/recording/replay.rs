@@ -4,6 +4,7 @@
 //! the recorded joint states and frames are what they were, so a what-if is valid only
 //! while the changed outputs would not have changed the inputs.
 
+use std::collections::BTreeMap;
 use std::fmt;
 use std::string::String;
 use std::vec::Vec;
@@ -13,7 +14,7 @@ use firmware::config::ConfigError;
 use firmware::vision::FrameError;
 
 use super::reader::{Log, LogError, LogItem, LogStream};
-use super::{TickInput, first_difference};
+use super::{TickInput, first_differing_fields};
 
 /// Why a log cannot be replayed.
 #[derive(Debug, PartialEq)]
@@ -69,9 +70,9 @@ pub fn replay_outputs(
     Ok(ran)
 }
 
-/// Whether `log` has what a replay needs: its frames.
-fn replayable(log: &Log) -> Result<(), ReplayError> {
-    match log.metadata.get("frames") {
+/// Whether a log with this metadata has what a replay needs: its frames.
+fn replayable(metadata: &BTreeMap<String, String>) -> Result<(), ReplayError> {
+    match metadata.get("frames") {
         Some(f) if f == "false" => Err(ReplayError::NoFrames),
         _ => Ok(()),
     }
@@ -90,6 +91,48 @@ pub struct Divergence {
     pub replayed: String,
 }
 
+impl Divergence {
+    /// Where `replayed` first differs from `recorded` at `tick`, if it does.
+    fn between(tick: u64, recorded: &Outputs, replayed: &Outputs) -> Option<Self> {
+        first_differing_fields(recorded, replayed).map(|(r, p)| Self {
+            tick,
+            field: r.name,
+            recorded: r.shown,
+            replayed: p.shown,
+        })
+    }
+}
+
+/// Recorded ticks replayed one at a time against their recorded outputs: what [`verify`]
+/// and [`verify_file`] share.
+struct Verifier {
+    catcher: Catcher,
+    sensor: (u32, u32),
+    verified: u64,
+    divergence: Option<Divergence>,
+}
+
+impl Verifier {
+    fn new(config: &CatcherConfig) -> Result<Self, ReplayError> {
+        let catcher = Catcher::new(config).map_err(ReplayError::Config)?;
+        let sensor = (config.camera.width_px, config.camera.height_px);
+        Ok(Self { catcher, sensor, verified: 0, divergence: None })
+    }
+
+    /// Replays `input` and compares its outputs with `recorded`; false once it cannot go
+    /// on: at a gap (ticks the recorder dropped) or after the first difference.
+    fn check(&mut self, input: &TickInput, recorded: &Outputs) -> Result<bool, ReplayError> {
+        if self.divergence.is_some() || input.tick != self.verified {
+            return Ok(false);
+        }
+        let inputs =
+            input.inputs(self.sensor).map_err(|error| ReplayError::Frame { tick: input.tick, error })?;
+        self.divergence = Divergence::between(input.tick, recorded, &self.catcher.tick(&inputs));
+        self.verified += u64::from(self.divergence.is_none());
+        Ok(self.divergence.is_none())
+    }
+}
+
 /// What [`verify`] found.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Verification {
@@ -104,54 +147,18 @@ pub struct Verification {
 
 /// Replays `log` with its own config and checks every output bit for bit.
 pub fn verify(log: &Log) -> Result<Verification, ReplayError> {
-    replayable(log)?;
-    let mut divergence = None;
-    let mut verified = 0;
-    let mut recorded = log.outputs.iter();
-    replay_outputs(&log.config, &log.inputs, |input, replayed| {
-        let Some(r) = recorded.next().filter(|r| r.tick == input.tick) else { return false };
-        match first_difference(&r.outputs, replayed) {
-            None => {
-                verified += 1;
-                true
-            }
-            Some(field) => {
-                divergence = Some(Divergence {
-                    tick: input.tick,
-                    field,
-                    recorded: field_debug(&r.outputs, field),
-                    replayed: field_debug(replayed, field),
-                });
-                false
-            }
+    replayable(&log.metadata)?;
+    let mut verifier = Verifier::new(&log.config)?;
+    for (input, recorded) in log.inputs.iter().zip(&log.outputs) {
+        if input.tick != recorded.tick || !verifier.check(input, &recorded.outputs)? {
+            break;
         }
-    })?;
+    }
     // A tick counts as recorded with both its inputs and its outputs (a cut log may end
     // between them); ticks the recorder dropped are recorded but cannot be verified.
     let dropped = log.notices.iter().map(|n| n.dropped_ticks).max().unwrap_or(0);
     let ticks_recorded = log.inputs.len().min(log.outputs.len()) as u64 + dropped;
-    Ok(Verification { ticks_verified: verified, ticks_recorded, divergence })
-}
-
-fn field_debug(o: &Outputs, field: &str) -> String {
-    let t = &o.telemetry;
-    match field {
-        "arm" => std::format!("{:?}", o.arm),
-        "hand" => std::format!("{:?}", o.hand),
-        "roi" => std::format!("{:?}", o.roi),
-        "phase" => std::format!("{:?}", o.phase),
-        "fault" => std::format!("{:?}", o.fault),
-        "work" => std::format!("{:?}", o.work),
-        "telemetry.searched" => std::format!("{:?}", t.searched),
-        "telemetry.detection" => std::format!("{:?}", t.detection),
-        "telemetry.observation" => std::format!("{:?}", t.observation),
-        "telemetry.estimate" => std::format!("{:?}", t.estimate.map(|e| e.params)),
-        "telemetry.interception" => std::format!("{:?}", t.interception),
-        "telemetry.committed" => std::format!("{:?}", t.committed),
-        "telemetry.twist" => std::format!("{:?}", t.twist.as_slice()),
-        "telemetry.planned_position" => std::format!("{:?}", t.planned_position.as_slice()),
-        _ => std::format!("{:?}", t.observations),
-    }
+    Ok(Verification { ticks_verified: verifier.verified, ticks_recorded, divergence: verifier.divergence })
 }
 
 /// How a what-if replay's outputs differ from the recording's.
@@ -180,7 +187,7 @@ pub struct WhatIf {
 /// Replays `log`'s inputs through a firmware with `config` and reports how its outputs
 /// differ from the recorded ones.
 pub fn what_if(log: &Log, config: &CatcherConfig) -> Result<WhatIf, ReplayError> {
-    replayable(log)?;
+    replayable(&log.metadata)?;
     let mut report = WhatIf {
         ticks: 0,
         ticks_differing: 0,
@@ -202,14 +209,9 @@ pub fn what_if(log: &Log, config: &CatcherConfig) -> Result<WhatIf, ReplayError>
     report.ticks = replay_outputs(config, &log.inputs, |input, replayed| {
         let Some(r) = recorded.next().filter(|r| r.tick == input.tick) else { return false };
         let r = &r.outputs;
-        if let Some(field) = first_difference(r, replayed) {
+        if let Some(d) = Divergence::between(input.tick, r, replayed) {
             report.ticks_differing += 1;
-            report.first.get_or_insert_with(|| Divergence {
-                tick: input.tick,
-                field,
-                recorded: field_debug(r, field),
-                replayed: field_debug(replayed, field),
-            });
+            report.first.get_or_insert(d);
         }
         report.arm_commands_differing += u64::from(r.arm != replayed.arm);
         phase_change(&mut report.phases_recorded, input.tick, r.phase);
@@ -259,45 +261,23 @@ pub fn verify_file(path: &std::path::Path) -> Result<FileVerification, VerifyErr
         }
     });
     let mut metadata = None;
-    let mut replay: Option<(Catcher, (u32, u32))> = None;
-    let (mut pending, mut pairs, mut verified, mut dropped) = (None::<TickInput>, 0u64, 0u64, 0u64);
-    let (mut divergence, mut damage, mut gap) = (None, None, false);
+    let mut verifier: Option<Verifier> = None;
+    let (mut pending, mut pairs, mut dropped, mut damage) = (None::<TickInput>, 0u64, 0u64, None);
     for item in received.iter() {
         match item {
             Ok(LogItem::Metadata(m)) => {
-                if m.get("frames").is_some_and(|f| f == "false") {
-                    return Err(VerifyError::Replay(ReplayError::NoFrames));
-                }
+                replayable(&m).map_err(VerifyError::Replay)?;
                 metadata = Some(m);
             }
-            Ok(LogItem::Config(c)) => {
-                let catcher = Catcher::new(&c).map_err(|e| VerifyError::Replay(ReplayError::Config(e)))?;
-                replay = Some((catcher, (c.camera.width_px, c.camera.height_px)));
-            }
+            Ok(LogItem::Config(c)) => verifier = Some(Verifier::new(&c).map_err(VerifyError::Replay)?),
             Ok(LogItem::Input(i)) => pending = Some(i),
             Ok(LogItem::Output(o)) => {
                 let Some(input) = pending.take().filter(|i| i.tick == o.tick) else { continue };
                 pairs += 1;
-                // Replay stops at a gap (dropped ticks) or the first difference.
-                gap |= input.tick != verified;
-                let Some((catcher, sensor)) = replay.as_mut().filter(|_| !gap && divergence.is_none()) else {
-                    continue;
-                };
-                let inputs = input
-                    .inputs(*sensor)
-                    .map_err(|error| VerifyError::Replay(ReplayError::Frame { tick: input.tick, error }))?;
-                let replayed = catcher.tick(&inputs);
-                match first_difference(&o.outputs, &replayed) {
-                    None => verified += 1,
-                    Some(field) => {
-                        divergence = Some(Divergence {
-                            tick: input.tick,
-                            field,
-                            recorded: field_debug(&o.outputs, field),
-                            replayed: field_debug(&replayed, field),
-                        });
-                        break;
-                    }
+                let Some(v) = verifier.as_mut() else { continue };
+                v.check(&input, &o.outputs).map_err(VerifyError::Replay)?;
+                if v.divergence.is_some() {
+                    break;
                 }
             }
             Ok(LogItem::Notice(n)) => dropped = dropped.max(n.dropped_ticks),
@@ -309,9 +289,9 @@ pub fn verify_file(path: &std::path::Path) -> Result<FileVerification, VerifyErr
     drop(received);
     let _ = reader.join();
     let metadata = metadata.ok_or(VerifyError::Log(LogError::NoMetadata))?;
-    if replay.is_none() {
+    let Some(Verifier { verified, divergence, .. }) = verifier else {
         return Err(VerifyError::Log(LogError::MissingChannel { topic: super::CONFIG_TOPIC }));
-    }
+    };
     let verification = Verification { ticks_verified: verified, ticks_recorded: pairs + dropped, divergence };
     Ok(FileVerification { metadata, verification, dropped_ticks: dropped, damage })
 }
