@@ -3,6 +3,11 @@
 //! control table per servo. A pty ignores the baud rate, so the bus imposes the byte
 //! timing (10 µs a byte at 1 Mbit/s, 8N1) and the return delay itself, by sleeping.
 //!
+//! Each servo starts with the factory control table: Alarm LED and Alarm Shutdown 0x24
+//! (overheating, overload), Max Torque and Torque Limit 1023. A servo can be stalled (held
+//! where it is, as a finger closed on a ball): every status it sends then has the overload
+//! bit, and if its Alarm Shutdown has overload it zeroes its Torque Limit and goes limp.
+//!
 //! Nothing here asserts on wall-clock time: costs are counted from the bus's own log, and
 //! waits have only generous limits so a loaded machine cannot make them fail.
 #![cfg(all(feature = "dynamixel", target_os = "linux"))]
@@ -16,7 +21,8 @@ use std::time::{Duration, Instant};
 use firmware::hand::{HandCommand, SERVOS};
 use hal::Hand;
 use hal::dynamixel::{
-    Bus, BusOptions, DynamixelError, DynamixelHand, ErrorBits, Problem, SerialPort, default_ids,
+    Bus, BusOptions, DynamixelError, DynamixelHand, ErrorBits, GripConfig, Problem, Reading, SerialPort,
+    default_ids,
 };
 
 // ---- The simulated bus -------------------------------------------------------------
@@ -27,6 +33,16 @@ const BYTE_US: u64 = 10;
 const RETURN_DELAY_US: u64 = 500;
 /// AX-12 position units per second per speed unit: 0.111 rpm over 300°/1024.
 const UNITS_PER_S_PER_SPEED: f64 = 0.111 * 360.0 / 60.0 / (300.0 / 1024.0);
+/// Control table addresses (Robotis AX-12 manual, "Control Table").
+const MAX_TORQUE: usize = 0x0E;
+const ALARM_LED: usize = 0x11;
+const ALARM_SHUTDOWN: usize = 0x12;
+const GOAL_POSITION: usize = 0x1E;
+const MOVING_SPEED: usize = 0x20;
+const TORQUE_LIMIT: usize = 0x22;
+const PRESENT_POSITION: usize = 0x24;
+/// The factory Alarm LED and Alarm Shutdown: overheating and overload.
+const FACTORY_ALARMS: u8 = 0x24;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Fault {
@@ -38,12 +54,18 @@ enum Fault {
     ErrorByte(u8),
     /// Noise, and a packet-shaped fake with a bad checksum, before a good answer.
     GarbageFirst,
+    /// Answers every WRITE_DATA with this error byte, and keeps its table.
+    RefusesWrites(u8),
+    /// Answers every WRITE_DATA without error, and keeps its table (a locked EEPROM).
+    IgnoresWrites,
 }
 
 struct Servo {
     table: [u8; 0x32],
     present: f64,
     fault: Option<Fault>,
+    /// Held where it is, pushing at its torque limit.
+    stalled: bool,
 }
 
 impl Servo {
@@ -51,19 +73,37 @@ impl Servo {
         let mut table = [0u8; 0x32];
         table[0x03] = id;
         table[0x05] = (RETURN_DELAY_US / 2) as u8;
-        table[0x1E..0x20].copy_from_slice(&position.to_le_bytes());
-        table[0x24..0x26].copy_from_slice(&position.to_le_bytes());
-        Self { table, present: f64::from(position), fault: None }
+        table[MAX_TORQUE..MAX_TORQUE + 2].copy_from_slice(&1023u16.to_le_bytes());
+        table[ALARM_LED] = FACTORY_ALARMS;
+        table[ALARM_SHUTDOWN] = FACTORY_ALARMS;
+        table[GOAL_POSITION..GOAL_POSITION + 2].copy_from_slice(&position.to_le_bytes());
+        // At power-on the Torque Limit is the Max Torque.
+        table[TORQUE_LIMIT..TORQUE_LIMIT + 2].copy_from_slice(&1023u16.to_le_bytes());
+        table[PRESENT_POSITION..PRESENT_POSITION + 2].copy_from_slice(&position.to_le_bytes());
+        Self { table, present: f64::from(position), fault: None, stalled: false }
     }
 
     fn word(&self, address: usize) -> u16 {
         u16::from_le_bytes([self.table[address], self.table[address + 1]])
     }
 
-    /// Moves toward the goal at the moving speed (0: the AX-12's full speed, ≈114 rpm).
+    /// The error byte of its statuses: overload while stalled.
+    fn error(&self) -> u8 {
+        if self.stalled { ErrorBits::OVERLOAD } else { 0 }
+    }
+
+    /// Moves toward the goal at the moving speed (0: the AX-12's full speed, ≈114 rpm),
+    /// unless stalled or without torque; a stall with overload in the Alarm Shutdown
+    /// zeroes the Torque Limit.
     fn advance(&mut self, dt_s: f64) {
-        let goal = f64::from(self.word(0x1E));
-        let speed = match self.word(0x20) & 0x3FF {
+        if self.stalled && self.table[ALARM_SHUTDOWN] & ErrorBits::OVERLOAD != 0 {
+            self.table[TORQUE_LIMIT..TORQUE_LIMIT + 2].fill(0);
+        }
+        if self.stalled || self.word(TORQUE_LIMIT) == 0 {
+            return;
+        }
+        let goal = f64::from(self.word(GOAL_POSITION));
+        let speed = match self.word(MOVING_SPEED) & 0x3FF {
             0 => 1027.0,
             s => f64::from(s),
         };
@@ -74,13 +114,14 @@ impl Servo {
             self.present + step.copysign(goal - self.present)
         };
         let p = self.present.round() as u16;
-        self.table[0x24..0x26].copy_from_slice(&p.to_le_bytes());
+        self.table[PRESENT_POSITION..PRESENT_POSITION + 2].copy_from_slice(&p.to_le_bytes());
     }
 }
 
 #[derive(Clone, Debug, PartialEq)]
 enum Event {
     Read { id: u8, address: u8, count: u8 },
+    Write { id: u8, address: u8, data: Vec<u8> },
     SyncWrite { packet: Vec<u8> },
     Other { id: u8, instruction: u8 },
     BadInstructionChecksum,
@@ -154,6 +195,14 @@ fn status_packet(id: u8, error: u8, params: &[u8]) -> Vec<u8> {
     p
 }
 
+/// A status packet with its error byte replaced.
+fn with_error(mut packet: Vec<u8>, bits: u8) -> Vec<u8> {
+    packet[4] = bits;
+    let sum: u32 = packet[2..packet.len() - 1].iter().map(|&b| u32::from(b)).sum();
+    *packet.last_mut().unwrap() = !sum as u8;
+    packet
+}
+
 impl BusState {
     /// Executes one frame; returns the answer to put on the wire, if any.
     fn execute(&mut self, frame: Frame) -> Option<Vec<u8>> {
@@ -180,28 +229,39 @@ impl BusState {
                 let event = Event::Read { id, address, count };
                 let reply = self.servo(id).map(|servo| {
                     let data = &servo.table[address as usize..address as usize + count as usize];
-                    status_packet(id, 0, data)
+                    status_packet(id, servo.error(), data)
                 });
                 (event, reply)
             }
-            (0x01, _) => {
-                (Event::Other { id, instruction }, self.servo(id).map(|_| status_packet(id, 0, &[])))
+            (0x03, _) if !params.is_empty() => {
+                let (address, data) = (params[0], params[1..].to_vec());
+                let reply = self.servo(id).map(|servo| {
+                    let at = address as usize..address as usize + data.len();
+                    match (servo.fault, servo.table.get_mut(at)) {
+                        (Some(Fault::RefusesWrites(_) | Fault::IgnoresWrites), _) => {}
+                        (_, Some(cells)) => cells.copy_from_slice(&data),
+                        (_, None) => return status_packet(id, servo.error() | ErrorBits::RANGE, &[]),
+                    }
+                    status_packet(id, servo.error(), &[])
+                });
+                (Event::Write { id, address, data }, reply)
             }
+            (0x01, _) => (
+                Event::Other { id, instruction },
+                self.servo(id).map(|servo| status_packet(id, servo.error(), &[])),
+            ),
             _ => (Event::Other { id, instruction }, None),
         };
         let fault = self.servo(id).and_then(|s| s.fault);
         let reply = match (reply, fault) {
             (_, Some(Fault::Silent)) | (None, _) => None,
+            (Some(r), Some(Fault::RefusesWrites(bits))) if instruction == 0x03 => Some(with_error(r, bits)),
+            (r, Some(Fault::RefusesWrites(_) | Fault::IgnoresWrites)) => r,
             (Some(mut r), Some(Fault::CorruptChecksum)) => {
                 *r.last_mut().unwrap() ^= 0x5A;
                 Some(r)
             }
-            (Some(mut r), Some(Fault::ErrorByte(bits))) => {
-                r[4] = bits;
-                let sum: u32 = r[2..r.len() - 1].iter().map(|&b| u32::from(b)).sum();
-                *r.last_mut().unwrap() = !sum as u8;
-                Some(r)
-            }
+            (Some(r), Some(Fault::ErrorByte(bits))) => Some(with_error(r, bits)),
             (Some(r), Some(Fault::GarbageFirst)) => {
                 let mut g = vec![0x00, 0xFF, 0x13, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0x03, 0x02, 0x00, 0x00];
                 g.extend_from_slice(&r);
@@ -284,6 +344,10 @@ impl SimBus {
         self.with(|s| s.servo(id).unwrap().fault = fault);
     }
 
+    fn stall(&self, id: u8, stalled: bool) {
+        self.with(|s| s.servo(id).unwrap().stalled = stalled);
+    }
+
     /// Closes the bus side of the line.
     fn vanish(&mut self) {
         self.stop.store(true, Ordering::Relaxed);
@@ -314,9 +378,16 @@ fn line() -> (SimBus, String, OwnedFd) {
     (SimBus::start(master), path.to_str().unwrap().to_string(), slave)
 }
 
+fn options(reply_timeout_ms: u64, retries: u8) -> BusOptions {
+    BusOptions { reply_timeout: Duration::from_millis(reply_timeout_ms), retries, ..BusOptions::default() }
+}
+
 fn bus(path: &str, reply_timeout_ms: u64, retries: u8) -> Bus<SerialPort> {
-    let options = BusOptions { reply_timeout: Duration::from_millis(reply_timeout_ms), retries };
-    Bus::new(SerialPort::open(path).unwrap(), options)
+    Bus::new(SerialPort::open(path).unwrap(), options(reply_timeout_ms, retries))
+}
+
+fn start_hand(path: &str, options: BusOptions) -> Result<DynamixelHand, DynamixelError> {
+    DynamixelHand::start(SerialPort::open(path).unwrap(), options, default_ids(), || 0)
 }
 
 /// Polls `f` until it gives something; the limit only stops a broken test from hanging.
@@ -333,6 +404,33 @@ fn eventually<T>(what: &str, mut f: impl FnMut() -> Option<T>) -> T {
 
 fn command(goal: impl Fn(usize) -> u16, speed: impl Fn(usize) -> u16) -> HandCommand {
     HandCommand { goals: std::array::from_fn(&goal), speeds: std::array::from_fn(&speed) }
+}
+
+/// The start-up configuration's exchanges: the log up to the first position read or
+/// sync-write.
+fn start_up(log: &[Logged]) -> &[Logged] {
+    let polled = log
+        .iter()
+        .position(|l| matches!(l.event, Event::Read { address: 0x24, .. } | Event::SyncWrite { .. }));
+    &log[..polled.unwrap_or(log.len())]
+}
+
+/// What each servo should see at start-up when its alarms `differ` from the `grip`.
+fn expected_start_up(grip: &GripConfig, differ: bool) -> Vec<Event> {
+    let alarms = vec![grip.alarm_led.0, grip.alarm_shutdown.0];
+    let torque = grip.torque_limit.to_le_bytes().to_vec();
+    let read = |id| Event::Read { id, address: ALARM_LED as u8, count: 2 };
+    (1..=SERVOS as u8)
+        .flat_map(|id| {
+            let mut events = vec![read(id)];
+            if differ {
+                events
+                    .extend([Event::Write { id, address: ALARM_LED as u8, data: alarms.clone() }, read(id)]);
+            }
+            events.push(Event::Write { id, address: TORQUE_LIMIT as u8, data: torque.clone() });
+            events
+        })
+        .collect()
 }
 
 fn reads(log: &[Logged]) -> Vec<u8> {
@@ -415,9 +513,10 @@ fn positions_read_back_one_servo_at_a_time() {
     let (sim, path, _slave) = line();
     let mut bus = bus(&path, 1000, 2);
     for id in 1..=SERVOS as u8 {
-        let p = bus.read_position(id).unwrap();
+        let Reading { position: p, overload } = bus.read_position(id).unwrap();
         assert_eq!(p, sim.with(|s| s.servo(id).unwrap().word(0x24)), "servo {id}");
         assert_eq!(p, 300 + 20 * u16::from(id));
+        assert!(!overload);
     }
     sim.with(|s| {
         assert_eq!(reads(&s.log), (1..=SERVOS as u8).collect::<Vec<_>>());
@@ -445,9 +544,10 @@ fn each_fault_gives_its_typed_error_naming_the_servo() {
     assert!(e.to_string().contains("input voltage angle limit"), "{e}");
     // Garbage before an answer is skipped, and the answer still read.
     sim.fault(9, Some(Fault::GarbageFirst));
-    assert_eq!(bus.read_position(9), Ok(300 + 20 * 9));
+    let reading = |position| Ok(Reading { position, overload: false });
+    assert_eq!(bus.read_position(9), reading(300 + 20 * 9));
     // After the faults, the bus is clean: late answers are not taken for new ones.
-    assert_eq!(bus.read_position(1), Ok(320));
+    assert_eq!(bus.read_position(1), reading(320));
 
     sim.with(|s| {
         let ids = reads(&s.log);
@@ -467,9 +567,9 @@ fn hand_writes_changes_and_reads_round_robin_at_bounded_cost() {
         let ticks = Arc::clone(&ticks);
         move || ticks.fetch_add(1, Ordering::Relaxed)
     };
-    let options = BusOptions { reply_timeout: Duration::from_secs(1), retries: 2 };
     let mut hand =
-        DynamixelHand::start(SerialPort::open(&path).unwrap(), options, default_ids(), clock).unwrap();
+        DynamixelHand::start(SerialPort::open(&path).unwrap(), options(1000, 2), default_ids(), clock)
+            .unwrap();
     let cmd = command(|i| 200 + 30 * i as u16, |_| 1023);
     let mut stamps = Vec::new();
     // Like the runner: the same command every tick.
@@ -502,11 +602,21 @@ fn hand_writes_changes_and_reads_round_robin_at_bounded_cost() {
             assert_eq!(servo.word(0x1E), cmd2.goals[i]);
             assert_eq!(servo.word(0x24), cmd2.goals[i]);
         }
+        // The start-up configuration, then only position reads and sync-writes.
+        let configured = start_up(&s.log).len();
+        let events: Vec<Event> = s.log[..configured].iter().map(|l| l.event.clone()).collect();
+        assert_eq!(events, expected_start_up(&GripConfig::default(), true));
+        let log = &s.log[configured..];
+        assert!(
+            log.iter()
+                .all(|l| matches!(l.event, Event::Read { address: 0x24, .. } | Event::SyncWrite { .. })),
+            "nothing else once polling"
+        );
         // One sync-write per change, not per send.
-        let syncs = s.log.iter().filter(|l| matches!(l.event, Event::SyncWrite { .. })).count();
+        let syncs = log.iter().filter(|l| matches!(l.event, Event::SyncWrite { .. })).count();
         assert_eq!(syncs, 2);
         // Strict round-robin: no retries, no extra reads.
-        let ids = reads(&s.log);
+        let ids = reads(log);
         assert_eq!(ids.len() as u64, taken);
         assert!(ids.len() > 2 * SERVOS);
         assert!(ids.iter().enumerate().all(|(k, &id)| usize::from(id) == k % SERVOS + 1), "{ids:?}");
@@ -514,32 +624,49 @@ fn hand_writes_changes_and_reads_round_robin_at_bounded_cost() {
         // 8-byte answer) plus 16 return delays, plus at most one 88-byte sync-write.
         let bound_us = SERVOS as u64 * ((8 + 8) * BYTE_US + RETURN_DELAY_US) + 88 * BYTE_US;
         let cost = |l: &Logged| l.wire_bytes * BYTE_US + if l.replied { RETURN_DELAY_US } else { 0 };
-        let read_at: Vec<usize> = s
-            .log
+        let read_at: Vec<usize> = log
             .iter()
             .enumerate()
             .filter(|(_, l)| matches!(l.event, Event::Read { .. }))
             .map(|(k, _)| k)
             .collect();
         for w in read_at.windows(SERVOS) {
-            let cycle_us: u64 = s.log[w[0]..=w[SERVOS - 1]].iter().map(cost).sum();
+            let cycle_us: u64 = log[w[0]..=w[SERVOS - 1]].iter().map(cost).sum();
             assert!(cycle_us <= bound_us, "cycle of {cycle_us} µs over {bound_us} µs");
         }
     });
 }
 
 #[test]
-fn a_servo_fault_fails_the_hand_naming_the_servo() {
+fn overheating_fails_the_hand_naming_the_device_the_servo_and_the_bit() {
     let (sim, path, _slave) = line();
-    let options = BusOptions { reply_timeout: Duration::from_secs(1), retries: 1 };
-    let mut hand =
-        DynamixelHand::start(SerialPort::open(&path).unwrap(), options, default_ids(), || 0).unwrap();
+    let mut hand = start_hand(&path, options(1000, 1)).unwrap();
     eventually("a first state", || hand.read().unwrap());
-    sim.fault(3, Some(Fault::ErrorByte(ErrorBits::OVERLOAD)));
-    let e = eventually("the overload", || hand.read().err());
-    let expected = Problem::ServoError { servo: 3, bits: ErrorBits(ErrorBits::OVERLOAD) };
-    assert_eq!((e.device.as_str(), e.problem), (path.as_str(), expected));
+    // A finger stalled long heats: first overload alone, then overheating with it.
+    sim.stall(3, true);
+    eventually("an overload", || {
+        hand.read().unwrap();
+        (hand.overloads()[2] > 0).then_some(())
+    });
+    sim.fault(3, Some(Fault::ErrorByte(ErrorBits::OVERHEATING | ErrorBits::OVERLOAD)));
+    let e = eventually("the overheating", || hand.read().err());
+    let bits = ErrorBits(ErrorBits::OVERHEATING | ErrorBits::OVERLOAD);
+    assert_eq!(e, DynamixelError { device: path.clone(), problem: Problem::ServoError { servo: 3, bits } });
+    let text = e.to_string();
+    assert!(text.contains(&path) && text.contains("servo 3 reports overheating overload error"), "{text}");
     assert_eq!(hand.send(&command(|_| 512, |_| 100)).unwrap_err(), e);
+
+    // Input voltage alone, on a fresh hand: the same.
+    drop(hand);
+    sim.stall(3, false);
+    sim.fault(3, None);
+    let mut hand = start_hand(&path, options(1000, 1)).unwrap();
+    eventually("a first state", || hand.read().unwrap());
+    sim.fault(14, Some(Fault::ErrorByte(ErrorBits::INPUT_VOLTAGE)));
+    let e = eventually("the voltage error", || hand.read().err());
+    let bits = ErrorBits(ErrorBits::INPUT_VOLTAGE);
+    assert_eq!(e, DynamixelError { device: path.clone(), problem: Problem::ServoError { servo: 14, bits } });
+    assert!(e.to_string().contains("servo 14 reports input voltage error"), "{e}");
 }
 
 #[test]
@@ -553,4 +680,183 @@ fn a_vanished_device_fails_read_and_send_naming_its_path() {
     assert_eq!(e, DynamixelError { device: path.clone(), problem: Problem::Disconnected });
     assert!(e.to_string().contains(&path), "{e}");
     assert_eq!(hand.send(&command(|_| 512, |_| 100)), Err(e));
+}
+
+#[test]
+fn start_up_sets_every_servo_up_for_gripping() {
+    let (sim, path, _slave) = line();
+    let grip = GripConfig {
+        alarm_shutdown: ErrorBits(ErrorBits::OVERHEATING | ErrorBits::INPUT_VOLTAGE),
+        alarm_led: ErrorBits(ErrorBits::ALL),
+        torque_limit: 700,
+    };
+    let options = BusOptions { grip, ..options(1000, 1) };
+    let mut hand = start_hand(&path, options).unwrap();
+    eventually("a first state", || hand.read().unwrap());
+    drop(hand);
+    // Every servo, before the first position read: its alarms read, written (they differ
+    // from the factory's) and read back, and its torque limit written.
+    sim.with(|s| {
+        let events: Vec<Event> = start_up(&s.log).iter().map(|l| l.event.clone()).collect();
+        assert_eq!(events, expected_start_up(&grip, true));
+        for (i, servo) in s.servos.iter().enumerate() {
+            let registers = (servo.table[ALARM_LED], servo.table[ALARM_SHUTDOWN], servo.word(TORQUE_LIMIT));
+            assert_eq!(registers, (0x7F, 0x05, 700), "servo {}", i + 1);
+        }
+        s.log.clear();
+        // An alarm shutdown left servo 9 without torque.
+        s.servo(9).unwrap().table[TORQUE_LIMIT..TORQUE_LIMIT + 2].fill(0);
+    });
+    // Opened again: the EEPROM already holds the alarms and is not written again; the torque
+    // limit is, and gives servo 9 its torque back.
+    let mut hand = start_hand(&path, options).unwrap();
+    eventually("a first state", || hand.read().unwrap());
+    drop(hand);
+    sim.with(|s| {
+        let events: Vec<Event> = start_up(&s.log).iter().map(|l| l.event.clone()).collect();
+        assert_eq!(events, expected_start_up(&grip, false));
+        assert_eq!(s.servo(9).unwrap().word(TORQUE_LIMIT), 700);
+    });
+    // The defaults: shutdown on overheating only, the LED on every error, full torque.
+    let default = GripConfig::default();
+    assert_eq!(
+        (default.alarm_shutdown, default.alarm_led, default.torque_limit),
+        (ErrorBits(ErrorBits::OVERHEATING), ErrorBits(0x7F), 1023)
+    );
+}
+
+#[test]
+fn a_stalled_finger_keeps_the_hand_running_and_counts_overloads() {
+    let (sim, path, _slave) = line();
+    let mut hand = start_hand(&path, options(1000, 1)).unwrap();
+    eventually("a first state", || hand.read().unwrap());
+    // The hand closes on a ball that stops servo 5 (joint 4) where it is.
+    sim.stall(5, true);
+    let held = 300 + 20 * 5;
+    let cmd = command(|i| 200 + 30 * i as u16, |_| 1023);
+    let mut goals = cmd.goals;
+    goals[4] = held;
+    // Like the runner: the same command every tick; counts the states, which never fail.
+    let states = std::cell::Cell::new(0);
+    let track = |hand: &mut DynamixelHand| -> Option<[u16; SERVOS]> {
+        hand.send(&cmd).unwrap();
+        let state = hand.read().unwrap()?;
+        states.set(states.get() + 1);
+        Some(state.positions)
+    };
+    eventually("the other fingers at their goals", || {
+        (track(&mut hand)? == goals && hand.overloads()[4] > 0).then_some(())
+    });
+    let first = hand.overloads();
+    assert!(first[4] > 0, "{first:?}");
+    assert!(first.iter().enumerate().all(|(j, &n)| j == 4 || n == 0), "{first:?}");
+    // It holds: states keep coming, the count keeps rising.
+    eventually("more overloads", || {
+        assert_eq!(track(&mut hand)?, goals);
+        (hand.overloads()[4] > first[4] + 3).then_some(())
+    });
+    assert!(states.get() > 3);
+    // Its torque stayed on (no alarm shutdown): once the ball is gone, it closes too.
+    sim.with(|s| {
+        let servo = s.servo(5).unwrap();
+        assert_eq!((servo.table[ALARM_SHUTDOWN], servo.word(TORQUE_LIMIT)), (0x04, 1023));
+    });
+    sim.stall(5, false);
+    eventually("the finger at its goal", || (track(&mut hand)? == cmd.goals).then_some(()));
+    // No more overloads after it moved: the count has stopped.
+    let after = hand.overloads();
+    let seen = states.get();
+    eventually("another full cycle", || {
+        (track(&mut hand).is_some() && states.get() > seen + SERVOS).then_some(())
+    });
+    assert_eq!(hand.overloads(), after);
+}
+
+#[test]
+fn a_servo_refusing_its_grip_configuration_fails_the_open() {
+    let (sim, path, _slave) = line();
+    // Refused before anything is sent.
+    for grip in [
+        GripConfig { alarm_shutdown: ErrorBits(FACTORY_ALARMS), ..GripConfig::default() },
+        GripConfig { alarm_led: ErrorBits(0x80), ..GripConfig::default() },
+        GripConfig { torque_limit: 0, ..GripConfig::default() },
+        GripConfig { torque_limit: 1024, ..GripConfig::default() },
+    ] {
+        let e = start_hand(&path, BusOptions { grip, ..options(1000, 1) }).err().unwrap();
+        assert_eq!(e.device, path);
+        assert!(matches!(e.problem, Problem::InvalidGrip { .. }), "{e}");
+        assert!(e.to_string().contains("invalid grip configuration"), "{e}");
+    }
+    sim.with(|s| assert!(s.log.is_empty()));
+
+    // A servo whose status has an error bit for the write.
+    sim.fault(11, Some(Fault::RefusesWrites(ErrorBits::RANGE)));
+    let e = start_hand(&path, options(1000, 1)).err().unwrap();
+    let bits = ErrorBits(ErrorBits::RANGE);
+    assert_eq!(e, DynamixelError { device: path.clone(), problem: Problem::ServoError { servo: 11, bits } });
+    assert!(e.to_string().contains("servo 11 reports range error"), "{e}");
+    // A servo that answers without error but keeps its old alarms.
+    sim.fault(11, None);
+    sim.fault(12, Some(Fault::IgnoresWrites));
+    let e = start_hand(&path, options(1000, 1)).err().unwrap();
+    let problem = Problem::NotKept { servo: 12, address: ALARM_LED as u8 };
+    assert_eq!(e, DynamixelError { device: path.clone(), problem });
+    assert!(e.to_string().contains("servo 12 did not keep the value written at address 0x11"), "{e}");
+    sim.with(|s| {
+        // It stopped at the faulty servo, and never polled.
+        assert!(s.log.iter().all(|l| match l.event {
+            Event::Read { id, address, .. } | Event::Write { id, address, .. } => id <= 12 && address != 0x24,
+            _ => false,
+        }));
+        assert_eq!(s.servo(13).unwrap().table[ALARM_SHUTDOWN], FACTORY_ALARMS);
+    });
+}
+
+#[test]
+fn only_overload_is_a_condition_every_other_bit_is_fatal() {
+    let (sim, path, _slave) = line();
+    let mut bus = bus(&path, 250, 1);
+    for k in 0..8 {
+        let (id, bit) = (k + 1, 1u8 << k);
+        sim.fault(id, Some(Fault::ErrorByte(bit)));
+        let result = bus.read_position(id);
+        if bit == ErrorBits::OVERLOAD {
+            assert_eq!(result, Ok(Reading { position: 300 + 20 * u16::from(id), overload: true }));
+        } else {
+            let problem = Problem::ServoError { servo: id, bits: ErrorBits(bit) };
+            assert_eq!(result, Err(DynamixelError { device: path.clone(), problem }), "bit {k}");
+        }
+    }
+    // With overload, a checksum error is still retried, and still fatal in the end.
+    let bits = ErrorBits(ErrorBits::CHECKSUM | ErrorBits::OVERLOAD);
+    sim.fault(9, Some(Fault::ErrorByte(bits.0)));
+    let problem = Problem::ServoError { servo: 9, bits };
+    assert_eq!(bus.read_position(9), Err(DynamixelError { device: path.clone(), problem }));
+    sim.with(|s| {
+        let ids = reads(&s.log);
+        let count = |id| ids.iter().filter(|&&i| i == id).count();
+        // The checksum bit (servo 5) retried once; every other bit final.
+        assert_eq!((1..=9).map(count).collect::<Vec<_>>(), [1, 1, 1, 1, 2, 1, 1, 1, 2]);
+    });
+}
+
+#[test]
+fn factory_alarm_shutdown_drops_a_stalled_finger_the_grip_configuration_does_not() {
+    let (sim, path, _slave) = line();
+    let mut bus = bus(&path, 250, 1);
+    let torque = |id| sim.with(|s| s.servo(id).unwrap().word(TORQUE_LIMIT));
+    // As shipped: a stall switches the torque off.
+    sim.stall(2, true);
+    assert_eq!(bus.read_position(2), Ok(Reading { position: 340, overload: true }));
+    assert_eq!(torque(2), 0);
+    // Set up for gripping, even while stalled (overload in the write's status is no error):
+    // its torque comes back and stays.
+    bus.configure_grip(2).unwrap();
+    bus.configure_grip(3).unwrap();
+    sim.stall(3, true);
+    for _ in 0..3 {
+        assert_eq!(bus.read_position(2), Ok(Reading { position: 340, overload: true }));
+        assert_eq!(bus.read_position(3), Ok(Reading { position: 360, overload: true }));
+    }
+    assert_eq!((torque(2), torque(3)), (1023, 1023));
 }

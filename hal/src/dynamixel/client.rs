@@ -18,7 +18,7 @@ const MAX_READS_PER_ANSWER: usize = 4096;
 /// The AX-12's largest goal position and moving speed.
 const AX12_MAX: u16 = 1023;
 
-/// How patient the client is.
+/// How patient the client is, and how it sets the servos up.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct BusOptions {
     /// How long to wait for an answer. It must cover the return delay (0.5 ms by default
@@ -26,12 +26,77 @@ pub struct BusOptions {
     pub reply_timeout: Duration,
     /// Further attempts after a timeout or a bad checksum, either way.
     pub retries: u8,
+    /// What [`Bus::configure_grip`] writes to each servo at start-up.
+    pub grip: GripConfig,
 }
 
 impl Default for BusOptions {
     fn default() -> Self {
-        Self { reply_timeout: Duration::from_millis(20), retries: 2 }
+        Self { reply_timeout: Duration::from_millis(20), retries: 2, grip: GripConfig::default() }
     }
+}
+
+/// How each servo is set up for gripping (the module's error policy): a finger that
+/// closes on the ball stalls on it at its torque limit and reports overload, so overload
+/// must not switch its torque off.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct GripConfig {
+    /// Alarm Shutdown (0x12, EEPROM): the errors on which a servo switches its own torque
+    /// off. Never overload. Default overheating only (0x04, the AX-12 manual's own
+    /// example 15): a finger stalled on the ball heats, and the servo's own protection acts
+    /// before the host can. Not input voltage: 16 servos stalled together draw up to
+    /// 1.5 A each, and a supply that sags under them would drop the ball from every finger
+    /// at once; a low voltage does not harm the servo, and the host still stops on the
+    /// error. Not angle limit or range: the servo refuses the bad value anyway. Not
+    /// checksum or instruction: a glitch on the line must not drop a grip.
+    pub alarm_shutdown: ErrorBits,
+    /// Alarm LED (0x11, EEPROM): the errors the servo's LED blinks on. Default every
+    /// error (0x7F): a finger holding at its torque limit blinks, which shows on the bench
+    /// which fingers grip, and costs nothing.
+    pub alarm_led: ErrorBits,
+    /// Torque Limit (0x22, RAM), 1..=1023, about 0.1 % of the maximum torque each (the
+    /// AX-12 stalls at 1.5 N·m, 1.5 A, at 12 V). Default 1023: the power-on value (Max
+    /// Torque, 0x0E, factory 1023), so the fingers close as fast and grip as firmly as the
+    /// hand's closing time was measured at. A lower value is gentler on the ball and the
+    /// plastic gears, draws less and heats a stalled finger more slowly, at the cost of
+    /// grip and closing speed. Writing it at start-up also gives back its torque to a
+    /// servo that an earlier alarm shutdown left at 0.
+    pub torque_limit: u16,
+}
+
+impl Default for GripConfig {
+    fn default() -> Self {
+        Self {
+            alarm_shutdown: ErrorBits(ErrorBits::OVERHEATING),
+            alarm_led: ErrorBits(ErrorBits::ALL),
+            torque_limit: AX12_MAX,
+        }
+    }
+}
+
+impl GripConfig {
+    /// Why it cannot be written, if it cannot.
+    fn check(&self) -> Result<(), &'static str> {
+        if self.alarm_shutdown.contains(ErrorBits::OVERLOAD) {
+            Err("Alarm Shutdown includes overload: a finger stalled on the ball would drop it")
+        } else if (self.alarm_shutdown.0 | self.alarm_led.0) & !ErrorBits::ALL != 0 {
+            Err("bit 7 of Alarm LED and Alarm Shutdown must be 0")
+        } else if !(1..=AX12_MAX).contains(&self.torque_limit) {
+            Err("Torque Limit must be in 1..=1023 (0 leaves the fingers limp)")
+        } else {
+            Ok(())
+        }
+    }
+}
+
+/// A present position, and whether the servo reported overload with it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Reading {
+    /// Present position, AX-12 units.
+    pub position: u16,
+    /// The status had the overload bit (and no other): the servo pushes at its torque
+    /// limit, a finger stalled on the ball or on anything else. The position is good.
+    pub overload: bool,
 }
 
 /// A Protocol 1.0 bus on a port.
@@ -84,13 +149,31 @@ impl<P: Port> Bus<P> {
         self.port.write_all(&self.tx)
     }
 
-    /// Servo `id`'s present position.
-    pub fn read_position(&mut self, id: u8) -> Result<u16, DynamixelError> {
-        let status = self.read(id, protocol::PRESENT_POSITION, 2)?;
-        match *status.params() {
-            [lo, hi] => Ok(u16::from_le_bytes([lo, hi])),
-            ref p => Err(self.error(Problem::Malformed { servo: id, params: p.len() })),
+    /// Servo `id`'s present position, with the overload flag of its status.
+    pub fn read_position(&mut self, id: u8) -> Result<Reading, DynamixelError> {
+        let ([lo, hi], error) = self.read_array(id, protocol::PRESENT_POSITION)?;
+        Ok(Reading { position: u16::from_le_bytes([lo, hi]), overload: error.contains(ErrorBits::OVERLOAD) })
+    }
+
+    /// Sets servo `id` up for gripping with [`BusOptions::grip`]. Alarm LED and Alarm
+    /// Shutdown, in EEPROM, are read, and written and read back only when they differ:
+    /// an EEPROM takes a limited number of writes, and one that is locked (Lock, 0x2F)
+    /// answers without taking them. (The e-Manual's Protocol 1.0 page also says EEPROM
+    /// takes writes only with Torque Enable, 0x18, at 0: a servo that refuses so fails
+    /// here, loudly, instead of keeping overload in its shutdown.) Torque Limit, in RAM,
+    /// is written every time. Every status is checked; overload, a finger already
+    /// stalled, is not an error.
+    pub fn configure_grip(&mut self, id: u8) -> Result<(), DynamixelError> {
+        let grip = self.options.grip;
+        grip.check().map_err(|reason| self.error(Problem::InvalidGrip { reason }))?;
+        let alarms = [grip.alarm_led.0, grip.alarm_shutdown.0];
+        if self.read_array(id, protocol::ALARM_LED)?.0 != alarms {
+            self.write(id, protocol::ALARM_LED, &alarms)?;
+            if self.read_array(id, protocol::ALARM_LED)?.0 != alarms {
+                return Err(self.error(Problem::NotKept { servo: id, address: protocol::ALARM_LED }));
+            }
         }
+        self.write(id, protocol::TORQUE_LIMIT, &grip.torque_limit.to_le_bytes()).map(|_| ())
     }
 
     /// Whether servo `id` answers.
@@ -100,15 +183,40 @@ impl<P: Port> Bus<P> {
         self.request(id).map(|_| ())
     }
 
-    /// `count` bytes of servo `id`'s control table from `address`.
+    /// `count` bytes of servo `id`'s control table from `address`. A status whose only
+    /// error is overload is an answer, its bits in [`Status::error`].
     pub fn read(&mut self, id: u8, address: u8, count: u8) -> Result<Status, DynamixelError> {
         self.tx.clear();
         let _ = protocol::encode_read(&mut self.tx, id, address, count);
         self.request(id)
     }
 
+    /// Writes `data` into servo `id`'s control table from `address`, and checks its
+    /// status like [`Bus::read`].
+    pub fn write(&mut self, id: u8, address: u8, data: &[u8]) -> Result<Status, DynamixelError> {
+        self.tx.clear();
+        protocol::encode_write(&mut self.tx, id, address, data)
+            .map_err(|e| self.error(Problem::PacketTooLong { params: e.params }))?;
+        self.request(id)
+    }
+
+    /// `N` bytes from `address` and the status's error bits.
+    fn read_array<const N: usize>(
+        &mut self,
+        id: u8,
+        address: u8,
+    ) -> Result<([u8; N], ErrorBits), DynamixelError> {
+        let count = u8::try_from(N).map_err(|_| self.error(Problem::PacketTooLong { params: N }))?;
+        let status = self.read(id, address, count)?;
+        let params = status.params();
+        <[u8; N]>::try_from(params)
+            .map(|data| (data, status.error))
+            .map_err(|_| self.error(Problem::Malformed { servo: id, params: params.len() }))
+    }
+
     /// Sends `self.tx` and waits for the answer, again after a timeout or a checksum error
-    /// (ours or the servo's); an answer with other error bits is final.
+    /// (ours or the servo's). Overload is a condition, not an error: the answer is
+    /// returned with it. Any other error bit is final.
     fn request(&mut self, id: u8) -> Result<Status, DynamixelError> {
         let mut last = self.error(Problem::Timeout { servo: id });
         for _ in 0..=self.options.retries {
@@ -121,11 +229,12 @@ impl<P: Port> Bus<P> {
                 Err(e) => return Err(e),
             };
             let bits = status.error;
-            if bits.is_empty() {
+            let faults = ErrorBits(bits.0 & !ErrorBits::OVERLOAD);
+            if faults.is_empty() {
                 return Ok(status);
             }
             last = self.error(Problem::ServoError { servo: id, bits });
-            if bits != ErrorBits(ErrorBits::CHECKSUM) {
+            if faults != ErrorBits(ErrorBits::CHECKSUM) {
                 return Err(last);
             }
         }

@@ -1,8 +1,8 @@
 //! [`DynamixelHand`]: the hal's [`Hand`] on a bus owned by a poller thread.
 //!
 //! The tick only touches a mutex-guarded slot (the newest state, one pending command, the
-//! poller's error), held for a copy; the poller does all bus I/O: between two reads it
-//! sync-writes the pending command if there is one.
+//! overload counts, the poller's error), held for a copy; the poller does all bus I/O:
+//! between two reads it sync-writes the pending command if there is one.
 
 use std::string::{String, ToString};
 use std::sync::Arc;
@@ -20,6 +20,8 @@ struct Slot {
     state: Option<(u64, HandState)>,
     /// The next sync-write; a newer command replaces one not yet written.
     command: Option<HandCommand>,
+    /// Per joint, the readings that came with the overload bit.
+    overloads: [u32; SERVOS],
     /// Why the poller stopped.
     error: Option<DynamixelError>,
 }
@@ -36,16 +38,18 @@ pub struct DynamixelHand {
 }
 
 impl DynamixelHand {
-    /// Opens the serial port at `path` (1 Mbit/s) for servos 1..=16, stamping readings on
-    /// CLOCK_MONOTONIC.
+    /// Opens the serial port at `path` (1 Mbit/s) for servos 1..=16, sets them up for
+    /// gripping, and starts the poller, stamping readings on CLOCK_MONOTONIC.
     #[cfg(target_os = "linux")]
     pub fn open(path: &str, options: BusOptions) -> Result<Self, DynamixelError> {
         let port = super::SerialPort::open(path)?;
         Self::start(port, options, default_ids(), crate::rt::monotonic_ns)
     }
 
-    /// Starts the poller on `port`: servo `ids[i]` is finger joint `i`; `clock` (ns, the
-    /// runner's clock) stamps each reading when its request is sent.
+    /// Sets every servo up for gripping ([`Bus::configure_grip`], with `options.grip`),
+    /// then starts the poller on `port`: servo `ids[i]` is finger joint `i`; `clock` (ns,
+    /// the runner's clock) stamps each reading when its request is sent. Fails, naming the
+    /// servo, if one does not take its configuration; the poller is not started then.
     pub fn start<P, C>(
         port: P,
         options: BusOptions,
@@ -58,7 +62,10 @@ impl DynamixelHand {
     {
         let device = port.device().to_string();
         let shared = Arc::new(Shared::new(Slot::default()));
-        let bus = Bus::new(port, options);
+        let mut bus = Bus::new(port, options);
+        for &id in &ids {
+            bus.configure_grip(id)?;
+        }
         let poller_shared = Arc::clone(&shared);
         let poller = std::thread::Builder::new()
             .name("dynamixel-poller".into())
@@ -70,6 +77,15 @@ impl DynamixelHand {
     /// The serial port's path.
     pub fn device(&self) -> &str {
         &self.device
+    }
+
+    /// Per joint (servo `ids[i]` is joint `i`), how many readings since the start came
+    /// with the overload bit: the finger pushed at its torque limit. A count that rises
+    /// between two calls is a finger stalled now: on the ball while the hand is closed on
+    /// it, as expected; on something else if the hand is open. Never an error (the
+    /// module's error policy). Still readable after the poller stopped.
+    pub fn overloads(&self) -> [u32; SERVOS] {
+        self.shared.lock().overloads
     }
 
     fn check(&self, slot: &Slot) -> Result<(), DynamixelError> {
@@ -90,11 +106,13 @@ pub fn default_ids() -> [u8; SERVOS] {
 
 /// The poller: round-robin reads, a pending sync-write between two of them; after every
 /// read from the first full cycle on it publishes the 16 newest positions, stamped with the
-/// oldest of them. Any error that survives the bus's retries ends it: the hand is then
-/// not usable until reopened, and the runner's safe stop takes over.
+/// oldest of them, and after every read the overload counts. Any error that survives the
+/// bus's retries ends it (overload is none): the hand is then not usable until reopened,
+/// and the runner's safe stop takes over.
 fn poll<P: Port, C: FnMut() -> u64>(mut bus: Bus<P>, ids: [u8; SERVOS], mut clock: C, shared: &Shared) {
     let mut positions = [0u16; SERVOS];
     let mut stamps = [0u64; SERVOS];
+    let mut overloads = [0u32; SERVOS];
     let mut complete = false;
     let mut seq = 0u64;
     let fail = |e: DynamixelError| shared.lock().error = Some(e);
@@ -107,20 +125,26 @@ fn poll<P: Port, C: FnMut() -> u64>(mut bus: Bus<P>, ids: [u8; SERVOS], mut cloc
                 return fail(e);
             }
             let stamp = clock();
-            let position = match bus.read_position(id) {
-                Ok(p) => p,
+            let reading = match bus.read_position(id) {
+                Ok(r) => r,
                 Err(e) => return fail(e),
             };
-            if let (Some(p), Some(s)) = (positions.get_mut(joint), stamps.get_mut(joint)) {
-                (*p, *s) = (position, stamp);
+            if let (Some(p), Some(s), Some(o)) =
+                (positions.get_mut(joint), stamps.get_mut(joint), overloads.get_mut(joint))
+            {
+                (*p, *s) = (reading.position, stamp);
+                *o = o.saturating_add(u32::from(reading.overload));
             }
+            let mut slot = shared.lock();
+            slot.overloads = overloads;
             // From the first full cycle on, every read completes a newer state.
             if complete || joint + 1 == SERVOS {
                 complete = true;
                 seq += 1;
                 let stamp_ns = stamps.iter().copied().min().unwrap_or_default();
-                shared.lock().state = Some((seq, HandState { stamp_ns, positions }));
+                slot.state = Some((seq, HandState { stamp_ns, positions }));
             }
+            drop(slot);
             if shared.stopping() {
                 return;
             }

@@ -6,6 +6,31 @@
 //! that owns the port ([`DynamixelHand`]): a tick never waits on the bus, and the
 //! firmware sees finger states a cycle (≈10 ms plus the USB adapter's latency) old.
 //!
+//! # Servo errors: the grip policy
+//!
+//! A hand that closes on a ball stalls its fingers on it: an AX-12 pushing against the
+//! ball at its torque limit sets the overload bit (bit 5) of every status it sends, and
+//! with the factory Alarm Shutdown (0x12 = 0x24, overheating and overload) it would also
+//! switch its own torque off and drop the ball. So a grip must not look like a fault:
+//!
+//! - *Start-up.* Before the poller runs, [`DynamixelHand::start`] sets every servo up for
+//!   gripping ([`Bus::configure_grip`], values from [`GripConfig`] in [`BusOptions`]):
+//!   Alarm Shutdown without overload (by default overheating only, 0x04), Alarm LED on
+//!   every error (0x7F), and the Torque Limit (0x22; by default 1023, full torque). Every
+//!   write's status is checked, and the EEPROM values are read back: a servo that refuses
+//!   fails the open, naming the device, the servo and the problem.
+//! - *Overload is a condition, not a fault.* A status with the overload bit (and no
+//!   other) still carries its data: [`Bus::read_position`] returns the position with the
+//!   flag ([`Reading::overload`]), and the hand counts such readings per finger
+//!   ([`DynamixelHand::overloads`]). Expected while the hand is closed on a ball. A finger
+//!   that stays stalled holds at its torque limit, which is still not an error; it heats,
+//!   and overheating is one.
+//! - *Every other bit is a fault* ([`Problem::ServoError`], naming the servo and every bit
+//!   set, overload included): overheating, input voltage, angle limit, range and
+//!   instruction on the first answer, checksum once the retries are spent, and the
+//!   undefined bit 7.
+//!   It ends the poller: the hand read fails and the runner's safe stop takes over.
+//!
 //! A small codec ([`protocol`]) instead of `rustypot`: that crate depends on `serialport`
 //! (libudev on Linux), `clap`, `env_logger` and `signal-hook`, and owns its port I/O;
 //! here the port is a two-method trait ([`Port`]) so the client runs over a pty in tests.
@@ -19,7 +44,7 @@ mod hand;
 #[cfg(target_os = "linux")]
 mod serial;
 
-pub use client::{Bus, BusOptions};
+pub use client::{Bus, BusOptions, GripConfig, Reading};
 pub use hand::{DynamixelHand, default_ids};
 pub use protocol::ErrorBits;
 #[cfg(target_os = "linux")]
@@ -60,7 +85,8 @@ pub enum Problem {
         /// The servo.
         servo: u8,
     },
-    /// The servo's status reports errors (overload, overheating, voltage, angle limit...).
+    /// The servo's status reports a fault (overheating, voltage, angle limit...; overload
+    /// alone is not one, but is among the bits when it comes with one).
     ServoError {
         /// The servo.
         servo: u8,
@@ -85,6 +111,19 @@ pub enum Problem {
         servo: u8,
         /// The value.
         value: u16,
+    },
+    /// The grip configuration cannot be written ([`GripConfig`]); nothing was sent.
+    InvalidGrip {
+        /// What is wrong with it.
+        reason: &'static str,
+    },
+    /// The servo answered a write without error but read back its old value (is its
+    /// EEPROM locked?).
+    NotKept {
+        /// The servo.
+        servo: u8,
+        /// The control table address written.
+        address: u8,
     },
     /// The poller thread stopped without saying why (it could not be started, or panicked).
     PollerGone,
@@ -116,6 +155,11 @@ impl core::fmt::Display for DynamixelError {
             Problem::CommandOutOfRange { servo, value } => {
                 write!(f, "command {value} for servo {servo} is above 1023")
             }
+            Problem::InvalidGrip { reason } => write!(f, "invalid grip configuration: {reason}"),
+            Problem::NotKept { servo, address } => write!(
+                f,
+                "servo {servo} did not keep the value written at address {address:#04x} (EEPROM locked?)"
+            ),
             Problem::PollerGone => write!(f, "the poller thread stopped"),
         }
     }

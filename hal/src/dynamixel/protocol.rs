@@ -18,10 +18,23 @@ pub const WRITE_DATA: u8 = 0x03;
 /// Write the same run of the control table on many servos, in one packet, no status.
 pub const SYNC_WRITE: u8 = 0x83;
 
+// Control table addresses: Robotis e-Manual, AX-12/AX-12A, "Control Table" (and the
+// AX-12 user's manual, section 3-4). 2-byte items are little-endian.
+
+/// Control table (EEPROM): Alarm LED, 1 byte: the error bits on which the LED blinks.
+pub const ALARM_LED: u8 = 0x11;
+/// Control table (EEPROM): Alarm Shutdown, 1 byte, right after the Alarm LED: the error
+/// bits on which the servo switches its torque off, by zeroing its Torque Limit, until
+/// the Torque Limit is written again. Factory value 0x24 (e-Manual; the first AX-12
+/// manual says 0x04): overheating and overload.
+pub const ALARM_SHUTDOWN: u8 = 0x12;
 /// Control table: goal position, 2 bytes little-endian (0..=1023 over 300°).
 pub const GOAL_POSITION: u8 = 0x1E;
 /// Control table: moving speed, 2 bytes, right after the goal position.
 pub const MOVING_SPEED: u8 = 0x20;
+/// Control table (RAM): torque limit, 2 bytes, 0..=1023 (≈0.1 % of the maximum torque
+/// each); Max Torque (0x0E, EEPROM, factory 1023) is copied into it at power-on.
+pub const TORQUE_LIMIT: u8 = 0x22;
 /// Control table: present position, 2 bytes.
 pub const PRESENT_POSITION: u8 = 0x24;
 
@@ -86,6 +99,14 @@ pub fn encode_read(out: &mut Vec<u8>, id: u8, address: u8, count: u8) -> Result<
     encode_instruction(out, id, READ_DATA, &[address, count])
 }
 
+/// Appends a WRITE_DATA of `data` from `address` on servo `id`.
+pub fn encode_write(out: &mut Vec<u8>, id: u8, address: u8, data: &[u8]) -> Result<(), PacketTooLong> {
+    let mut params = Vec::with_capacity(1 + data.len());
+    params.push(address);
+    params.extend_from_slice(data);
+    encode_instruction(out, id, WRITE_DATA, &params)
+}
+
 /// The error byte of a status packet.
 #[derive(Clone, Copy, Default, PartialEq, Eq, Hash)]
 pub struct ErrorBits(pub u8);
@@ -105,6 +126,8 @@ impl ErrorBits {
     pub const OVERLOAD: u8 = 1 << 5;
     /// An undefined instruction, or an action without a registered write.
     pub const INSTRUCTION: u8 = 1 << 6;
+    /// Every defined bit (bit 7 is always 0).
+    pub const ALL: u8 = 0x7F;
 
     const NAMES: [(u8, &'static str); 7] = [
         (Self::INPUT_VOLTAGE, "input voltage"),
@@ -254,6 +277,19 @@ mod tests {
         assert_eq!(used, reply.len());
         let Parsed::Status(s) = parsed else { panic!("{parsed:?}") };
         assert_eq!((s.id, s.error, s.params()), (1, ErrorBits(0), &[0x20][..]));
+    }
+
+    // AX-12 user's manual, examples 13 and 15: Max Torque 0x01FF on ID 0, and Alarm LED
+    // and Alarm Shutdown both 0x04 (overheating) on ID 0, in one write.
+    #[test]
+    fn write_matches_spec_examples() {
+        let mut out = Vec::new();
+        encode_write(&mut out, 0, 0x0E, &[0xFF, 0x01]).unwrap();
+        assert_eq!(out, [0xFF, 0xFF, 0x00, 0x05, 0x03, 0x0E, 0xFF, 0x01, 0xE9]);
+        out.clear();
+        encode_write(&mut out, 0, ALARM_LED, &[ErrorBits::OVERHEATING; 2]).unwrap();
+        assert_eq!(out, [0xFF, 0xFF, 0x00, 0x05, 0x03, 0x11, 0x04, 0x04, 0xDE]);
+        assert_eq!(encode_write(&mut out, 0, 0, &[0; 253]), Err(PacketTooLong { params: 254 }));
     }
 
     #[test]
