@@ -29,7 +29,7 @@ mod shared;
 pub mod v4l2;
 
 pub use firmware;
-pub use runner::{Device, DeviceFailure, Runner, TickSink, TickTiming};
+pub use runner::{Device, DeviceErrors, DeviceFailure, Runner, TickSink, TickTiming};
 
 use firmware::catcher::{ArmCommand, ArmState};
 use firmware::hand::{HandCommand, HandState};

@@ -1,11 +1,14 @@
 //! The real-time host's process setup and clock (Linux): SCHED_FIFO at a priority, CPU
 //! affinity, all memory locked, and a monotonic clock whose waits are absolute
-//! (`clock_nanosleep(TIMER_ABSTIME)`), so a late wake-up never shifts the later periods.
+//! (`clock_nanosleep(TIMER_ABSTIME)`), so a late wake-up never shifts the later periods;
+//! and SIGINT / SIGTERM turned into a flag the loop reads, so the operator's stop is a
+//! decision of the loop, never an interrupted tick.
 
 #![allow(unsafe_code)]
 
 use std::fmt;
 use std::io;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::{Clock, ErrorType};
 
@@ -61,6 +64,25 @@ pub fn enter_real_time(priority: i32, cpu: Option<usize>) -> Result<(), RtError>
     }
     // SAFETY: mlockall takes flags only; it pins the pages this process has and will have.
     check("mlockall", unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) })
+}
+
+/// Set by SIGINT or SIGTERM once [`stop_on_signals`] is in force.
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn request_stop(_: libc::c_int) {
+    // Async-signal-safe: one atomic store.
+    STOP.store(true, Ordering::SeqCst);
+}
+
+/// From now on SIGINT and SIGTERM set the returned flag instead of ending the process.
+pub fn stop_on_signals() -> Result<&'static AtomicBool, RtError> {
+    for signal in [libc::SIGINT, libc::SIGTERM] {
+        // SAFETY: `request_stop` only stores to an atomic; the action is fully initialised.
+        let mut action: libc::sigaction = unsafe { core::mem::zeroed() };
+        action.sa_sigaction = request_stop as extern "C" fn(libc::c_int) as libc::sighandler_t;
+        check("sigaction", unsafe { libc::sigaction(signal, &action, core::ptr::null_mut()) })?;
+    }
+    Ok(&STOP)
 }
 
 /// CLOCK_MONOTONIC, ns: the controller's clock, which device stamps are mapped to.

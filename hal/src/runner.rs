@@ -1,11 +1,12 @@
 //! The runner: one tick of the static schedule around the firmware's pure `tick` — wait
 //! for the period, read every device, tick, write every output. A device error never
 //! stops the loop: it becomes the input's `device_fault`, the firmware brings the arm to
-//! its safe stop, and the first failure is kept, naming the device.
+//! its safe stop, and the first failure is kept, naming the device, with each device's
+//! first error itself.
 
 use firmware::catcher::{Catcher, Inputs, Outputs, TICK_NS};
 
-use crate::{Arm, Camera, Clock, Hand};
+use crate::{Arm, Camera, Clock, ErrorType, Hand};
 
 /// Which device failed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -54,6 +55,19 @@ impl TickTiming {
     }
 }
 
+/// Each device's first error, as the device gave it (its message names the device and the
+/// problem): nothing a device said is lost to the safe stop.
+pub struct DeviceErrors<C: ErrorType, A: ErrorType, H: ErrorType, K: ErrorType> {
+    /// The camera's.
+    pub camera: Option<C::Error>,
+    /// The arm's.
+    pub arm: Option<A::Error>,
+    /// The hand's.
+    pub hand: Option<H::Error>,
+    /// The clock's.
+    pub clock: Option<K::Error>,
+}
+
 /// Where a runner hands every tick's inputs and outputs: a recorder. It must not block
 /// the tick (DESIGN.md §3).
 pub trait TickSink {
@@ -82,7 +96,7 @@ impl<T: TickSink + ?Sized> TickSink for &mut T {
 }
 
 /// The devices, the catcher and the tick counter.
-pub struct Runner<C, A, H, K> {
+pub struct Runner<C: ErrorType, A: ErrorType, H: ErrorType, K: ErrorType> {
     /// The camera.
     pub camera: C,
     /// The arm.
@@ -97,6 +111,7 @@ pub struct Runner<C, A, H, K> {
     due_ns: u64,
     overruns: u64,
     failure: Option<DeviceFailure>,
+    errors: DeviceErrors<C, A, H, K>,
     timing: TickTiming,
 }
 
@@ -114,6 +129,7 @@ impl<C: Camera, A: Arm, H: Hand, K: Clock> Runner<C, A, H, K> {
             due_ns,
             overruns: 0,
             failure: None,
+            errors: DeviceErrors { camera: None, arm: None, hand: None, clock: None },
             timing: TickTiming::default(),
         }
     }
@@ -126,6 +142,11 @@ impl<C: Camera, A: Arm, H: Hand, K: Clock> Runner<C, A, H, K> {
     /// The first device failure, if any.
     pub fn failure(&self) -> Option<DeviceFailure> {
         self.failure
+    }
+
+    /// Each device's first error.
+    pub fn errors(&self) -> &DeviceErrors<C, A, H, K> {
+        &self.errors
     }
 
     /// The last tick's timing.
@@ -147,6 +168,23 @@ impl<C: Camera, A: Arm, H: Hand, K: Clock> Runner<C, A, H, K> {
         self.failure.get_or_insert(DeviceFailure { device, tick: self.tick });
     }
 
+    /// A device call's value; an error fails the device and is kept if it is its first.
+    fn check<T, E>(
+        &mut self,
+        device: Device,
+        result: Result<T, E>,
+        first: impl FnOnce(&mut DeviceErrors<C, A, H, K>) -> &mut Option<E>,
+    ) -> Option<T> {
+        match result {
+            Ok(value) => Some(value),
+            Err(e) => {
+                self.fail(device);
+                first(&mut self.errors).get_or_insert(e);
+                None
+            }
+        }
+    }
+
     /// One tick: wait for its start, read, tick, write. Returns the firmware's outputs.
     pub fn step(&mut self) -> Outputs {
         self.step_into(&mut ())
@@ -156,9 +194,8 @@ impl<C: Camera, A: Arm, H: Hand, K: Clock> Runner<C, A, H, K> {
     /// outputs are written to the devices.
     pub fn step_into(&mut self, sink: &mut impl TickSink) -> Outputs {
         let start = self.due_ns;
-        if self.clock.wait_until(start).is_err() {
-            self.fail(Device::Clock);
-        }
+        let waited = self.clock.wait_until(start);
+        self.check(Device::Clock, waited, |e| &mut e.clock);
         let now_ns = self.clock.now_ns();
         // A whole period late: the deadline is missed; the firmware stops the arm, and the
         // next tick is the next period boundary, not a burst of late ones.
@@ -166,51 +203,36 @@ impl<C: Camera, A: Arm, H: Hand, K: Clock> Runner<C, A, H, K> {
         let overrun = late_periods > 0;
         self.overruns += u64::from(overrun);
         self.due_ns = start.saturating_add((late_periods + 1).saturating_mul(TICK_NS));
-        let (arm, arm_ok) = match self.arm.read() {
-            Ok(a) => (a, true),
-            Err(_) => (None, false),
-        };
-        let (hand, hand_ok) = match self.hand.read() {
-            Ok(h) => (h, true),
-            Err(_) => (None, false),
-        };
-        if !arm_ok {
-            self.fail(Device::Arm);
-        }
-        if !hand_ok {
-            self.fail(Device::Hand);
-        }
+        let arm = self.arm.read();
+        let arm = self.check(Device::Arm, arm, |e| &mut e.arm).flatten();
+        let hand = self.hand.read();
+        let hand = self.check(Device::Hand, hand, |e| &mut e.hand).flatten();
         let frames_dropped = self.camera.take_dropped();
         let tick = self.tick;
         let device_fault_before = self.failure.is_some();
-        let (outputs, camera_ok) = {
-            let (frame, camera_ok) = match self.camera.poll() {
-                Ok(frame) => (frame, true),
-                Err(_) => (None, false),
+        let (outputs, camera_error) = {
+            let (frame, camera_error) = match self.camera.poll() {
+                Ok(frame) => (frame, None),
+                Err(e) => (None, Some(e)),
             };
-            let device_fault = device_fault_before || !camera_ok;
+            let device_fault = device_fault_before || camera_error.is_some();
             let inputs = Inputs { tick, now_ns, arm, hand, frame, frames_dropped, device_fault, overrun };
             let outputs = self.catcher.tick(&inputs);
             sink.record(&inputs, &outputs);
-            (outputs, camera_ok)
+            (outputs, camera_error)
         };
         self.timing = TickTiming { due_ns: start, woke_ns: now_ns, done_ns: self.clock.now_ns() };
-        if !camera_ok {
-            self.fail(Device::Camera);
+        self.check(Device::Camera, camera_error.map_or(Ok(()), Err), |e| &mut e.camera);
+        if let Some(c) = &outputs.arm {
+            let sent = self.arm.send(c);
+            self.check(Device::Arm, sent, |e| &mut e.arm);
         }
-        if let Some(c) = &outputs.arm
-            && self.arm.send(c).is_err()
-        {
-            self.fail(Device::Arm);
+        if let Some(h) = &outputs.hand {
+            let sent = self.hand.send(h);
+            self.check(Device::Hand, sent, |e| &mut e.hand);
         }
-        if let Some(h) = &outputs.hand
-            && self.hand.send(h).is_err()
-        {
-            self.fail(Device::Hand);
-        }
-        if self.camera.request_window(outputs.roi).is_err() {
-            self.fail(Device::Camera);
-        }
+        let requested = self.camera.request_window(outputs.roi);
+        self.check(Device::Camera, requested, |e| &mut e.camera);
         self.tick += 1;
         outputs
     }

@@ -26,6 +26,7 @@ pub mod plots;
 pub mod replay;
 pub mod rig;
 pub mod robot_file;
+pub mod rt_host;
 pub mod rt_sim;
 pub mod scenario_file;
 pub mod sim_log;

@@ -1,5 +1,6 @@
-//! `eyecatch-rt`: the real-time host's command. So far its worst-case timing test,
-//! `eyecatch-rt wcet` (see `host_sim::wcet`).
+//! `eyecatch-rt`: the real-time host's command. `eyecatch-rt --config robot.toml` runs
+//! the catcher on the robot the file names (see `host_sim::rt_host`); `eyecatch-rt wcet`
+//! is the worst-case timing test (see `host_sim::wcet`).
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -9,10 +10,33 @@ use clap::{Parser, Subcommand};
 
 /// eyecatch on the real-time host.
 #[derive(Debug, Parser)]
-#[command(name = "eyecatch-rt", version)]
+#[command(name = "eyecatch-rt", version, args_conflicts_with_subcommands = true)]
 struct Cli {
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
+    #[command(flatten)]
+    run: RunArgs,
+}
+
+/// The catcher on a robot: prints a JSON report of the run at its end; exits 1 if the
+/// firmware stopped the arm on a fault, 2 if the robot could not be started.
+#[derive(Debug, clap::Args)]
+struct RunArgs {
+    /// The robot file: camera, arm, hand, real-time settings, the firmware's config file.
+    #[arg(long, value_name = "robot.toml")]
+    config: Option<PathBuf>,
+    /// Stop after N ticks (once the arm is at rest); without it, at SIGINT or SIGTERM.
+    #[arg(long, value_name = "N")]
+    ticks: Option<u64>,
+    /// Record every tick into this MCAP log (`eyecatch replay FILE --verify` checks it).
+    #[arg(long, value_name = "FILE.mcap")]
+    record: Option<PathBuf>,
+    /// Record without the frames' pixels (the log cannot be replayed then).
+    #[arg(long, requires = "record")]
+    no_frames: bool,
+    /// Run as an ordinary process (a laptop, a dry run): no SCHED_FIFO, no locked memory.
+    #[arg(long)]
+    no_rt: bool,
 }
 
 #[derive(Debug, Subcommand)]
@@ -57,9 +81,55 @@ fn parse_tick(s: &str) -> Result<(usize, u64), String> {
 }
 
 fn main() -> ExitCode {
-    let Command::Wcet { ticks, repeats, seed, logs, world, no_rt, priority, only_tick } =
-        Cli::parse().command;
-    let world = match host_sim::campaign::load_world(world.as_deref()) {
+    let cli = Cli::parse();
+    match cli.command {
+        Some(Command::Wcet { ticks, repeats, seed, logs, world, no_rt, priority, only_tick }) => wcet(
+            host_sim::wcet::WcetRequest { ticks, repeats, seed, logs, world: Default::default() },
+            world,
+            no_rt,
+            priority,
+            only_tick,
+        ),
+        None => run(cli.run),
+    }
+}
+
+fn run(args: RunArgs) -> ExitCode {
+    let Some(robot) = args.config else {
+        let _ = writeln!(
+            std::io::stderr(),
+            "error: give the robot file (--config robot.toml) or a command (--help)"
+        );
+        return ExitCode::from(2);
+    };
+    let request = host_sim::rt_host::RunRequest {
+        robot,
+        ticks: args.ticks,
+        record: args.record,
+        frames: !args.no_frames,
+        no_rt: args.no_rt,
+    };
+    match host_sim::rt_host::run(&request) {
+        Ok(report) => {
+            let line = serde_json::to_string(&report).unwrap_or_default();
+            let _ = writeln!(std::io::stdout(), "{line}");
+            if report.fault.is_some() { ExitCode::from(1) } else { ExitCode::SUCCESS }
+        }
+        Err(e) => {
+            let _ = writeln!(std::io::stderr(), "error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn wcet(
+    mut request: host_sim::wcet::WcetRequest,
+    world: Option<PathBuf>,
+    no_rt: bool,
+    priority: i32,
+    only_tick: Option<(usize, u64)>,
+) -> ExitCode {
+    request.world = match host_sim::campaign::load_world(world.as_deref()) {
         Ok(w) => w,
         Err(e) => {
             let _ = writeln!(std::io::stderr(), "error: {e}");
@@ -73,7 +143,6 @@ fn main() -> ExitCode {
         let _ = writeln!(std::io::stderr(), "error: SCHED_FIFO {p}: {e}");
         return ExitCode::from(2);
     }
-    let request = host_sim::wcet::WcetRequest { ticks, repeats, seed, logs, world };
     match host_sim::wcet::run(&request, fifo, only_tick) {
         Ok(report) => {
             let line = serde_json::to_string(&report).unwrap_or_default();

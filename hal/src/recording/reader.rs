@@ -176,6 +176,11 @@ pub struct LogStream {
     extras: bool,
 }
 
+/// The largest record (a decompressed chunk) the reader accepts, unless the file is larger:
+/// a damaged length field never allocates more. A chunk of small ticks (no frames)
+/// compresses far below its decompressed size, so the file's length alone is no bound.
+const RECORD_LIMIT: u64 = 64 << 20;
+
 impl LogStream {
     /// Opens the log at `path`.
     pub fn open(path: &Path) -> Result<Self, LogError> {
@@ -186,7 +191,7 @@ impl LogStream {
             .with_skip_end_magic(true)
             .with_validate_chunk_crcs(true)
             .with_prevalidate_chunk_crcs(true)
-            .with_record_length_limit(usize::try_from(len).unwrap_or(usize::MAX));
+            .with_record_length_limit(usize::try_from(len.max(RECORD_LIMIT)).unwrap_or(usize::MAX));
         Ok(Self {
             path: path.to_path_buf(),
             file: BufReader::with_capacity(1 << 20, file),

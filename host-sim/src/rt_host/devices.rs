@@ -1,0 +1,407 @@
+//! The devices a robot file names, opened: each kind behind one hal trait, so the runner
+//! is one type whatever the robot. Kinds this binary was built without are refused at
+//! open, naming the cargo feature that adds them.
+
+use std::convert::Infallible;
+use std::fmt;
+use std::time::Duration;
+
+use firmware::catcher::{ArmCommand, ArmState};
+use firmware::hand::{HandCommand, HandState};
+use firmware::vision::{Frame, Window};
+use hal::canopen::sim::{SimBus, SimDrive};
+use hal::canopen::socketcan::{SocketCanError, SocketCanTransport};
+use hal::canopen::{CanFrame, CanopenArm, CanopenError, DriveConfig, FrameTransport};
+use hal::dynamixel::{BusOptions, DynamixelError};
+use hal::rt::{MonotonicClock, monotonic_ns};
+use hal::{Arm, Camera, ErrorType, Hand};
+
+use super::config::{ArmConfig, CameraConfig, DEFAULT_BUSES, HandConfig};
+
+/// A device could not be opened: which, and why.
+#[derive(Debug)]
+pub enum OpenError {
+    /// The robot file asks for a kind this binary was built without.
+    NotBuilt {
+        /// `camera`, `arm` or `hand`.
+        device: &'static str,
+        /// The kind.
+        kind: &'static str,
+        /// The `host-sim` cargo feature that adds it.
+        feature: &'static str,
+    },
+    /// The camera.
+    Camera(CameraError),
+    /// The CAN arm.
+    Arm(CanopenError<SocketCanError>),
+    /// The simulated arm.
+    SimulatedArm(CanopenError<Infallible>),
+    /// The CAN interface could not be opened.
+    Can(SocketCanError),
+    /// The hand.
+    Hand(DynamixelError),
+    /// The camera does not match the firmware's config.
+    Mismatch {
+        /// What differs.
+        what: &'static str,
+        /// The device's value.
+        device: (u32, u32),
+        /// The firmware config's.
+        firmware: (u32, u32),
+    },
+}
+
+impl fmt::Display for OpenError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::NotBuilt { device, kind, feature } => write!(
+                f,
+                "{device}: kind \"{kind}\" needs eyecatch-rt built with `cargo build --release --features \
+                 {feature}` (see the README for its system packages)"
+            ),
+            Self::Camera(e) => write!(f, "{e}"),
+            Self::Arm(e) => write!(f, "arm: {e}"),
+            Self::SimulatedArm(e) => write!(f, "simulated arm: {e}"),
+            Self::Can(e) => write!(f, "arm: {e}"),
+            Self::Hand(e) => write!(f, "{e}"),
+            Self::Mismatch { what, device, firmware } => write!(
+                f,
+                "camera: its {what} is {}×{} but the firmware's config says {}×{} (camera.width_px, \
+                 camera.height_px)",
+                device.0, device.1, firmware.0, firmware.1
+            ),
+        }
+    }
+}
+
+impl std::error::Error for OpenError {}
+
+/// The hand camera of a robot file.
+pub enum RobotCamera {
+    /// GenICam through Aravis.
+    #[cfg(feature = "genicam")]
+    Genicam(Box<hal::genicam::GenicamCamera>),
+    /// UVC through V4L2.
+    #[cfg(feature = "v4l2")]
+    V4l2(Box<hal::v4l2::V4l2Camera>),
+    /// None.
+    Absent,
+}
+
+/// A camera's error; its message names the device.
+#[derive(Debug)]
+pub enum CameraError {
+    /// GenICam.
+    #[cfg(feature = "genicam")]
+    Genicam(hal::genicam::GenicamError),
+    /// V4L2.
+    #[cfg(feature = "v4l2")]
+    V4l2(hal::v4l2::V4l2Error),
+}
+
+impl fmt::Display for CameraError {
+    fn fmt(&self, #[allow(unused)] f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            #[cfg(feature = "genicam")]
+            Self::Genicam(ref e) => write!(f, "{e}"),
+            #[cfg(feature = "v4l2")]
+            Self::V4l2(ref e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl RobotCamera {
+    /// Opens the camera and checks its sensor against the firmware's (`sensor`).
+    pub fn open(config: &CameraConfig, sensor: (u32, u32)) -> Result<Self, OpenError> {
+        let camera = match config {
+            CameraConfig::Absent {} => Self::Absent,
+            #[cfg(feature = "genicam")]
+            CameraConfig::Genicam(c) => hal::genicam::GenicamCamera::open(&genicam_config(c), monotonic_ns)
+                .map(|c| Self::Genicam(Box::new(c)))
+                .map_err(|e| OpenError::Camera(CameraError::Genicam(e)))?,
+            #[cfg(feature = "v4l2")]
+            CameraConfig::V4l2(c) => hal::v4l2::V4l2Camera::open(&v4l2_config(c))
+                .map(|c| Self::V4l2(Box::new(c)))
+                .map_err(|e| OpenError::Camera(CameraError::V4l2(e)))?,
+            #[cfg(not(feature = "genicam"))]
+            CameraConfig::Genicam(_) => {
+                return Err(OpenError::NotBuilt { device: "camera", kind: "genicam", feature: "genicam" });
+            }
+            #[cfg(not(feature = "v4l2"))]
+            CameraConfig::V4l2(_) => {
+                return Err(OpenError::NotBuilt { device: "camera", kind: "v4l2", feature: "v4l2" });
+            }
+        };
+        match camera.sensor() {
+            Some(device) if device != sensor => {
+                Err(OpenError::Mismatch { what: "sensor", device, firmware: sensor })
+            }
+            _ => Ok(camera),
+        }
+    }
+
+    /// The sensor's size, px (none without a camera).
+    fn sensor(&self) -> Option<(u32, u32)> {
+        match self {
+            #[cfg(feature = "genicam")]
+            Self::Genicam(c) => Some(c.sensor()),
+            #[cfg(feature = "v4l2")]
+            Self::V4l2(c) => {
+                let s = c.sensor();
+                Some((s.width, s.height))
+            }
+            Self::Absent => None,
+        }
+    }
+}
+
+#[cfg(feature = "genicam")]
+fn genicam_config(c: &super::config::GenicamCamera) -> hal::genicam::CameraConfig {
+    use hal::genicam::{CameraId, StampAt, StampModel};
+    let device = match (&c.address, &c.name) {
+        (Some(a), _) => CameraId::Address(a.clone()),
+        (None, n) => CameraId::Name(n.clone().unwrap_or_default()),
+    };
+    let at = match c.stamp_at {
+        super::config::StampAt::ExposureStart => StampAt::ExposureStart,
+        super::config::StampAt::ExposureEnd => StampAt::ExposureEnd,
+    };
+    hal::genicam::CameraConfig {
+        pixel_format: c.pixel_format,
+        exposure_us: c.exposure_us,
+        frame_rate_hz: c.frame_rate_hz,
+        buffers: c.buffers,
+        watchdog_periods: c.watchdog_periods,
+        first_frame_timeout_ms: c.first_frame_timeout_ms,
+        stamp: StampModel { at, ..StampModel::default() },
+        ..hal::genicam::CameraConfig::new(device, (c.roi[0], c.roi[1]))
+    }
+}
+
+#[cfg(feature = "v4l2")]
+fn v4l2_config(c: &super::config::V4l2Camera) -> hal::v4l2::V4l2Config {
+    let mut fourcc = [0u8; 4];
+    fourcc.copy_from_slice(&c.fourcc.as_bytes()[..4]);
+    hal::v4l2::V4l2Config {
+        device: c.device.clone(),
+        width: c.width,
+        height: c.height,
+        fourcc,
+        fps: c.fps,
+        roi: (c.roi[0], c.roi[1]),
+        buffers: c.buffers,
+        watchdog_periods: c.watchdog_periods,
+        exposure_us: c.exposure_us,
+    }
+}
+
+impl ErrorType for RobotCamera {
+    type Error = CameraError;
+}
+
+impl Camera for RobotCamera {
+    fn poll(&mut self) -> Result<Option<Frame<'_>>, CameraError> {
+        match self {
+            #[cfg(feature = "genicam")]
+            Self::Genicam(c) => c.poll().map_err(CameraError::Genicam),
+            #[cfg(feature = "v4l2")]
+            Self::V4l2(c) => c.poll().map_err(CameraError::V4l2),
+            Self::Absent => Ok(None),
+        }
+    }
+
+    fn request_window(&mut self, #[allow(unused)] window: Window) -> Result<(), CameraError> {
+        match self {
+            #[cfg(feature = "genicam")]
+            Self::Genicam(c) => c.request_window(window).map_err(CameraError::Genicam),
+            #[cfg(feature = "v4l2")]
+            Self::V4l2(c) => c.request_window(window).map_err(CameraError::V4l2),
+            Self::Absent => Ok(()),
+        }
+    }
+
+    fn take_dropped(&mut self) -> u32 {
+        match self {
+            #[cfg(feature = "genicam")]
+            Self::Genicam(c) => c.take_dropped(),
+            #[cfg(feature = "v4l2")]
+            Self::V4l2(c) => c.take_dropped(),
+            Self::Absent => 0,
+        }
+    }
+}
+
+/// A simulated bus of simulated drives whose time is the real clock's: every call first
+/// lets the time since the last one pass for the drives.
+pub struct PacedSimBus {
+    bus: SimBus,
+    last_ns: u64,
+}
+
+impl PacedSimBus {
+    fn catch_up(&mut self) {
+        let now = monotonic_ns();
+        let us = now.saturating_sub(self.last_ns) / 1000;
+        if us > 0 {
+            self.bus.advance(us);
+            self.last_ns += us * 1000;
+        }
+    }
+}
+
+impl FrameTransport for PacedSimBus {
+    type Error = Infallible;
+
+    fn send(&mut self, frame: &CanFrame) -> Result<(), Infallible> {
+        self.catch_up();
+        self.bus.send(frame)
+    }
+
+    fn receive(&mut self, timeout: Duration) -> Result<Option<CanFrame>, Infallible> {
+        self.catch_up();
+        self.bus.receive(timeout)
+    }
+}
+
+/// Simulated drives enable in a few ticks; a second is ample.
+const SIMULATED_ENABLE_TICKS: u32 = 500;
+
+/// The arm of a robot file, configured and enabled.
+pub enum RobotArm {
+    /// CiA 402 drives over SocketCAN.
+    Canopen(Box<CanopenArm<SocketCanTransport, MonotonicClock>>),
+    /// Simulated drives.
+    Simulated(Box<CanopenArm<PacedSimBus, MonotonicClock>>),
+}
+
+/// The arm's error (it names the bus or the node).
+#[derive(Debug)]
+pub enum ArmError {
+    /// CAN.
+    Canopen(CanopenError<SocketCanError>),
+    /// Simulated.
+    Simulated(CanopenError<Infallible>),
+}
+
+impl fmt::Display for ArmError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Canopen(e) => write!(f, "arm: {e}"),
+            Self::Simulated(e) => write!(f, "simulated arm: {e}"),
+        }
+    }
+}
+
+impl RobotArm {
+    /// Configures every drive and brings it to Operation enabled; `home` is where the
+    /// simulated drives stand. Blocks (SDOs, the bring-up): before the ticks start.
+    pub fn open(config: &ArmConfig, home: &[f64; 7]) -> Result<Self, OpenError> {
+        match config {
+            ArmConfig::Canopen(c) => {
+                let buses = c
+                    .interfaces
+                    .iter()
+                    .map(|i| SocketCanTransport::open(i))
+                    .collect::<Result<Vec<_>, _>>()
+                    .map_err(OpenError::Can)?;
+                let mut arm = hal::canopen::ArmConfig::new(c.counts_per_unit);
+                let (nodes, bus) =
+                    (c.nodes.unwrap_or([1, 2, 3, 4, 5, 6, 7]), c.buses.unwrap_or(DEFAULT_BUSES));
+                for (j, d) in arm.drives.iter_mut().enumerate() {
+                    *d = DriveConfig { node: nodes[j], bus: bus[j], zero_counts: c.zero_counts[j], ..*d };
+                }
+                let mut arm = CanopenArm::configure(buses, MonotonicClock, arm).map_err(OpenError::Arm)?;
+                arm.enable(c.enable_ticks).map_err(OpenError::Arm)?;
+                Ok(Self::Canopen(Box::new(arm)))
+            }
+            ArmConfig::Simulated(c) => {
+                let config = hal::canopen::ArmConfig::new(c.counts_per_unit);
+                let drives = config
+                    .drives
+                    .iter()
+                    .zip(home)
+                    .map(|(d, q)| SimDrive::new(d.node, q * d.counts_per_unit))
+                    .collect();
+                // One in-process bus carries them all: no bus load to respect.
+                let mut config = config;
+                for d in &mut config.drives {
+                    d.bus = 0;
+                }
+                let bus = PacedSimBus { bus: SimBus::new(drives), last_ns: monotonic_ns() };
+                let mut arm = CanopenArm::configure(vec![bus], MonotonicClock, config)
+                    .map_err(OpenError::SimulatedArm)?;
+                arm.enable(SIMULATED_ENABLE_TICKS).map_err(OpenError::SimulatedArm)?;
+                Ok(Self::Simulated(Box::new(arm)))
+            }
+        }
+    }
+}
+
+impl ErrorType for RobotArm {
+    type Error = ArmError;
+}
+
+impl Arm for RobotArm {
+    fn read(&mut self) -> Result<Option<ArmState>, ArmError> {
+        match self {
+            Self::Canopen(a) => a.read().map_err(ArmError::Canopen),
+            Self::Simulated(a) => a.read().map_err(ArmError::Simulated),
+        }
+    }
+
+    fn send(&mut self, command: &ArmCommand) -> Result<(), ArmError> {
+        match self {
+            Self::Canopen(a) => a.send(command).map_err(ArmError::Canopen),
+            Self::Simulated(a) => a.send(command).map_err(ArmError::Simulated),
+        }
+    }
+}
+
+/// The hand of a robot file.
+pub enum RobotHand {
+    /// 16 AX-12 servos.
+    Dynamixel(Box<hal::dynamixel::DynamixelHand>),
+    /// None.
+    Absent,
+}
+
+impl RobotHand {
+    /// Opens the port and starts the poller.
+    pub fn open(config: &HandConfig) -> Result<Self, OpenError> {
+        match config {
+            HandConfig::Absent {} => Ok(Self::Absent),
+            HandConfig::Dynamixel(h) => {
+                let port = hal::dynamixel::SerialPort::open(&h.port).map_err(OpenError::Hand)?;
+                let options = BusOptions {
+                    reply_timeout: Duration::from_millis(h.reply_timeout_ms),
+                    retries: h.retries,
+                    ..BusOptions::default()
+                };
+                let ids = h.ids.unwrap_or_else(hal::dynamixel::default_ids);
+                hal::dynamixel::DynamixelHand::start(port, options, ids, monotonic_ns)
+                    .map(|h| Self::Dynamixel(Box::new(h)))
+                    .map_err(OpenError::Hand)
+            }
+        }
+    }
+}
+
+impl ErrorType for RobotHand {
+    type Error = DynamixelError;
+}
+
+impl Hand for RobotHand {
+    fn read(&mut self) -> Result<Option<HandState>, DynamixelError> {
+        match self {
+            Self::Dynamixel(h) => h.read(),
+            Self::Absent => Ok(None),
+        }
+    }
+
+    fn send(&mut self, command: &HandCommand) -> Result<(), DynamixelError> {
+        match self {
+            Self::Dynamixel(h) => h.send(command),
+            Self::Absent => Ok(()),
+        }
+    }
+}

@@ -1,0 +1,311 @@
+//! `eyecatch-rt --config robot.toml`: the catcher on a robot. The robot file
+//! ([`config`]) names the camera, the arm and the hand; they are opened ([`devices`]),
+//! the tick's thread enters SCHED_FIFO with its memory locked (unless `--no-rt`), the arm
+//! is brought up, and the [`hal::Runner`] ticks on the absolute 2 ms clock, recording
+//! every tick if asked, until `--ticks` or SIGINT / SIGTERM.
+//!
+//! **Order.** Device threads (the hand's poller, the camera's capture, the recorder's
+//! writer) start before SCHED_FIFO, so they run as ordinary threads and never compete with
+//! the tick; the arm is enabled last, because its drives quick-stop by themselves once
+//! their RPDO deadline (6 ms) passes without a cycle.
+//!
+//! **Ending.** A stop request is a decision of the loop, not an interrupted tick: the
+//! catcher keeps ticking until the arm is at rest outside a catch (at most
+//! [`WIND_DOWN_TICKS`]), then the cycle stops and the drives' own deadline holds them.
+//!
+//! **Timing.** Every tick's wake-up lateness and compute time go into fixed histograms
+//! (1 µs bins, allocated before the first tick), reported with their percentiles.
+
+pub mod config;
+pub mod devices;
+
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::PathBuf;
+use std::sync::atomic::Ordering;
+
+use firmware::catcher::{Catcher, Outputs, Phase};
+use hal::recording::{RecordError, Recorder, RecorderOptions};
+use hal::rt::{MonotonicClock, RtError};
+use hal::{Runner, TickTiming};
+use serde::Serialize;
+
+use crate::config_file::{ConfigFileError, load_or_default};
+use crate::rt_sim::Spread;
+use config::{RobotConfig, RobotFileError};
+use devices::{OpenError, RobotArm, RobotCamera, RobotHand};
+
+/// The longest a stop request waits for the arm to come to rest: 3 s.
+pub const WIND_DOWN_TICKS: u64 = 1500;
+
+/// A joint velocity below this (rad/s, m/s) is at rest.
+const AT_REST: f64 = 1e-3;
+
+/// What to run.
+#[derive(Clone, Debug)]
+pub struct RunRequest {
+    /// The robot file.
+    pub robot: PathBuf,
+    /// Stop after this many ticks (else at SIGINT / SIGTERM).
+    pub ticks: Option<u64>,
+    /// Record every tick into this MCAP log.
+    pub record: Option<PathBuf>,
+    /// With the frames' pixels (without, the log cannot be replayed).
+    pub frames: bool,
+    /// An ordinary process (a laptop): no SCHED_FIFO, no locked memory.
+    pub no_rt: bool,
+}
+
+/// Why a run could not start.
+#[derive(Debug)]
+pub enum RunError {
+    /// The robot file.
+    Robot(RobotFileError),
+    /// The firmware's config file it names.
+    Firmware(ConfigFileError),
+    /// The firmware refused its config.
+    Catcher(firmware::config::ConfigError),
+    /// A device.
+    Open(OpenError),
+    /// SCHED_FIFO, mlockall or the signal handlers.
+    Rt(RtError),
+    /// The log.
+    Record(RecordError),
+}
+
+impl fmt::Display for RunError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Robot(e) => write!(f, "{e}"),
+            Self::Firmware(e) => write!(f, "{e}"),
+            Self::Catcher(e) => write!(f, "firmware config: {e}"),
+            Self::Open(e) => write!(f, "{e}"),
+            Self::Rt(e) => write!(f, "{e}"),
+            Self::Record(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for RunError {}
+
+/// Why the run ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Ending {
+    /// `--ticks` were run, and the arm was at rest.
+    Ticks,
+    /// SIGINT or SIGTERM, and the arm was at rest.
+    Signal,
+    /// A stop was requested but the arm did not come to rest within the wind-down.
+    WindDownExpired,
+}
+
+/// Durations in 1 µs bins up to 4 ms, and one bin above; allocated once.
+#[derive(Clone, Debug)]
+pub struct Histogram {
+    counts: Vec<u64>,
+    max_ns: u64,
+}
+
+/// Bins of 1 µs below the overflow bin.
+const BINS: usize = 4000;
+
+impl Default for Histogram {
+    fn default() -> Self {
+        Self { counts: vec![0; BINS + 1], max_ns: 0 }
+    }
+}
+
+impl Histogram {
+    fn add(&mut self, ns: u64) {
+        let bin = usize::try_from(ns / 1000).unwrap_or(BINS).min(BINS);
+        if let Some(c) = self.counts.get_mut(bin) {
+            *c += 1;
+        }
+        self.max_ns = self.max_ns.max(ns);
+    }
+
+    /// The percentiles, each a bin's upper edge (µs); the max exact.
+    pub fn spread(&self) -> Spread {
+        let n: u64 = self.counts.iter().sum();
+        let at = |q: f64| {
+            let rank = ((n.saturating_sub(1)) as f64 * q).round() as u64;
+            let mut seen = 0;
+            for (bin, &c) in self.counts.iter().enumerate() {
+                seen += c;
+                if seen > rank {
+                    return ((bin + 1) as f64).min(self.max_ns as f64 * 1e-3);
+                }
+            }
+            0.0
+        };
+        let min = self.counts.iter().position(|&c| c > 0).map_or(0.0, |b| b as f64);
+        Spread {
+            min_us: min,
+            p50_us: at(0.5),
+            p99_us: at(0.99),
+            p999_us: at(0.999),
+            max_us: self.max_ns as f64 * 1e-3,
+        }
+    }
+
+    /// The non-empty bins: (µs, count), the last one everything from 4 ms on.
+    pub fn bins(&self) -> Vec<(usize, u64)> {
+        self.counts.iter().enumerate().filter(|(_, c)| **c > 0).map(|(b, c)| (b, *c)).collect()
+    }
+}
+
+/// The timing of every tick of a run.
+#[derive(Clone, Debug, Default)]
+pub struct RunTiming {
+    /// Wake-up lateness: started after the tick was due.
+    pub lateness: Histogram,
+    /// Reading the devices and the firmware tick.
+    pub compute: Histogram,
+}
+
+impl RunTiming {
+    fn add(&mut self, t: &TickTiming) {
+        self.lateness.add(t.lateness_ns());
+        self.compute.add(t.compute_ns());
+    }
+}
+
+/// What a run did, as JSON.
+#[derive(Clone, Debug, Serialize)]
+pub struct RunReport {
+    /// Ticks run.
+    pub ticks: u64,
+    /// Why it ended.
+    pub ending: Ending,
+    /// SCHED_FIFO priority, if in force.
+    pub fifo_priority: Option<i32>,
+    /// Ticks that started a whole period late (each one the firmware's safe stop).
+    pub overruns: u64,
+    /// The firmware's phase at the end.
+    pub phase: String,
+    /// Its fault, if it stopped the arm.
+    pub fault: Option<String>,
+    /// Each failed device's first error.
+    pub device_errors: Vec<String>,
+    /// Wake-up lateness, µs.
+    pub lateness: Spread,
+    /// Compute per tick, µs.
+    pub compute: Spread,
+    /// The histograms' non-empty 1 µs bins: (µs, ticks).
+    pub lateness_bins: Vec<(usize, u64)>,
+    /// See `lateness_bins`.
+    pub compute_bins: Vec<(usize, u64)>,
+    /// The log, if recorded.
+    pub log: Option<LogReport>,
+}
+
+/// What the recorder wrote.
+#[derive(Clone, Debug, Serialize)]
+pub struct LogReport {
+    /// The file.
+    pub path: String,
+    /// Ticks written.
+    pub ticks: u64,
+    /// Ticks the queue dropped (counted in the log as well).
+    pub dropped_ticks: u64,
+}
+
+/// The arm is at rest outside a catch: a stop may end the run.
+fn at_rest(out: &Outputs) -> bool {
+    let idle = matches!(out.phase, Phase::WaitForThrow | Phase::Done(_) | Phase::SafeStop);
+    idle && out.arm.is_none_or(|c| c.qdot.iter().all(|v| v.abs() < AT_REST))
+}
+
+/// Opens the robot's devices and runs the catcher on them.
+pub fn run(request: &RunRequest) -> Result<RunReport, RunError> {
+    let robot = RobotConfig::load(&request.robot).map_err(RunError::Robot)?;
+    let firmware = load_or_default(robot.firmware.as_deref()).map_err(RunError::Firmware)?;
+    let catcher = Catcher::new(&firmware).map_err(RunError::Catcher)?;
+    let sensor = (firmware.camera.width_px, firmware.camera.height_px);
+    let camera = RobotCamera::open(&robot.camera, sensor).map_err(RunError::Open)?;
+    let hand = RobotHand::open(&robot.hand).map_err(RunError::Open)?;
+    let mut recorder = match &request.record {
+        Some(path) => {
+            let text = |v: Result<String, toml::ser::Error>| v.unwrap_or_else(|e| format!("# {e}"));
+            let metadata = BTreeMap::from([
+                ("source".to_string(), "robot".to_string()),
+                ("robot_toml".to_string(), text(toml::to_string(&robot))),
+            ]);
+            let options = RecorderOptions { frames: request.frames, ..RecorderOptions::default() };
+            let config_toml = text(toml::to_string(&firmware));
+            Some(
+                Recorder::create(path, &firmware, &config_toml, &metadata, &[], options)
+                    .map_err(RunError::Record)?,
+            )
+        }
+        None => None,
+    };
+    let stop = hal::rt::stop_on_signals().map_err(RunError::Rt)?;
+    let fifo = (!request.no_rt).then_some(robot.rt.priority);
+    if let Some(p) = fifo {
+        hal::rt::enter_real_time(p, robot.rt.cpu).map_err(RunError::Rt)?;
+    }
+    let home: [f64; 7] = firmware.robot.home().into();
+    let arm = RobotArm::open(&robot.arm, &home).map_err(RunError::Open)?;
+    let mut runner = Runner::new(camera, arm, hand, MonotonicClock, catcher);
+    let mut timing = RunTiming::default();
+    let mut stop_requested: Option<(u64, Ending)> = None;
+    let (ending, last) = loop {
+        let out = runner.step_into(&mut recorder);
+        timing.add(&runner.timing());
+        let tick = runner.tick_index();
+        if stop_requested.is_none() {
+            if request.ticks.is_some_and(|n| tick >= n) {
+                stop_requested = Some((tick, Ending::Ticks));
+            } else if stop.load(Ordering::Relaxed) {
+                stop_requested = Some((tick, Ending::Signal));
+            }
+        }
+        if let Some((since, why)) = stop_requested {
+            if at_rest(&out) {
+                break (why, out);
+            }
+            if tick - since >= WIND_DOWN_TICKS {
+                break (Ending::WindDownExpired, out);
+            }
+        }
+    };
+    let errors = runner.errors();
+    let device_errors = [
+        errors.camera.as_ref().map(|e| e.to_string()),
+        errors.arm.as_ref().map(|e| e.to_string()),
+        errors.hand.as_ref().map(|e| e.to_string()),
+        errors.clock.as_ref().map(|e| format!("clock: {:?}", e.0)),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    let (ticks, overruns) = (runner.tick_index(), runner.overruns());
+    drop(runner);
+    let log = match (recorder, &request.record) {
+        (Some(r), Some(path)) => {
+            let summary = r.finish().map_err(RunError::Record)?;
+            Some(LogReport {
+                path: path.display().to_string(),
+                ticks: summary.ticks,
+                dropped_ticks: summary.dropped_ticks,
+            })
+        }
+        _ => None,
+    };
+    Ok(RunReport {
+        ticks,
+        ending,
+        fifo_priority: fifo,
+        overruns,
+        phase: format!("{:?}", last.phase),
+        fault: last.fault.map(|f| format!("{f:?}")),
+        device_errors,
+        lateness: timing.lateness.spread(),
+        compute: timing.compute.spread(),
+        lateness_bins: timing.lateness.bins(),
+        compute_bins: timing.compute.bins(),
+        log,
+    })
+}

@@ -1,0 +1,140 @@
+//! `eyecatch-rt --config robot.toml` end to end: a dry run on simulated CiA 402 drives
+//! records a log that replays bit for bit, a signal ends the run once the arm is at rest,
+//! and every device that cannot be opened is named.
+
+mod common;
+
+use std::process::{Command, Output, Stdio};
+
+use common::TempDir;
+use firmware::robot::HOME;
+
+const DRY_RUN: &str = "[camera]\nkind = \"absent\"\n[arm]\nkind = \"simulated\"\n[hand]\nkind = \"absent\"\n";
+
+fn rt(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_eyecatch-rt")).args(args).output().unwrap()
+}
+
+fn report(out: &Output) -> serde_json::Value {
+    let text = String::from_utf8_lossy(&out.stdout);
+    serde_json::from_str(&text)
+        .unwrap_or_else(|e| panic!("{e}: stdout {text}, stderr {}", String::from_utf8_lossy(&out.stderr)))
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+#[test]
+fn a_dry_run_on_simulated_drives_records_a_log_that_replays_bit_for_bit() {
+    let dir = TempDir::new("dry-run");
+    let robot = dir.path("robot.toml");
+    std::fs::write(&robot, DRY_RUN).unwrap();
+    let log = dir.path("run.mcap");
+    let out = rt(&[
+        "--config",
+        robot.to_str().unwrap(),
+        "--no-rt",
+        "--ticks",
+        "300",
+        "--record",
+        log.to_str().unwrap(),
+    ]);
+    // On a loaded machine without SCHED_FIFO a late tick is the firmware's safe stop (exit
+    // 1): still a complete run.
+    assert!(matches!(out.status.code(), Some(0 | 1)), "{out:?}");
+    let r = report(&out);
+    let ticks = r["ticks"].as_u64().unwrap();
+    // Idle and at rest: the run ends at the tick asked for.
+    assert_eq!((ticks, r["ending"].as_str()), (300, Some("ticks")), "{r}");
+    for histogram in ["lateness_bins", "compute_bins"] {
+        let counted: u64 = r[histogram].as_array().unwrap().iter().map(|b| b[1].as_u64().unwrap()).sum();
+        assert_eq!(counted, ticks, "{histogram}");
+    }
+    let logged = r["log"]["ticks"].as_u64().unwrap() + r["log"]["dropped_ticks"].as_u64().unwrap();
+    assert_eq!(logged, ticks);
+
+    // The drives answered every cycle but those a late tick cost, from where they stood:
+    // the firmware's home, in counts of the simulated encoders.
+    let recorded = hal::recording::read_log(&log).unwrap();
+    assert_eq!(recorded.metadata.get("source").map(String::as_str), Some("robot"));
+    let states: Vec<_> = recorded.inputs.iter().filter_map(|i| i.arm).collect();
+    assert!(states.len() as u64 >= ticks / 2, "{} arm states in {ticks} ticks", states.len());
+    for (q, home) in states[0].q.iter().zip(HOME) {
+        assert!((q - home).abs() < 1e-4, "{q} vs home {home}");
+    }
+
+    let replay = Command::new(env!("CARGO_BIN_EXE_eyecatch"))
+        .args(["replay", log.to_str().unwrap(), "--verify"])
+        .output()
+        .unwrap();
+    assert!(replay.status.success(), "{replay:?}");
+    let said = String::from_utf8_lossy(&replay.stdout);
+    assert!(said.contains(&format!("verified: {ticks} of {ticks} ticks bit for bit")), "{said}");
+}
+
+#[test]
+fn sigterm_ends_the_run_once_the_arm_is_at_rest() {
+    let dir = TempDir::new("signal");
+    let robot = dir.path("robot.toml");
+    std::fs::write(&robot, DRY_RUN).unwrap();
+    let child = Command::new(env!("CARGO_BIN_EXE_eyecatch-rt"))
+        .args(["--config", robot.to_str().unwrap(), "--no-rt"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(700));
+    let pid = i32::try_from(child.id()).unwrap();
+    // SAFETY: a signal to our own child.
+    assert_eq!(unsafe { libc::kill(pid, libc::SIGTERM) }, 0);
+    let out = child.wait_with_output().unwrap();
+    assert!(matches!(out.status.code(), Some(0 | 1)), "{out:?}");
+    let r = report(&out);
+    assert_eq!(r["ending"].as_str(), Some("signal"), "{r}");
+    assert!(r["ticks"].as_u64().unwrap() > 0);
+}
+
+#[test]
+fn devices_that_cannot_be_opened_are_named() {
+    let dir = TempDir::new("missing");
+    let robot = dir.path("robot.toml");
+    let run = |text: &str| {
+        std::fs::write(&robot, text).unwrap();
+        let out = rt(&["--config", robot.to_str().unwrap(), "--no-rt", "--ticks", "10"]);
+        assert_eq!(out.status.code(), Some(2), "{out:?}");
+        stderr(&out)
+    };
+    let hand = DRY_RUN
+        .replace("[hand]\nkind = \"absent\"", "[hand]\nkind = \"dynamixel\"\nport = \"/dev/ttyNOPE9\"");
+    assert!(run(&hand).contains("Dynamixel hand on /dev/ttyNOPE9"), "{}", run(&hand));
+    let arm = DRY_RUN.replace(
+        "kind = \"simulated\"",
+        "kind = \"canopen\"\ninterfaces = [\"ecnope0\", \"ecnope1\"]\ncounts_per_unit = [1e6, 1e5, 1e5, 1e5, 1e5, 1e5, 1e5]",
+    );
+    assert!(run(&arm).contains("CAN interface ecnope0: open failed"), "{}", run(&arm));
+    let genicam = DRY_RUN
+        .replace("[camera]\nkind = \"absent\"", "[camera]\nkind = \"genicam\"\naddress = \"127.0.0.9\"");
+    let said = run(&genicam);
+    if cfg!(feature = "genicam") {
+        assert!(said.contains("127.0.0.9"), "{said}");
+    } else {
+        assert!(said.contains("--features genicam"), "{said}");
+    }
+    let v4l2 = DRY_RUN.replace(
+        "[camera]\nkind = \"absent\"",
+        "[camera]\nkind = \"v4l2\"\ndevice = \"/dev/videoNOPE\"\nwidth = 1280\nheight = 1024\nfps = 60",
+    );
+    let said = run(&v4l2);
+    if cfg!(feature = "v4l2") {
+        assert!(said.contains("/dev/videoNOPE"), "{said}");
+    } else {
+        assert!(said.contains("--features v4l2"), "{said}");
+    }
+    let typo = DRY_RUN.replace("[hand]", "[hand]\nprot = 3");
+    let said = run(&typo);
+    assert!(said.contains("robot.toml") && said.contains("unknown field `prot`"), "{said}");
+    // A firmware config it names, missing: the file is named.
+    let said = run(&format!("firmware = \"nope.toml\"\n{DRY_RUN}"));
+    assert!(said.contains("nope.toml"), "{said}");
+}
