@@ -4,7 +4,7 @@
 //! its safe stop, and the first failure is kept, naming the device, with each device's
 //! first error itself.
 
-use firmware::catcher::{Catcher, Inputs, Outputs, TICK_NS};
+use firmware::catcher::{Catcher, Inputs, Outputs, TICK_NS, TaskProbe};
 
 use crate::{Arm, Camera, Clock, ErrorType, Hand};
 
@@ -193,6 +193,12 @@ impl<C: Camera, A: Arm, H: Hand, K: Clock> Runner<C, A, H, K> {
     /// [`Self::step`], handing the tick's inputs and outputs to `sink` (a log) before the
     /// outputs are written to the devices.
     pub fn step_into(&mut self, sink: &mut impl TickSink) -> Outputs {
+        self.step_with(sink, &mut ())
+    }
+
+    /// [`Self::step_into`], telling `probe` where each of the firmware's tasks begins (to
+    /// time them).
+    pub fn step_with(&mut self, sink: &mut impl TickSink, probe: &mut impl TaskProbe) -> Outputs {
         let start = self.due_ns;
         let waited = self.clock.wait_until(start);
         self.check(Device::Clock, waited, |e| &mut e.clock);
@@ -217,7 +223,7 @@ impl<C: Camera, A: Arm, H: Hand, K: Clock> Runner<C, A, H, K> {
             };
             let device_fault = device_fault_before || camera_error.is_some();
             let inputs = Inputs { tick, now_ns, arm, hand, frame, frames_dropped, device_fault, overrun };
-            let outputs = self.catcher.tick(&inputs);
+            let outputs = self.catcher.tick_probed(&inputs, probe);
             sink.record(&inputs, &outputs);
             (outputs, camera_error)
         };

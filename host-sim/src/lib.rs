@@ -31,5 +31,6 @@ pub mod rt_sim;
 pub mod scenario_file;
 pub mod sim_log;
 pub mod throw_run;
+pub mod timing;
 pub mod wcet;
 pub mod world;

@@ -757,14 +757,7 @@ pub fn run_throw_recorded(
     );
     let timing = &world_config.timing;
     let end_ns = release_ns + (timing.max_after_release_s * 1e9) as u64;
-    let after_done_ticks = (timing.after_done_s * 1e9) as u64 / TICK_NS;
-    let (mut outcome, mut done_tick, mut estimates, mut within) = (None, None, 0u32, true);
-    let mut max_work = TickWork::default();
-    let mut last_interception = None;
-    let mut committed: Option<(u64, Vector3<f64>)> = None;
-    let mut faulted = false;
-    let mut thrown = false;
-    let mut phases = Vec::new();
+    let mut tally = Tally::default();
     loop {
         let out = runner.step_into(&mut recorder);
         if let (Some(times), Some(pace)) = (real_time.as_deref_mut(), &runner.clock.pace) {
@@ -776,34 +769,11 @@ pub fn run_throw_recorded(
                 compute_ns: nanos(pace.woke.elapsed()),
             });
         }
-        let tick = runner.tick_index();
-        within &= out.work.within(&firmware::catcher::WORK_BOUNDS);
-        max_work = max_work.max(&out.work);
-        estimates += u32::from(out.telemetry.estimate.is_some());
-        if let Some(i) = out.telemetry.interception {
-            last_interception = Some(i);
-        }
-        if let Some(c) = out.telemetry.committed {
-            committed = Some(c);
-        }
-        let phase = format!("{:?}", out.phase);
-        if phases.last().is_none_or(|(_, p): &(u64, String)| *p != phase) {
-            phases.push((tick, phase));
-        }
-        thrown |= !matches!(out.phase, Phase::WaitForThrow | Phase::SafeStop);
-        match out.phase {
-            Phase::Done(o) => outcome = Some(o),
-            Phase::SafeStop => faulted = true,
-            _ => {}
-        }
-        if (outcome.is_some() || faulted) && done_tick.is_none() {
-            done_tick = Some(tick);
-        }
+        let finished = tally.add(runner.tick_index(), &out, timing);
         if let Some(t) = trace.as_deref_mut() {
             t.push(out);
         }
-        let now = shared.borrow().now_ns;
-        if done_tick.is_some_and(|d| tick >= d + after_done_ticks) || now >= end_ns {
+        if finished || shared.borrow().now_ns >= end_ns {
             break;
         }
     }
@@ -813,46 +783,104 @@ pub fn run_throw_recorded(
     if let Some(recorder) = recorder {
         crate::sim_log::finish(recorder, world.truth()).map_err(RigError::Record)?;
     }
-    let verdict = judge(&world_config.judge, world.truth()).map_err(RigError::Judge)?;
-    let miss = if verdict.caught {
-        None
-    } else if verdict.intercepted {
-        verdict.miss.map(Miss::Judge)
-    } else {
-        Some(match (thrown, outcome, faulted) {
-            (_, _, true) => Miss::Fault,
-            (false, _, _) => Miss::NeverSeen,
-            (_, Some(Outcome::LostTrack), _) => Miss::LostTrack,
-            (_, Some(Outcome::OutOfReach), _) => Miss::OutOfReach,
-            (_, Some(Outcome::NoEstimate), _) => Miss::NoEstimate,
-            (_, Some(Outcome::CatchExecuted), _) => verdict.miss.map_or(Miss::Late, Miss::Judge),
-            (_, None, _) => Miss::Late,
+    tally.report(&world, world_config, index, ticks)
+}
+
+/// What a run's outputs said, tick by tick, for its report.
+#[derive(Default)]
+pub(crate) struct Tally {
+    outcome: Option<Outcome>,
+    done_tick: Option<u64>,
+    estimates: u32,
+    within: Option<bool>,
+    max_work: TickWork,
+    last_interception: Option<(f64, Vector3<f64>)>,
+    committed: Option<(u64, Vector3<f64>)>,
+    faulted: bool,
+    thrown: bool,
+    phases: Vec<(u64, String)>,
+}
+
+impl Tally {
+    /// Takes tick `tick`'s outputs; true once the run is over (the firmware finished or
+    /// stopped `after_done_s` ago).
+    pub(crate) fn add(&mut self, tick: u64, out: &Outputs, timing: &TimingConfig) -> bool {
+        let within = out.work.within(&firmware::catcher::WORK_BOUNDS);
+        self.within = Some(self.within.unwrap_or(true) && within);
+        self.max_work = self.max_work.max(&out.work);
+        self.estimates += u32::from(out.telemetry.estimate.is_some());
+        if let Some(i) = out.telemetry.interception {
+            self.last_interception = Some(i);
+        }
+        if let Some(c) = out.telemetry.committed {
+            self.committed = Some(c);
+        }
+        let phase = format!("{:?}", out.phase);
+        if self.phases.last().is_none_or(|(_, p): &(u64, String)| *p != phase) {
+            self.phases.push((tick, phase));
+        }
+        self.thrown |= !matches!(out.phase, Phase::WaitForThrow | Phase::SafeStop);
+        match out.phase {
+            Phase::Done(o) => self.outcome = Some(o),
+            Phase::SafeStop => self.faulted = true,
+            _ => {}
+        }
+        if (self.outcome.is_some() || self.faulted) && self.done_tick.is_none() {
+            self.done_tick = Some(tick);
+        }
+        let after_done_ticks = (timing.after_done_s * 1e9) as u64 / TICK_NS;
+        self.done_tick.is_some_and(|d| tick >= d + after_done_ticks)
+    }
+
+    /// The throw's report: the judge's verdict on the world's truth, and why not caught.
+    pub(crate) fn report(
+        self,
+        world: &World,
+        world_config: &WorldConfig,
+        index: u64,
+        ticks: u64,
+    ) -> Result<ThrowReport, RigError> {
+        let verdict = judge(&world_config.judge, world.truth()).map_err(RigError::Judge)?;
+        let miss = if verdict.caught {
+            None
+        } else if verdict.intercepted {
+            verdict.miss.map(Miss::Judge)
+        } else {
+            Some(match (self.thrown, self.outcome, self.faulted) {
+                (_, _, true) => Miss::Fault,
+                (false, _, _) => Miss::NeverSeen,
+                (_, Some(Outcome::LostTrack), _) => Miss::LostTrack,
+                (_, Some(Outcome::OutOfReach), _) => Miss::OutOfReach,
+                (_, Some(Outcome::NoEstimate), _) => Miss::NoEstimate,
+                (_, Some(Outcome::CatchExecuted), _) => verdict.miss.map_or(Miss::Late, Miss::Judge),
+                (_, None, _) => Miss::Late,
+            })
+        };
+        let final_interception_error_m = self.last_interception.and_then(|(_, p)| {
+            // The ball's true closest approach to the chosen point.
+            world.truth().iter().map(|s| (s.ball_p - p).norm()).reduce(f64::min)
+        });
+        let intercept_error_m = self.committed.and_then(|(t_ns, p)| {
+            let t_s = t_ns as f64 * 1e-9;
+            let k = world.truth().partition_point(|s| s.t_s < t_s);
+            world.truth().get(k).map(|s| (s.ball_p - p).norm())
+        });
+        Ok(ThrowReport {
+            index,
+            verdict: Some(verdict),
+            caught: verdict.caught,
+            intercepted: verdict.intercepted,
+            miss,
+            outcome: self.outcome,
+            ticks,
+            estimates: self.estimates,
+            max_work: self.max_work,
+            within_bounds: self.within.unwrap_or(true),
+            truth: world.truth().to_vec(),
+            phases: self.phases,
+            final_interception_error_m,
+            intercept_error_m,
+            joint_limit_hits: world.arm.limit_hits_by_joint(),
         })
-    };
-    let final_interception_error_m = last_interception.and_then(|(_, p)| {
-        // The ball's true closest approach to the chosen point.
-        world.truth().iter().map(|s| (s.ball_p - p).norm()).reduce(f64::min)
-    });
-    let intercept_error_m = committed.and_then(|(t_ns, p)| {
-        let t_s = t_ns as f64 * 1e-9;
-        let k = world.truth().partition_point(|s| s.t_s < t_s);
-        world.truth().get(k).map(|s| (s.ball_p - p).norm())
-    });
-    Ok(ThrowReport {
-        index,
-        verdict: Some(verdict),
-        caught: verdict.caught,
-        intercepted: verdict.intercepted,
-        miss,
-        outcome,
-        ticks,
-        estimates,
-        max_work,
-        within_bounds: within,
-        truth: world.truth().to_vec(),
-        phases,
-        final_interception_error_m,
-        intercept_error_m,
-        joint_limit_hits: world.arm.limit_hits_by_joint(),
-    })
+    }
 }

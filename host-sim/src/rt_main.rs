@@ -43,8 +43,9 @@ struct RunArgs {
 enum Command {
     /// The worst-case timing test: the firmware tick timed on recorded inputs (simulated
     /// throws, or `--log` files), each tick run `--repeats` times on copies of its state,
-    /// under SCHED_FIFO unless `--no-rt`. Prints JSON; exits 1 if the slowest fastest run
-    /// of a tick exceeds the 600 µs budget (DESIGN.md §3), under SCHED_FIFO only.
+    /// under SCHED_FIFO unless `--no-rt`. Prints JSON, per task and per tick; exits 1 if
+    /// a task's or the tick's slowest fastest run exceeds its budget (DESIGN.md §3), under
+    /// SCHED_FIFO only (the budgets over budget are named on stderr either way).
     Wcet {
         /// Ticks to time.
         #[arg(long, value_name = "N", default_value_t = 5000)]
@@ -147,8 +148,11 @@ fn wcet(
         Ok(report) => {
             let line = serde_json::to_string(&report).unwrap_or_default();
             let _ = writeln!(std::io::stdout(), "{line}");
-            let over = report.fastest.max_us > report.budget_us;
-            if over && fifo.is_some() { ExitCode::from(1) } else { ExitCode::SUCCESS }
+            let over = report.exceeded();
+            if !over.is_empty() {
+                let _ = writeln!(std::io::stderr(), "over budget: {}", over.join(", "));
+            }
+            if !over.is_empty() && fifo.is_some() { ExitCode::from(1) } else { ExitCode::SUCCESS }
         }
         Err(e) => {
             let _ = writeln!(std::io::stderr(), "error: {e}");

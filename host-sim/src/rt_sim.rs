@@ -10,38 +10,10 @@
 
 use serde::Serialize;
 
+use crate::timing::Spread;
+
 use crate::rig::{LogRequest, RealTick, Recorders, RigError, ThrowReport, WorldConfig, run_throw_recorded};
-use firmware::catcher::{CatcherConfig, TICK_NS};
-
-/// The tick's compute budget (DESIGN.md §3: 30 % of the 2 ms tick), ns.
-pub const COMPUTE_BUDGET_NS: u64 = 600_000;
-
-/// Percentiles of a set of durations, µs.
-#[derive(Clone, Copy, Debug, Serialize)]
-pub struct Spread {
-    /// Smallest.
-    pub min_us: f64,
-    /// Median.
-    pub p50_us: f64,
-    /// 99th percentile.
-    pub p99_us: f64,
-    /// 99.9th percentile.
-    pub p999_us: f64,
-    /// Largest.
-    pub max_us: f64,
-}
-
-impl Spread {
-    /// The spread of `ns` (ns); all zero if empty.
-    pub fn of(mut ns: Vec<u64>) -> Self {
-        ns.sort_unstable();
-        let at = |q: f64| {
-            let i = ((ns.len() as f64 - 1.0) * q).round() as usize;
-            ns.get(i).map_or(0.0, |&x| x as f64 * 1e-3)
-        };
-        Self { min_us: at(0.0), p50_us: at(0.5), p99_us: at(0.99), p999_us: at(0.999), max_us: at(1.0) }
-    }
-}
+use firmware::catcher::{CatcherConfig, TICK_BUDGET_NS, TICK_NS};
 
 /// What a real-time run measured.
 #[derive(Clone, Debug, Serialize)]
@@ -56,7 +28,7 @@ pub struct RtReport {
     pub wake_up_latency: Spread,
     /// Ticks the world's simulation made late (not counted in the latency).
     pub world_overruns: usize,
-    /// Ticks whose compute exceeded [`COMPUTE_BUDGET_NS`].
+    /// Ticks whose compute exceeded [`TICK_BUDGET_NS`].
     pub over_budget: usize,
     /// Slept-for ticks that woke more than a whole tick late.
     pub missed_deadlines: usize,
@@ -93,7 +65,7 @@ pub fn run(
         compute: Spread::of(ticks.iter().map(|t| t.compute_ns).collect()),
         wake_up_latency: Spread::of(slept.iter().map(|t| t.lateness_ns).collect()),
         world_overruns: ticks.len() - slept.len(),
-        over_budget: ticks.iter().filter(|t| t.compute_ns > COMPUTE_BUDGET_NS).count(),
+        over_budget: ticks.iter().filter(|t| t.compute_ns > TICK_BUDGET_NS).count(),
         missed_deadlines: slept.iter().filter(|t| t.lateness_ns > TICK_NS).count(),
         throws: reports,
     })

@@ -4,20 +4,22 @@
 //! tick does the same work), optionally under SCHED_FIFO with locked memory.
 //!
 //! Per tick it keeps the fastest run (the code's cost) and the slowest (with whatever the
-//! machine added); it reports their spread over all ticks, the same per class of tick (by
-//! the task that did the most work in it), the heaviest work counts against the declared
+//! machine added), and each task's fastest run; it reports their spreads over all ticks
+//! against the budgets of DESIGN.md §3, the heaviest work counts against the declared
 //! bounds, and the tick with the most work, which `--only-tick` runs once for callgrind.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use firmware::catcher::{Catcher, Outputs, TICK_NS, TickWork, WORK_BOUNDS};
+use firmware::catcher::{
+    Catcher, Outputs, TASK_BUDGETS_NS, TICK_BUDGET_NS, TICK_NS, TaskProbe, TickWork, WORK_BOUNDS,
+};
 use hal::recording::{Log, TickInput, read_log};
 use serde::Serialize;
 
 use crate::error::CliError;
 use crate::rig::{LogRequest, Recorders, WorldConfig, run_throw_recorded};
-use crate::rt_sim::{COMPUTE_BUDGET_NS, Spread};
+use crate::timing::{Spread, Stopwatch, TASKS, nanos};
 
 /// What to time.
 #[derive(Clone, Debug)]
@@ -34,45 +36,18 @@ pub struct WcetRequest {
     pub world: WorldConfig,
 }
 
-/// The classes of tick, by the task that worked most in it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum TickClass {
-    /// A planner selection (interception candidates priced).
-    Planner,
-    /// An estimator slice (a linear solve or an LM iteration).
-    Estimator,
-    /// A frame searched, nothing else heavy.
-    Vision,
-    /// Servo laws, redundancy and supervisor only.
-    Servo,
-}
-
-impl TickClass {
-    fn of(w: &TickWork) -> Self {
-        if w.candidates > 0 || w.reach_steps > 0 {
-            Self::Planner
-        } else if w.lm_iterations > 0 || w.linear_solves > 0 {
-            Self::Estimator
-        } else if w.pixels > 0 {
-            Self::Vision
-        } else {
-            Self::Servo
-        }
-    }
-}
-
-/// One class's timing.
+/// One task's timing against its budget.
 #[derive(Clone, Debug, Serialize)]
-pub struct ClassTiming {
-    /// The class.
-    pub class: TickClass,
-    /// Ticks in it.
+pub struct TaskTiming {
+    /// The task: its row of DESIGN.md §3's budgets.
+    pub task: &'static str,
+    /// Its budget, µs.
+    pub budget_us: f64,
+    /// Ticks timed: all of them, those it had no work in too.
     pub ticks: usize,
-    /// The fastest run of each tick.
+    /// Its fastest run in each tick (the fastest of its own times over the runs, so what
+    /// the machine added to other tasks does not count against it).
     pub fastest: Spread,
-    /// The slowest run of each tick.
-    pub slowest: Spread,
 }
 
 /// What `wcet` measured.
@@ -88,8 +63,8 @@ pub struct WcetReport {
     pub fastest: Spread,
     /// The slowest run of each tick, over all ticks.
     pub slowest: Spread,
-    /// Per class of tick.
-    pub classes: Vec<ClassTiming>,
+    /// Per task, in DESIGN.md §3's order.
+    pub tasks: Vec<TaskTiming>,
     /// The whole-tick budget (DESIGN.md §3), µs, and the worst fastest run's share of the
     /// 2 ms tick.
     pub budget_us: f64,
@@ -102,6 +77,15 @@ pub struct WcetReport {
     /// The tick with the most work: the one to count with callgrind
     /// (`--only-tick LOG:TICK`).
     pub heaviest: Heaviest,
+}
+
+impl WcetReport {
+    /// The budgets of DESIGN.md §3 that a tick's fastest run exceeded: each task's by
+    /// name, then `"tick"` for the whole tick's.
+    pub fn exceeded(&self) -> Vec<&'static str> {
+        let tasks = self.tasks.iter().filter(|t| t.fastest.max_us > t.budget_us).map(|t| t.task);
+        tasks.chain((self.fastest.max_us > self.budget_us).then_some("tick")).collect()
+    }
 }
 
 /// Where the tick with the most work is.
@@ -143,10 +127,24 @@ fn logs(request: &WcetRequest, scratch: &Path, throws: Option<usize>) -> Result<
 }
 
 /// One run of one tick: kept out of line so callgrind can count it alone
-/// (`--toggle-collect=*measured_tick*`).
+/// (`--toggle-collect=*measured_tick*`, with the `()` probe).
 #[inline(never)]
-pub fn measured_tick(catcher: &mut Catcher, input: &TickInput, sensor: (u32, u32)) -> Option<Outputs> {
-    input.inputs(sensor).ok().map(|inputs| catcher.tick(&inputs))
+pub fn measured_tick(
+    catcher: &mut Catcher,
+    input: &TickInput,
+    sensor: (u32, u32),
+    probe: &mut impl TaskProbe,
+) -> Option<Outputs> {
+    input.inputs(sensor).ok().map(|inputs| catcher.tick_probed(&inputs, probe))
+}
+
+/// Per tick timed, ns: its fastest and slowest runs, and each task's fastest (by
+/// `Task as usize`).
+#[derive(Default)]
+struct Timings {
+    fastest: Vec<u64>,
+    slowest: Vec<u64>,
+    tasks: [Vec<u64>; TASKS],
 }
 
 /// How much work a tick did, as one number: the work counts weighted by the per-unit
@@ -169,22 +167,20 @@ pub fn run(
     let logs = logs(request, &scratch, only_tick.map(|(k, _)| k + 1));
     let _ = std::fs::remove_dir_all(&scratch);
     let logs = logs?;
-    let mut fastest = Vec::new();
-    let mut slowest = Vec::new();
-    let mut by_class: Vec<(TickClass, u64, u64)> = Vec::new();
+    let mut timings = Timings::default();
     let mut max_work = TickWork::default();
     let mut heaviest = (0usize, 0u64, -1.0f64);
     for (k, log) in logs.iter().enumerate() {
         let sensor = (log.config.camera.width_px, log.config.camera.height_px);
         let mut catcher = Catcher::new(&log.config).map_err(CliError::Vision)?;
         for input in &log.inputs {
-            if fastest.len() >= request.ticks && only_tick.is_none() {
+            if timings.fastest.len() >= request.ticks && only_tick.is_none() {
                 break;
             }
             if let Some((l, t)) = only_tick {
                 if (l, t) == (k, input.tick) {
-                    std::hint::black_box(measured_tick(&mut catcher, input, sensor));
-                    return Ok(empty_report(request, fifo));
+                    std::hint::black_box(measured_tick(&mut catcher, input, sensor, &mut ()));
+                    return Ok(report(request, fifo, Timings::default(), TickWork::default(), (0, 0)));
                 }
                 // Up to it, uncounted.
                 if let Ok(inputs) = input.inputs(sensor) {
@@ -192,45 +188,64 @@ pub fn run(
                 }
                 continue;
             }
-            let (mut low, mut high) = (u64::MAX, 0u64);
+            let (mut low, mut high, mut tasks) = (u64::MAX, 0u64, [u64::MAX; TASKS]);
             for _ in 0..request.repeats.max(1) {
                 let mut copy = catcher.clone();
+                let mut watch = Stopwatch::start();
                 let start = Instant::now();
-                let out = measured_tick(&mut copy, input, sensor);
-                let ns = u64::try_from(start.elapsed().as_nanos()).unwrap_or(u64::MAX);
+                let out = measured_tick(&mut copy, input, sensor, &mut watch);
+                let ns = nanos(start.elapsed());
                 std::hint::black_box(out);
                 (low, high) = (low.min(ns), high.max(ns));
+                for (fastest, ns) in tasks.iter_mut().zip(watch.ns) {
+                    *fastest = (*fastest).min(ns);
+                }
             }
             let Ok(inputs) = input.inputs(sensor) else { break };
-            let out = catcher.tick(&inputs);
-            let w = out.work;
+            let w = catcher.tick(&inputs).work;
             max_work = max_work.max(&w);
             if weight(&w) > heaviest.2 {
                 heaviest = (k, input.tick, weight(&w));
             }
-            fastest.push(low);
-            slowest.push(high);
-            by_class.push((TickClass::of(&w), low, high));
+            timings.fastest.push(low);
+            timings.slowest.push(high);
+            for (all, ns) in timings.tasks.iter_mut().zip(tasks) {
+                all.push(ns);
+            }
         }
     }
-    by_class.sort_by_key(|c| c.0);
-    let classes = by_class
-        .chunk_by(|a, b| a.0 == b.0)
-        .map(|group| ClassTiming {
-            class: group[0].0,
-            ticks: group.len(),
-            fastest: Spread::of(group.iter().map(|c| c.1).collect()),
-            slowest: Spread::of(group.iter().map(|c| c.2).collect()),
+    Ok(report(request, fifo, timings, max_work, (heaviest.0, heaviest.1)))
+}
+
+/// The report of `timings`, with the most work of any tick and where the heaviest tick
+/// is (log, tick).
+fn report(
+    request: &WcetRequest,
+    fifo: Option<i32>,
+    timings: Timings,
+    max_work: TickWork,
+    heaviest: (usize, u64),
+) -> WcetReport {
+    let Timings { fastest, slowest, tasks } = timings;
+    // Both in `Task` order.
+    let tasks = TASK_BUDGETS_NS
+        .iter()
+        .zip(tasks)
+        .map(|(&(task, budget_ns), ns)| TaskTiming {
+            task: task.name(),
+            budget_us: budget_ns as f64 * 1e-3,
+            ticks: ns.len(),
+            fastest: Spread::of(ns),
         })
         .collect();
     let fastest = Spread::of(fastest);
-    Ok(WcetReport {
+    WcetReport {
         ticks: slowest.len(),
         repeats: request.repeats.max(1),
         fifo_priority: fifo,
         slowest: Spread::of(slowest),
-        classes,
-        budget_us: COMPUTE_BUDGET_NS as f64 * 1e-3,
+        tasks,
+        budget_us: TICK_BUDGET_NS as f64 * 1e-3,
         tick_fraction: fastest.max_us * 1e3 / TICK_NS as f64,
         fastest,
         max_work,
@@ -240,22 +255,5 @@ pub fn run(
             log: request.logs.get(heaviest.0).map(|p| p.display().to_string()),
             tick: heaviest.1,
         },
-    })
-}
-
-fn empty_report(request: &WcetRequest, fifo: Option<i32>) -> WcetReport {
-    let none = Spread::of(Vec::new());
-    WcetReport {
-        ticks: 0,
-        repeats: request.repeats,
-        fifo_priority: fifo,
-        fastest: none,
-        slowest: none,
-        classes: Vec::new(),
-        budget_us: COMPUTE_BUDGET_NS as f64 * 1e-3,
-        tick_fraction: 0.0,
-        max_work: TickWork::default(),
-        work_bounds: WORK_BOUNDS,
-        heaviest: Heaviest::default(),
     }
 }

@@ -51,6 +51,8 @@ fn a_dry_run_on_simulated_drives_records_a_log_that_replays_bit_for_bit() {
         let counted: u64 = r[histogram].as_array().unwrap().iter().map(|b| b[1].as_u64().unwrap()).sum();
         assert_eq!(counted, ticks, "{histogram}");
     }
+    let tasks: Vec<_> = r["tasks"].as_array().unwrap().iter().map(|t| t["task"].as_str().unwrap()).collect();
+    assert_eq!(tasks, ["vision", "estimator", "planner", "servo"]);
     let logged = r["log"]["ticks"].as_u64().unwrap() + r["log"]["dropped_ticks"].as_u64().unwrap();
     assert_eq!(logged, ticks);
 

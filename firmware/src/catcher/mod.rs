@@ -12,10 +12,11 @@
 //! Per tick, in this fixed order: inputs and supervisor pre-checks → vision (at most one
 //! frame) → observation assembly → estimator slice → planner slice → phase decisions →
 //! servo laws (5)–(7) → hand → supervisor post-checks → outputs. Each task's work is
-//! counted in [`TickWork`] against [`WORK_BOUNDS`]. The LM runs one iteration per tick on a
-//! frozen prefix of the observation buffer; a run starts on a period boundary and its
-//! result is published on the last tick of a period, so outputs never depend on how fast
-//! the CPU was.
+//! counted in [`TickWork`] against [`WORK_BOUNDS`], and [`Catcher::tick_probed`] tells a
+//! [`TaskProbe`] where each [`Task`] begins, for a host to time them. The LM runs one
+//! iteration per tick on a frozen prefix of the observation buffer; a run starts on a
+//! period boundary and its result is published on the last tick of a period, so outputs
+//! never depend on how fast the CPU was.
 
 mod config;
 mod history;
@@ -25,7 +26,9 @@ mod schedule;
 pub use config::{CatchConfig, CatcherConfig, MAX_REACH_STEPS_PER_TICK};
 pub use history::{HISTORY, KinematicHistory, StampedPose};
 pub use io::{ArmCommand, ArmState, Inputs, JOINTS, Joints, Outputs, Telemetry};
-pub use schedule::{TICK_NS, TICK_S, TickWork, WORK_BOUNDS};
+pub use schedule::{
+    TASK_BUDGETS_NS, TICK_BUDGET_NS, TICK_NS, TICK_S, Task, TaskProbe, TickWork, WORK_BOUNDS,
+};
 
 use heapless::Deque;
 use nalgebra::{Isometry3, Vector2, Vector3, Vector6};
@@ -243,6 +246,18 @@ impl Catcher {
 
     /// One tick of the static schedule.
     pub fn tick(&mut self, inputs: &Inputs<'_>) -> Outputs {
+        self.tick_probed(inputs, &mut ())
+    }
+
+    /// [`Catcher::tick`], telling `probe` where each task begins and when the tick ends.
+    pub fn tick_probed(&mut self, inputs: &Inputs<'_>, probe: &mut impl TaskProbe) -> Outputs {
+        let out = self.run_tasks(inputs, probe);
+        // Here, once, whichever way the tasks returned.
+        probe.end();
+        out
+    }
+
+    fn run_tasks(&mut self, inputs: &Inputs<'_>, probe: &mut impl TaskProbe) -> Outputs {
         let now = inputs.now_ns;
         let mut work = TickWork::default();
         let mut telemetry = Telemetry {
@@ -258,6 +273,7 @@ impl Catcher {
         };
 
         // 1. Inputs and supervisor pre-checks.
+        probe.begin(Task::Servo);
         if let Some(f) = self.check_inputs(inputs) {
             self.fault.get_or_insert(f);
         }
@@ -266,6 +282,7 @@ impl Catcher {
         }
 
         // 2. Vision: at most one frame.
+        probe.begin(Task::Vision);
         let mut release = Release::Unknown;
         if let Some(frame) = &inputs.frame {
             match self.detector.process(frame) {
@@ -282,6 +299,7 @@ impl Catcher {
         }
 
         // 3. Phase entry on the release; observation assembly.
+        probe.begin(Task::Estimator);
         if let Some(d) = telemetry.detection {
             if self.phase == Phase::WaitForThrow && release == Release::Thrown {
                 self.start_throw(&d, now);
@@ -292,13 +310,18 @@ impl Catcher {
             self.previous_detection = self.last_detection.replace(d);
         }
 
-        // 4. Estimator slice; 5. planner slice.
-        if matches!(self.phase, Phase::Baseline | Phase::Tracking) {
+        // 4. Estimator slice; 5. planner slice (the estimator leaves the phase alone).
+        let estimating = matches!(self.phase, Phase::Baseline | Phase::Tracking);
+        if estimating {
             self.estimator_slice(inputs.tick, &mut work, &mut telemetry);
+        }
+        probe.begin(Task::Planner);
+        if estimating {
             self.planner_slice(now, &mut work, &mut telemetry);
         }
 
         // 6. Decisions.
+        probe.begin(Task::Servo);
         self.decide(now);
 
         // 7. Servo laws and redundancy; 8. hand; 9. post-checks. Before the arm's first

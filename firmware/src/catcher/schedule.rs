@@ -1,6 +1,7 @@
-//! The static schedule's period and each task's declared work bound (DESIGN.md §3): the
-//! tick's cost is bounded by construction, and a test checks every tick of a campaign
-//! against these counts.
+//! The static schedule's period, its tasks, and each task's declared work bound and time
+//! budget (DESIGN.md §3): the tick's cost is bounded by construction, a test checks every
+//! tick of a campaign against these counts, and `eyecatch-rt wcet` times the tasks
+//! against the budgets through a [`TaskProbe`].
 
 use serde::{Deserialize, Serialize};
 
@@ -64,3 +65,56 @@ pub const WORK_BOUNDS: TickWork = TickWork {
     candidates: MAX_CANDIDATES,
     reach_steps: MAX_REACH_STEPS_PER_TICK,
 };
+
+/// The static schedule's tasks, one per time-budget row of DESIGN.md §3. A tick runs them
+/// in the order `Servo` (the supervisor's pre-checks), `Vision`, `Estimator`, `Planner`,
+/// `Servo`, and stops after the first when a fault is latched.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Task {
+    /// Vision: at most one frame.
+    Vision,
+    /// Observation assembly (with the phase entry on the release) and the estimator slice.
+    Estimator,
+    /// The planner slice.
+    Planner,
+    /// Supervisor pre-checks; then the decisions, servo laws (5)–(7) with redundancy
+    /// resolution, hand logic and supervisor post-checks (or the safe stop).
+    Servo,
+}
+
+impl Task {
+    /// Its name in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Task::Vision => "vision",
+            Task::Estimator => "estimator",
+            Task::Planner => "planner",
+            Task::Servo => "servo",
+        }
+    }
+}
+
+/// The whole tick's compute budget, ns: 30 % of the 2 ms tick (DESIGN.md §3), leaving
+/// the rest to the OS and device I/O.
+pub const TICK_BUDGET_NS: u64 = 600_000;
+
+/// Each task's time budget per tick, ns, in [`Task`] order (DESIGN.md §3, this machine).
+pub const TASK_BUDGETS_NS: [(Task, u64); 4] =
+    [(Task::Vision, 150_000), (Task::Estimator, 300_000), (Task::Planner, 100_000), (Task::Servo, 50_000)];
+
+/// Told where each task of the static schedule begins, and when the tick ends: how a host
+/// times the tasks (the firmware has no clock). It cannot change the tick's outputs.
+pub trait TaskProbe {
+    /// `task` begins (and the task before it, if any, ends).
+    fn begin(&mut self, task: Task);
+    /// The tick's last task ends.
+    fn end(&mut self);
+}
+
+/// No probe: compiles to nothing.
+impl TaskProbe for () {
+    #[inline]
+    fn begin(&mut self, _: Task) {}
+    #[inline]
+    fn end(&mut self) {}
+}

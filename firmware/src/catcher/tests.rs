@@ -96,3 +96,52 @@ fn a_silent_or_invalid_arm_latches_a_safe_stop_that_brakes() {
     let out = c.tick(&Inputs { overrun: true, ..inputs(1, Some(arm_at(home, TICK_NS))) });
     assert_eq!((out.phase, out.fault), (Phase::SafeStop, Some(Fault::Overrun)));
 }
+
+/// A tick's probe events: a task begun, or `None` for the end.
+#[derive(Default)]
+struct Events(heapless::Vec<Option<Task>, 8>);
+
+impl TaskProbe for Events {
+    fn begin(&mut self, task: Task) {
+        self.0.push(Some(task)).unwrap();
+    }
+    fn end(&mut self) {
+        self.0.push(None).unwrap();
+    }
+}
+
+#[test]
+fn a_probe_sees_the_static_schedule_and_one_end_per_tick_on_every_path_without_changing_it() {
+    use Task::*;
+    const SCHEDULE: [Option<Task>; 6] =
+        [Some(Servo), Some(Vision), Some(Estimator), Some(Planner), Some(Servo), None];
+    const STOPPED: [Option<Task>; 2] = [Some(Servo), None];
+    let config = CatcherConfig::default();
+    let home = config.robot.home();
+    let mut bad = home;
+    bad[3] = f64::NAN;
+    // No arm state yet, then states, then an invalid one (a safe stop), then states again.
+    let arm = |k: u64| match k {
+        0..5 => None,
+        5..20 => Some(arm_at(home, k * TICK_NS)),
+        20 => Some(arm_at(bad, k * TICK_NS)),
+        _ => Some(arm_at(home, k * TICK_NS)),
+    };
+    let (mut probed, mut plain) = (Catcher::new(&config).unwrap(), Catcher::new(&config).unwrap());
+    for k in 0..30 {
+        let i = inputs(k, arm(k));
+        let mut events = Events::default();
+        let out = probed.tick_probed(&i, &mut events);
+        assert_eq!(out, plain.tick(&i), "tick {k}");
+        let expected: &[_] = if k >= 20 { &STOPPED } else { &SCHEDULE };
+        assert_eq!(events.0, expected, "tick {k}");
+        assert_eq!((out.arm.is_some(), out.phase == Phase::SafeStop), (k >= 5, k >= 20), "tick {k}");
+    }
+}
+
+#[test]
+fn the_task_budgets_are_in_task_order() {
+    for (i, (task, _)) in TASK_BUDGETS_NS.iter().enumerate() {
+        assert_eq!(*task as usize, i);
+    }
+}

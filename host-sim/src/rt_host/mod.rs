@@ -24,14 +24,14 @@ use std::fmt;
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 
-use firmware::catcher::{Catcher, Outputs, Phase};
+use firmware::catcher::{Catcher, Outputs, Phase, TASK_BUDGETS_NS};
 use hal::recording::{RecordError, Recorder, RecorderOptions};
 use hal::rt::{MonotonicClock, RtError};
 use hal::{Runner, TickTiming};
 use serde::Serialize;
 
 use crate::config_file::{ConfigFileError, load_or_default};
-use crate::rt_sim::Spread;
+use crate::timing::{Histogram, Spread, Stopwatch, TASKS};
 use config::{RobotConfig, RobotFileError};
 use devices::{OpenError, RobotArm, RobotCamera, RobotHand};
 
@@ -100,61 +100,6 @@ pub enum Ending {
     WindDownExpired,
 }
 
-/// Durations in 1 µs bins up to 4 ms, and one bin above; allocated once.
-#[derive(Clone, Debug)]
-pub struct Histogram {
-    counts: Vec<u64>,
-    max_ns: u64,
-}
-
-/// Bins of 1 µs below the overflow bin.
-const BINS: usize = 4000;
-
-impl Default for Histogram {
-    fn default() -> Self {
-        Self { counts: vec![0; BINS + 1], max_ns: 0 }
-    }
-}
-
-impl Histogram {
-    fn add(&mut self, ns: u64) {
-        let bin = usize::try_from(ns / 1000).unwrap_or(BINS).min(BINS);
-        if let Some(c) = self.counts.get_mut(bin) {
-            *c += 1;
-        }
-        self.max_ns = self.max_ns.max(ns);
-    }
-
-    /// The percentiles, each a bin's upper edge (µs); the max exact.
-    pub fn spread(&self) -> Spread {
-        let n: u64 = self.counts.iter().sum();
-        let at = |q: f64| {
-            let rank = ((n.saturating_sub(1)) as f64 * q).round() as u64;
-            let mut seen = 0;
-            for (bin, &c) in self.counts.iter().enumerate() {
-                seen += c;
-                if seen > rank {
-                    return ((bin + 1) as f64).min(self.max_ns as f64 * 1e-3);
-                }
-            }
-            0.0
-        };
-        let min = self.counts.iter().position(|&c| c > 0).map_or(0.0, |b| b as f64);
-        Spread {
-            min_us: min,
-            p50_us: at(0.5),
-            p99_us: at(0.99),
-            p999_us: at(0.999),
-            max_us: self.max_ns as f64 * 1e-3,
-        }
-    }
-
-    /// The non-empty bins: (µs, count), the last one everything from 4 ms on.
-    pub fn bins(&self) -> Vec<(usize, u64)> {
-        self.counts.iter().enumerate().filter(|(_, c)| **c > 0).map(|(b, c)| (b, *c)).collect()
-    }
-}
-
 /// The timing of every tick of a run.
 #[derive(Clone, Debug, Default)]
 pub struct RunTiming {
@@ -162,12 +107,17 @@ pub struct RunTiming {
     pub lateness: Histogram,
     /// Reading the devices and the firmware tick.
     pub compute: Histogram,
+    /// Each task of the firmware's, by `Task as usize`.
+    pub tasks: [Histogram; TASKS],
 }
 
 impl RunTiming {
-    fn add(&mut self, t: &TickTiming) {
+    fn add(&mut self, t: &TickTiming, tasks: &Stopwatch) {
         self.lateness.add(t.lateness_ns());
         self.compute.add(t.compute_ns());
+        for (h, ns) in self.tasks.iter_mut().zip(tasks.ns) {
+            h.add(ns);
+        }
     }
 }
 
@@ -192,12 +142,25 @@ pub struct RunReport {
     pub lateness: Spread,
     /// Compute per tick, µs.
     pub compute: Spread,
+    /// Per task of the firmware, µs, with its budget (DESIGN.md §3).
+    pub tasks: Vec<TaskSpread>,
     /// The histograms' non-empty 1 µs bins: (µs, ticks).
     pub lateness_bins: Vec<(usize, u64)>,
     /// See `lateness_bins`.
     pub compute_bins: Vec<(usize, u64)>,
     /// The log, if recorded.
     pub log: Option<LogReport>,
+}
+
+/// One task's time per tick.
+#[derive(Clone, Debug, Serialize)]
+pub struct TaskSpread {
+    /// The task.
+    pub task: &'static str,
+    /// Its budget, µs.
+    pub budget_us: f64,
+    /// Its time per tick, µs.
+    pub spread: Spread,
 }
 
 /// What the recorder wrote.
@@ -252,8 +215,9 @@ pub fn run(request: &RunRequest) -> Result<RunReport, RunError> {
     let mut timing = RunTiming::default();
     let mut stop_requested: Option<(u64, Ending)> = None;
     let (ending, last) = loop {
-        let out = runner.step_into(&mut recorder);
-        timing.add(&runner.timing());
+        let mut watch = Stopwatch::start();
+        let out = runner.step_with(&mut recorder, &mut watch);
+        timing.add(&runner.timing(), &watch);
         let tick = runner.tick_index();
         if stop_requested.is_none() {
             if request.ticks.is_some_and(|n| tick >= n) {
@@ -304,6 +268,15 @@ pub fn run(request: &RunRequest) -> Result<RunReport, RunError> {
         device_errors,
         lateness: timing.lateness.spread(),
         compute: timing.compute.spread(),
+        tasks: TASK_BUDGETS_NS
+            .iter()
+            .zip(&timing.tasks)
+            .map(|((task, budget), h)| TaskSpread {
+                task: task.name(),
+                budget_us: *budget as f64 * 1e-3,
+                spread: h.spread(),
+            })
+            .collect(),
         lateness_bins: timing.lateness.bins(),
         compute_bins: timing.compute.bins(),
         log,
