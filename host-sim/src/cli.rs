@@ -4,6 +4,7 @@ use std::io::{self, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use crate::rt_sim::Pacing;
 use clap::{Args, Parser, Subcommand};
 
 use crate::config_file::{ConfigFile, load_or_default, to_toml};
@@ -92,6 +93,12 @@ pub enum Command {
         /// cannot keep up drops ticks (counted in the log) rather than delay the tick.
         #[arg(long, value_name = "DIR")]
         record_dir: Option<PathBuf>,
+        /// The world on a thread of its own, on the host's clock: frames and states reach
+        /// the ticks when they arrive, as on a robot (check a run with `--record-dir` and
+        /// `replay --verify`). Without it the world advances one tick per period, and the
+        /// commands equal `throw`'s bit for bit.
+        #[arg(long)]
+        free_running: bool,
     },
     /// Fit the statistical trajectory prior (paper Sec. IV-D) to simulated throws, or to
     /// the release states of a scenario file (your own throws), and print it as the
@@ -293,13 +300,21 @@ pub fn run(cli: Cli, stdout: &mut impl Write) -> Result<(), CliError> {
         }
         Some(Command::Throw(args)) => throw(&args, stdout),
         Some(Command::Campaign(args)) => campaign(&args, stdout),
-        Some(Command::RtSim { sim, throws, fifo, record_dir }) => {
+        Some(Command::RtSim { sim, throws, fifo, record_dir, free_running }) => {
             let (world, firmware) = sim_configs(&sim)?;
             if let Some(priority) = fifo {
                 hal::rt::enter_real_time(priority, None).map_err(CliError::RealTime)?;
             }
-            let report = crate::rt_sim::run(&world, &firmware, sim.seed, throws, fifo, record_dir.as_deref())
-                .map_err(CliError::Rig)?;
+            let pacing = if free_running { Pacing::FreeRunning } else { Pacing::TickLocked };
+            let report = crate::rt_sim::run(
+                &world,
+                &firmware,
+                (sim.seed, throws),
+                pacing,
+                fifo,
+                record_dir.as_deref(),
+            )
+            .map_err(CliError::Rig)?;
             write_json_line(stdout, &report).map_err(CliError::Stdout)
         }
         Some(Command::Replay { file, verify, config, plot }) => crate::replay::run(

@@ -19,6 +19,7 @@ pub mod detect;
 pub mod error;
 pub mod estimate;
 pub mod fk;
+pub mod free_run;
 pub mod image_io;
 pub mod obs_csv;
 pub mod output;

@@ -183,6 +183,8 @@ pub enum RigError {
     Threads(rayon::ThreadPoolBuildError),
     /// The throw's log could not be written.
     Record(hal::recording::RecordError),
+    /// The free-running world's thread could not start, or stopped.
+    WorldThread(String),
 }
 
 impl std::fmt::Display for RigError {
@@ -197,6 +199,7 @@ impl std::fmt::Display for RigError {
             Self::Parameter(e) => write!(f, "world: {e}"),
             Self::Threads(e) => write!(f, "campaign threads: {e}"),
             Self::Record(e) => write!(f, "{e}"),
+            Self::WorldThread(e) => write!(f, "world thread: {e}"),
         }
     }
 }
@@ -416,21 +419,32 @@ impl ErrorType for SimCameraDevice {
     type Error = SimDeviceError;
 }
 
-impl Camera for SimCameraDevice {
-    fn poll(&mut self) -> Result<Option<Frame<'_>>, SimDeviceError> {
+impl SimCameraDevice {
+    /// The frame not yet taken, if any, as the camera delivered it.
+    pub(crate) fn poll_owned(&mut self) -> Result<Option<SimFrame>, SimDeviceError> {
         let mut w = self.world.borrow_mut();
         let now = w.now_ns;
         if FaultConfig::failed(self.fails_at_s, now) {
             return Err(SimDeviceError("camera: no answer (injected failure)".to_string()));
         }
-        self.current = w.camera.poll(now).map_err(|e| SimDeviceError(format!("camera: {e}")))?;
-        drop(w);
-        match &self.current {
-            Some(f) => {
-                f.frame().map(Some).map_err(|e: FrameError| SimDeviceError(format!("camera frame: {e:?}")))
-            }
-            None => Ok(None),
+        w.camera.poll(now).map_err(|e| SimDeviceError(format!("camera: {e}")))
+    }
+}
+
+/// A simulated frame as the firmware reads it.
+pub(crate) fn frame_view(frame: &Option<SimFrame>) -> Result<Option<Frame<'_>>, SimDeviceError> {
+    match frame {
+        Some(f) => {
+            f.frame().map(Some).map_err(|e: FrameError| SimDeviceError(format!("camera frame: {e:?}")))
         }
+        None => Ok(None),
+    }
+}
+
+impl Camera for SimCameraDevice {
+    fn poll(&mut self) -> Result<Option<Frame<'_>>, SimDeviceError> {
+        self.current = self.poll_owned()?;
+        frame_view(&self.current)
     }
 
     fn request_window(&mut self, window: Window) -> Result<(), SimDeviceError> {
@@ -522,11 +536,40 @@ impl Hand for SimHandDevice {
     }
 }
 
+/// The world's camera, arm and hand, as the hal sees them; the hand answers every
+/// `hand_poll_ticks × reads_per_tick`-th read (the world's reads per controller tick).
+pub(crate) fn sim_devices(
+    world: &Shared,
+    config: &WorldConfig,
+    reads_per_tick: u64,
+) -> (SimCameraDevice, SimArmDevice, SimHandDevice) {
+    let roi = (config.camera.roi_width_px, config.camera.roi_height_px);
+    let camera = SimCameraDevice {
+        world: world.clone(),
+        fails_at_s: config.faults.camera_fails_at_s,
+        current: None,
+        dropped_seen: 0,
+        roi,
+    };
+    let arm =
+        SimArmDevice { world: world.clone(), fails_at_s: config.faults.arm_fails_at_s, last_stamp: None };
+    let poll_ticks = config.timing.hand_poll_ticks.max(1) * reads_per_tick.max(1);
+    let hand = SimHandDevice { world: world.clone(), poll_ticks, reads: 0 };
+    (camera, arm, hand)
+}
+
 /// Virtual time: waiting advances the world — and, paced (`eyecatch rt-sim`), then
 /// sleeps until the same time has passed on the host's monotonic clock.
 pub struct SimClock {
     world: Shared,
     pace: Option<Pace>,
+}
+
+impl SimClock {
+    /// Virtual time only: each wait advances the world to it.
+    pub(crate) fn unpaced(world: &Shared) -> Self {
+        Self { world: world.clone(), pace: None }
+    }
 }
 
 /// Real time for a paced run.
@@ -727,25 +770,11 @@ pub fn run_throw_recorded(
         .map_err(RigError::Record)?;
     let release_ns = world.release_ns();
     let shared: Shared = Rc::new(RefCell::new(world));
-    let roi = (world_config.camera.roi_width_px, world_config.camera.roi_height_px);
+    let (camera, arm, hand) = sim_devices(&shared, world_config, 1);
     let mut runner = Runner::new(
-        SimCameraDevice {
-            world: shared.clone(),
-            fails_at_s: world_config.faults.camera_fails_at_s,
-            current: None,
-            dropped_seen: 0,
-            roi,
-        },
-        SimArmDevice {
-            world: shared.clone(),
-            fails_at_s: world_config.faults.arm_fails_at_s,
-            last_stamp: None,
-        },
-        SimHandDevice {
-            world: shared.clone(),
-            poll_ticks: world_config.timing.hand_poll_ticks.max(1),
-            reads: 0,
-        },
+        camera,
+        arm,
+        hand,
         SimClock {
             world: shared.clone(),
             pace: real_time.is_some().then(|| {

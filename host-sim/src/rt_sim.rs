@@ -3,10 +3,13 @@
 //! under SCHED_FIFO with its memory locked, as the real-time host will. It reports each
 //! tick's compute time (device reads, firmware tick, writes) and its wake-up lateness.
 //!
-//! The world is simulated on the same thread between ticks: a full camera frame takes
-//! several ms to render here; a tick the simulation made late is counted apart, and the
-//! wake-up latency is measured on the ticks that were slept for. Timing on a shared, noisy machine is indicative only; the
-//! numbers that count come from the target PC.
+//! [`Pacing::TickLocked`]: the world is simulated on the same thread between ticks, one
+//! tick per period, so the commands equal the virtual-time simulator's. A full camera
+//! frame takes several ms to render here; a tick the simulation made late is counted
+//! apart, and the wake-up latency is measured on the ticks that were slept for.
+//! [`Pacing::FreeRunning`]: the world on its own thread ([`crate::free_run`]). Timing on
+//! a shared, noisy machine is indicative only; the numbers that count come from the
+//! target PC.
 
 use serde::Serialize;
 
@@ -36,12 +39,22 @@ pub struct RtReport {
     pub throws: Vec<ThrowReport>,
 }
 
-/// Runs throws `0..throws` of campaign `seed`, paced in real time on this thread.
+/// How the world keeps time with the catcher.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Pacing {
+    /// The world advances exactly one tick per period, on the catcher's thread: the
+    /// commands are the virtual-time simulator's, bit for bit.
+    TickLocked,
+    /// The world runs on its own thread to the host's clock ([`crate::free_run`]).
+    FreeRunning,
+}
+
+/// Runs throws `0..throws` of campaign `seed`, paced in real time.
 pub fn run(
     world: &WorldConfig,
     firmware: &CatcherConfig,
-    seed: u64,
-    throws: u64,
+    (seed, throws): (u64, u64),
+    pacing: Pacing,
     fifo_priority: Option<i32>,
     record_dir: Option<&std::path::Path>,
 ) -> Result<RtReport, RigError> {
@@ -55,8 +68,15 @@ pub fn run(
     for index in 0..throws {
         let path = record_dir.map(|d| d.join(format!("throw_{index:04}.mcap")));
         let log = path.as_deref().map(|path| LogRequest { path, frames: true });
-        let recorders = Recorders { real_time: Some(&mut ticks), log, ..Default::default() };
-        reports.push(run_throw_recorded(world, firmware, seed, index, recorders)?);
+        reports.push(match pacing {
+            Pacing::TickLocked => {
+                let recorders = Recorders { real_time: Some(&mut ticks), log, ..Default::default() };
+                run_throw_recorded(world, firmware, seed, index, recorders)?
+            }
+            Pacing::FreeRunning => {
+                crate::free_run::run_throw(world, firmware, (seed, index), log, &mut ticks)?
+            }
+        });
     }
     let slept: Vec<&RealTick> = ticks.iter().filter(|t| !t.world_overran).collect();
     Ok(RtReport {

@@ -405,3 +405,27 @@ fn a_throw_paced_in_real_time_gives_the_virtual_time_outputs_bit_for_bit() {
         assert_eq!(first_difference(&p.outputs, &v.outputs), None, "tick {}", p.tick);
     }
 }
+
+#[test]
+fn a_free_running_throw_is_checked_by_replaying_its_log() {
+    // Free-running, the world keeps the host's time on its own thread: what reaches each
+    // tick depends on this machine, so the log is the record, and it must replay exactly.
+    let dir = TempDir::new("free");
+    let logs = dir.path("free");
+    let run =
+        eyecatch(&["rt-sim", "--throws", "1", "--seed", "2", "--free-running", "--record-dir", s(&logs)]);
+    assert!(run.status.success(), "{}", text(&run.stderr));
+    let path = logs.join("throw_0000.mcap");
+    let free = read_log(&path).unwrap();
+    assert!(free.notices.is_empty(), "the recorder dropped ticks: {:?}", free.notices);
+    let n = free.outputs.len();
+    assert!(n > 50, "{n} ticks");
+    // Not the tick-locked world: its inputs are not the virtual-time run's.
+    let virtual_time = read_log(&record(&dir, "virtual.mcap", 2, 0)).unwrap();
+    let same = free.inputs.iter().zip(&virtual_time.inputs).take_while(|(f, v)| f == v).count();
+    assert!(same < n, "{same} of {n} ticks had the virtual-time inputs");
+    let verify = eyecatch(&["replay", s(&path), "--verify"]);
+    assert!(verify.status.success(), "{}", text(&verify.stderr));
+    let out = text(&verify.stdout);
+    assert!(out.contains(&format!("verified: {n} of {n} ticks bit for bit")), "{out}");
+}
