@@ -202,6 +202,11 @@ pub struct DynamixelHand {
     /// Further attempts after a timeout or a bad checksum.
     #[serde(default = "retries")]
     pub retries: u8,
+    /// The oldest the newest finger state may be, ms, before the hand counts as failed:
+    /// a 16-read cycle takes ≈10 ms plus 16 times the USB adapter's latency timer (set it
+    /// to 1 ms: `/sys/bus/usb-serial/devices/ttyUSB0/latency_timer`).
+    #[serde(default = "max_state_age_ms")]
+    pub max_state_age_ms: u64,
 }
 
 fn bayer_rggb() -> PixelFormat {
@@ -245,6 +250,9 @@ fn reply_timeout_ms() -> u64 {
 }
 fn retries() -> u8 {
     2
+}
+fn max_state_age_ms() -> u64 {
+    300
 }
 
 /// What is wrong with a robot file.
@@ -319,10 +327,13 @@ impl RobotConfig {
                 return invalid("arm.enable_ticks", "at least 1");
             }
         }
-        if let HandConfig::Dynamixel(h) = &self.hand
-            && !(1..=1000).contains(&h.reply_timeout_ms)
-        {
-            return invalid("hand.reply_timeout_ms", "1 to 1000");
+        if let HandConfig::Dynamixel(h) = &self.hand {
+            if !(1..=1000).contains(&h.reply_timeout_ms) {
+                return invalid("hand.reply_timeout_ms", "1 to 1000");
+            }
+            if !(10..=10_000).contains(&h.max_state_age_ms) {
+                return invalid("hand.max_state_age_ms", "10 to 10000");
+            }
         }
         Ok(())
     }

@@ -357,12 +357,69 @@ impl Arm for RobotArm {
     }
 }
 
-/// The hand of a robot file.
+/// The hand of a robot file. Its newest state must stay younger than the configured
+/// age: a poller that stalls without an error (a hung adapter) is a failure too, and
+/// the firmware's safe stop follows (staleness is checked, not assumed).
 pub enum RobotHand {
     /// 16 AX-12 servos.
-    Dynamixel(Box<hal::dynamixel::DynamixelHand>),
+    Dynamixel {
+        /// The hand.
+        hand: Box<hal::dynamixel::DynamixelHand>,
+        /// How old its newest state is.
+        freshness: Freshness,
+    },
     /// None.
     Absent,
+}
+
+/// How old a device's newest state may be.
+#[derive(Clone, Copy, Debug)]
+pub struct Freshness {
+    max_age_ns: u64,
+    newest_ns: u64,
+}
+
+impl Freshness {
+    /// States may be `max_age_ns` old; the first is due that long after `now_ns`.
+    pub fn new(max_age_ns: u64, now_ns: u64) -> Self {
+        Self { max_age_ns, newest_ns: now_ns }
+    }
+
+    /// Takes a read's state stamp (if any) at `now_ns`: the newest state's age, ns, as
+    /// the error if it is too old.
+    pub fn check(&mut self, stamp_ns: Option<u64>, now_ns: u64) -> Result<(), u64> {
+        self.newest_ns = self.newest_ns.max(stamp_ns.unwrap_or(0));
+        let age_ns = now_ns.saturating_sub(self.newest_ns);
+        if age_ns > self.max_age_ns { Err(age_ns) } else { Ok(()) }
+    }
+}
+
+/// The hand's error: the bus's, or a state too old.
+#[derive(Debug)]
+pub enum HandError {
+    /// The Dynamixel bus (it names the port and the servo).
+    Dynamixel(DynamixelError),
+    /// No new state for this long.
+    Stale {
+        /// The serial port.
+        device: String,
+        /// The newest state's age, ms.
+        age_ms: u64,
+    },
+}
+
+impl fmt::Display for HandError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Dynamixel(e) => write!(f, "{e}"),
+            Self::Stale { device, age_ms } => {
+                write!(
+                    f,
+                    "Dynamixel hand on {device}: its newest state is {age_ms} ms old (the poller stalled)"
+                )
+            }
+        }
+    }
 }
 
 impl RobotHand {
@@ -378,30 +435,57 @@ impl RobotHand {
                     ..BusOptions::default()
                 };
                 let ids = h.ids.unwrap_or_else(hal::dynamixel::default_ids);
-                hal::dynamixel::DynamixelHand::start(port, options, ids, monotonic_ns)
-                    .map(|h| Self::Dynamixel(Box::new(h)))
-                    .map_err(OpenError::Hand)
+                let hand = hal::dynamixel::DynamixelHand::start(port, options, ids, monotonic_ns)
+                    .map_err(OpenError::Hand)?;
+                let freshness = Freshness::new(h.max_state_age_ms.saturating_mul(1_000_000), monotonic_ns());
+                Ok(Self::Dynamixel { hand: Box::new(hand), freshness })
             }
         }
     }
 }
 
 impl ErrorType for RobotHand {
-    type Error = DynamixelError;
+    type Error = HandError;
 }
 
 impl Hand for RobotHand {
-    fn read(&mut self) -> Result<Option<HandState>, DynamixelError> {
+    fn read(&mut self) -> Result<Option<HandState>, HandError> {
         match self {
-            Self::Dynamixel(h) => h.read(),
+            Self::Dynamixel { hand, freshness } => {
+                let state = hand.read().map_err(HandError::Dynamixel)?;
+                freshness.check(state.map(|s| s.stamp_ns), monotonic_ns()).map_err(|age_ns| {
+                    HandError::Stale { device: hand.device().to_string(), age_ms: age_ns / 1_000_000 }
+                })?;
+                Ok(state)
+            }
             Self::Absent => Ok(None),
         }
     }
 
-    fn send(&mut self, command: &HandCommand) -> Result<(), DynamixelError> {
+    fn send(&mut self, command: &HandCommand) -> Result<(), HandError> {
         match self {
-            Self::Dynamixel(h) => h.send(command),
+            Self::Dynamixel { hand, .. } => hand.send(command).map_err(HandError::Dynamixel),
             Self::Absent => Ok(()),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Freshness;
+
+    #[test]
+    fn a_state_older_than_its_age_limit_is_a_failure_and_a_new_one_clears_it() {
+        let ms = 1_000_000;
+        let mut f = Freshness::new(300 * ms, 1000 * ms);
+        // Before the first state: the open's time counts.
+        assert_eq!(f.check(None, 1300 * ms), Ok(()));
+        assert_eq!(f.check(None, 1301 * ms), Err(301 * ms));
+        // A state stamped at 1290 ms makes the hand fresh again, until 1590 ms.
+        assert_eq!(f.check(Some(1290 * ms), 1301 * ms), Ok(()));
+        assert_eq!(f.check(None, 1590 * ms), Ok(()));
+        assert_eq!(f.check(None, 1591 * ms), Err(301 * ms));
+        // An older stamp arriving late does not make the hand younger.
+        assert_eq!(f.check(Some(1000 * ms), 1591 * ms), Err(301 * ms));
     }
 }
