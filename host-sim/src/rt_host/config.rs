@@ -207,6 +207,10 @@ pub struct DynamixelHand {
     /// to 1 ms: `/sys/bus/usb-serial/devices/ttyUSB0/latency_timer`).
     #[serde(default = "max_state_age_ms")]
     pub max_state_age_ms: u64,
+    /// Each servo's Torque Limit (0x22), 1 to 1023 (≈0.1 % of the stall torque each):
+    /// lower is gentler on the ball and the gears, at the cost of grip and closing speed.
+    #[serde(default = "torque_limit")]
+    pub torque_limit: u16,
 }
 
 fn bayer_rggb() -> PixelFormat {
@@ -253,6 +257,9 @@ fn retries() -> u8 {
 }
 fn max_state_age_ms() -> u64 {
     300
+}
+fn torque_limit() -> u16 {
+    1023
 }
 
 /// What is wrong with a robot file.

@@ -12,7 +12,7 @@ use firmware::vision::{Frame, Window};
 use hal::canopen::sim::{SimBus, SimDrive};
 use hal::canopen::socketcan::{SocketCanError, SocketCanTransport};
 use hal::canopen::{CanFrame, CanopenArm, CanopenError, DriveConfig, FrameTransport};
-use hal::dynamixel::{BusOptions, DynamixelError};
+use hal::dynamixel::{BusOptions, DynamixelError, GripConfig};
 use hal::rt::{MonotonicClock, monotonic_ns};
 use hal::{Arm, Camera, ErrorType, Hand};
 
@@ -432,7 +432,7 @@ impl RobotHand {
                 let options = BusOptions {
                     reply_timeout: Duration::from_millis(h.reply_timeout_ms),
                     retries: h.retries,
-                    ..BusOptions::default()
+                    grip: GripConfig { torque_limit: h.torque_limit, ..GripConfig::default() },
                 };
                 let ids = h.ids.unwrap_or_else(hal::dynamixel::default_ids);
                 let hand = hal::dynamixel::DynamixelHand::start(port, options, ids, monotonic_ns)
