@@ -66,6 +66,17 @@ pub fn enter_real_time(priority: i32, cpu: Option<usize>) -> Result<(), RtError>
     check("mlockall", unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) })
 }
 
+/// Puts the calling thread back on the ordinary scheduler (SCHED_OTHER), e.g. a device
+/// thread spawned by a SCHED_FIFO one: it inherits the policy, and would compete with the
+/// tick (and, never sleeping, bring on Linux's real-time throttling for every RT thread).
+pub fn leave_real_time() -> Result<(), RtError> {
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: sched_setscheduler reads the parameter struct we pass, for this thread (0).
+    check("sched_setscheduler(SCHED_OTHER)", unsafe {
+        libc::sched_setscheduler(0, libc::SCHED_OTHER, &param)
+    })
+}
+
 /// Set by SIGINT or SIGTERM once [`stop_on_signals`] is in force.
 static STOP: AtomicBool = AtomicBool::new(false);
 

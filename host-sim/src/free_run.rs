@@ -61,6 +61,9 @@ impl Mail {
 /// The world's side: wakes every period, applies the commands, advances the world to
 /// now, posts what the devices say; returns the world when told to stop.
 fn world_thread(world: World, config: &WorldConfig, mail: &Mail, origin_ns: u64) -> Result<World, RigError> {
+    // The devices' side is never real-time, as on the robot (`rt-sim --fifo` made the
+    // spawning thread SCHED_FIFO).
+    hal::rt::leave_real_time().map_err(|e| RigError::WorldThread(e.to_string()))?;
     let shared = Rc::new(RefCell::new(world));
     let (mut camera, mut arm, mut hand) = sim_devices(&shared, config, TICK_NS / WORLD_PERIOD_NS);
     let mut world_clock = SimClock::unpaced(&shared);
