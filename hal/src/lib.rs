@@ -23,7 +23,7 @@ pub mod recording;
 #[cfg(feature = "rt")]
 pub mod rt;
 mod runner;
-#[cfg(any(feature = "dynamixel", feature = "v4l2"))]
+#[cfg(any(feature = "dynamixel", feature = "v4l2", feature = "aravis"))]
 mod shared;
 #[cfg(feature = "v4l2")]
 pub mod v4l2;

@@ -1,40 +1,40 @@
 //! [`DynamixelHand`]: the hal's [`Hand`] on a bus owned by a poller thread.
 //!
-//! The tick only touches a mutex-guarded slot (the newest state, one pending command, the
-//! overload counts, the poller's error), held for a copy; the poller does all bus I/O:
-//! between two reads it sync-writes the pending command if there is one.
+//! The tick and the poller share nothing it could wait on (see `crate::shared`): the
+//! newest state goes to the tick and the newest command to the poller through lock-free
+//! mailboxes, the overload counts are atomics, the poller's error is set once. The poller
+//! does all bus I/O: between two reads it sync-writes a command not yet written, if any.
 
 use std::string::{String, ToString};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicU32, Ordering};
 use std::thread::JoinHandle;
 
 use firmware::hand::{HandCommand, HandState, SERVOS};
 
 use super::client::{Bus, BusOptions};
 use super::{DynamixelError, Port, Problem};
+use crate::shared::{Reader, Status, Writer, ended, latest};
 use crate::{ErrorType, Hand};
 
-#[derive(Default)]
-struct Slot {
-    /// The newest complete state and its sequence number (from 1).
-    state: Option<(u64, HandState)>,
-    /// The next sync-write; a newer command replaces one not yet written.
-    command: Option<HandCommand>,
+/// What the poller and the hand share besides the mailboxes.
+struct Shared {
+    /// The stop flag, and why the poller stopped.
+    status: Status<DynamixelError>,
     /// Per joint, the readings that came with the overload bit.
-    overloads: [u32; SERVOS],
-    /// Why the poller stopped.
-    error: Option<DynamixelError>,
+    overloads: [AtomicU32; SERVOS],
 }
-
-type Shared = crate::shared::Shared<Slot>;
 
 /// The 16-servo hand on a Dynamixel bus.
 pub struct DynamixelHand {
     shared: Arc<Shared>,
+    /// The newest complete state (from the poller).
+    states: Reader<HandState>,
+    /// The next sync-write (to the poller): a newer command replaces one not yet written.
+    commands: Writer<HandCommand>,
     poller: Option<JoinHandle<()>>,
     device: String,
     last_sent: Option<HandCommand>,
-    last_read: u64,
 }
 
 impl DynamixelHand {
@@ -61,17 +61,20 @@ impl DynamixelHand {
         C: FnMut() -> u64 + Send + 'static,
     {
         let device = port.device().to_string();
-        let shared = Arc::new(Shared::new(Slot::default()));
+        let shared = Arc::new(Shared { status: Status::new(), overloads: Default::default() });
         let mut bus = Bus::new(port, options);
         for &id in &ids {
             bus.configure_grip(id)?;
         }
+        // Placeholders, never reported as new.
+        let (state_in, states) = latest(HandState { stamp_ns: 0, positions: [0; SERVOS] });
+        let (commands, command_out) = latest(HandCommand { goals: [0; SERVOS], speeds: [0; SERVOS] });
         let poller_shared = Arc::clone(&shared);
         let poller = std::thread::Builder::new()
             .name("dynamixel-poller".into())
-            .spawn(move || poll(bus, ids, clock, &poller_shared))
+            .spawn(move || poll(bus, ids, clock, &poller_shared, state_in, command_out))
             .map_err(|_| DynamixelError { device: device.clone(), problem: Problem::PollerGone })?;
-        Ok(Self { shared, poller: Some(poller), device, last_sent: None, last_read: 0 })
+        Ok(Self { shared, states, commands, poller: Some(poller), device, last_sent: None })
     }
 
     /// The serial port's path.
@@ -85,14 +88,19 @@ impl DynamixelHand {
     /// it, as expected; on something else if the hand is open. Never an error (the
     /// module's error policy). Still readable after the poller stopped.
     pub fn overloads(&self) -> [u32; SERVOS] {
-        self.shared.lock().overloads
+        let mut counts = [0; SERVOS];
+        for (count, shared) in counts.iter_mut().zip(&self.shared.overloads) {
+            *count = shared.load(Ordering::Relaxed);
+        }
+        counts
     }
 
-    fn check(&self, slot: &Slot) -> Result<(), DynamixelError> {
-        if let Some(e) = &slot.error {
+    fn check(&self) -> Result<(), DynamixelError> {
+        let gone = ended(self.poller.as_ref());
+        if let Some(e) = self.shared.status.error() {
             return Err(e.clone());
         }
-        if self.poller.as_ref().is_none_or(|p| p.is_finished()) {
+        if gone {
             return Err(DynamixelError { device: self.device.clone(), problem: Problem::PollerGone });
         }
         Ok(())
@@ -105,22 +113,27 @@ pub fn default_ids() -> [u8; SERVOS] {
 }
 
 /// The poller: round-robin reads, a pending sync-write between two of them; after every
-/// read from the first full cycle on it publishes the 16 newest positions, stamped with the
-/// oldest of them, and after every read the overload counts. Any error that survives the
-/// bus's retries ends it (overload is none): the hand is then not usable until reopened,
-/// and the runner's safe stop takes over.
-fn poll<P: Port, C: FnMut() -> u64>(mut bus: Bus<P>, ids: [u8; SERVOS], mut clock: C, shared: &Shared) {
+/// read the overload counts, and from the first full cycle on the 16 newest positions,
+/// stamped with the oldest of them (after the counts: a state read comes with its counts).
+/// Any error that survives the bus's retries ends it (overload is none): the hand is then
+/// not usable until reopened, and the runner's safe stop takes over.
+fn poll<P: Port, C: FnMut() -> u64>(
+    mut bus: Bus<P>,
+    ids: [u8; SERVOS],
+    mut clock: C,
+    shared: &Shared,
+    mut states: Writer<HandState>,
+    mut commands: Reader<HandCommand>,
+) {
     let mut positions = [0u16; SERVOS];
     let mut stamps = [0u64; SERVOS];
     let mut overloads = [0u32; SERVOS];
     let mut complete = false;
-    let mut seq = 0u64;
-    let fail = |e: DynamixelError| shared.lock().error = Some(e);
-    while !shared.stopping() {
+    let fail = |e: DynamixelError| shared.status.fail(e);
+    while !shared.status.stopping() {
         for (joint, &id) in ids.iter().enumerate() {
-            let command = shared.lock().command.take();
-            if let Some(command) = command
-                && let Err(e) = bus.sync_write_hand(&ids, &command)
+            if let Some(command) = commands.take()
+                && let Err(e) = bus.sync_write_hand(&ids, command)
             {
                 return fail(e);
             }
@@ -129,23 +142,23 @@ fn poll<P: Port, C: FnMut() -> u64>(mut bus: Bus<P>, ids: [u8; SERVOS], mut cloc
                 Ok(r) => r,
                 Err(e) => return fail(e),
             };
-            if let (Some(p), Some(s), Some(o)) =
-                (positions.get_mut(joint), stamps.get_mut(joint), overloads.get_mut(joint))
-            {
+            if let (Some(p), Some(s), Some(o), Some(shared_o)) = (
+                positions.get_mut(joint),
+                stamps.get_mut(joint),
+                overloads.get_mut(joint),
+                shared.overloads.get(joint),
+            ) {
                 (*p, *s) = (reading.position, stamp);
                 *o = o.saturating_add(u32::from(reading.overload));
+                shared_o.store(*o, Ordering::Relaxed);
             }
-            let mut slot = shared.lock();
-            slot.overloads = overloads;
             // From the first full cycle on, every read completes a newer state.
             if complete || joint + 1 == SERVOS {
                 complete = true;
-                seq += 1;
                 let stamp_ns = stamps.iter().copied().min().unwrap_or_default();
-                slot.state = Some((seq, HandState { stamp_ns, positions }));
+                states.publish(HandState { stamp_ns, positions });
             }
-            drop(slot);
-            if shared.stopping() {
+            if shared.status.stopping() {
                 return;
             }
         }
@@ -160,23 +173,15 @@ impl Hand for DynamixelHand {
     /// The newest complete state, if newer than the last one returned; the poller's error
     /// (naming the device and the servo) once it has stopped.
     fn read(&mut self) -> Result<Option<HandState>, DynamixelError> {
-        let slot = self.shared.lock();
-        self.check(&slot)?;
-        match slot.state {
-            Some((seq, state)) if seq > self.last_read => {
-                self.last_read = seq;
-                Ok(Some(state))
-            }
-            _ => Ok(None),
-        }
+        self.check()?;
+        Ok(self.states.take().copied())
     }
 
     /// Hands a changed command to the poller, which writes it before its next read.
     fn send(&mut self, command: &HandCommand) -> Result<(), DynamixelError> {
-        let mut slot = self.shared.lock();
-        self.check(&slot)?;
+        self.check()?;
         if self.last_sent.as_ref() != Some(command) {
-            slot.command = Some(*command);
+            self.commands.publish(*command);
             self.last_sent = Some(*command);
         }
         Ok(())
@@ -187,7 +192,7 @@ impl Drop for DynamixelHand {
     /// Stops the poller; it notices between two reads, so this waits at most one read's
     /// retries.
     fn drop(&mut self) {
-        self.shared.stop();
+        self.shared.status.stop();
         if let Some(poller) = self.poller.take() {
             let _ = poller.join();
         }

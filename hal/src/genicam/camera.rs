@@ -3,7 +3,8 @@
 use std::boxed::Box;
 use std::string::{String, ToString};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
+use std::sync::mpsc::{Receiver, Sender, channel};
+use std::sync::{Arc, Mutex, PoisonError};
 use std::thread::JoinHandle;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use std::vec::Vec;
@@ -16,10 +17,11 @@ use super::memory::Pool;
 use super::roi::{OffsetGrid, place};
 use super::stamp::StampMapper;
 use super::{CameraConfig, GenicamError, Problem};
+use crate::shared::{Reader, Status, Writer, ended, latest};
 use crate::{Camera, ErrorType};
 
-/// How long the control thread sleeps between looks at its mailbox when idle: only the
-/// delay of a stop, requests wake it at once.
+/// How long the control thread sleeps (parked) between looks at its mailbox when idle: a
+/// bound only, requests and the stop unpark it at once.
 const CONTROL_IDLE: Duration = Duration::from_millis(100);
 
 /// A frame's arrival is taken as at most this long before the poll that found it: a
@@ -55,6 +57,11 @@ pub struct GenicamCamera {
     reported_losses: u64,
     fault: Option<Problem>,
     shared: Arc<Shared>,
+    /// The newest offsets asked for, to the control thread.
+    requests: Writer<(u32, u32)>,
+    /// An abandoned camera's stream, to the control thread (before the stop), for it to
+    /// drop: its finalisation writes to the camera too.
+    abandoned: Sender<Option<aravis::Stream>>,
     control: Option<JoinHandle<()>>,
 }
 
@@ -67,37 +74,12 @@ struct FrameMeta {
     t_mid_ns: u64,
 }
 
-/// Between the tick's thread and the control thread.
+/// Between the tick's thread and the control thread (and Aravis's heartbeat thread),
+/// besides the mailboxes: nothing the tick could wait on (see `crate::shared`).
 struct Shared {
-    mailbox: Mutex<Mailbox>,
-    wake: Condvar,
+    /// The stop flag, and the control thread's first failure.
+    status: Status<Problem>,
     control_lost: AtomicBool,
-}
-
-#[derive(Clone, Copy, PartialEq, Eq)]
-enum Stop {
-    Clean,
-    Abandon,
-}
-
-#[derive(Default)]
-struct Mailbox {
-    /// The newest offsets not yet written.
-    request: Option<(u32, u32)>,
-    /// Stop: cleanly (end the acquisition), or abandoning a camera that is gone.
-    stop: Option<Stop>,
-    /// The control thread's first failure.
-    error: Option<Problem>,
-    /// The stream of an abandoned camera, for the control thread to drop: its finalisation
-    /// writes to the camera too.
-    leftovers: Option<aravis::Stream>,
-}
-
-impl Shared {
-    fn lock(&self) -> MutexGuard<'_, Mailbox> {
-        // Nothing in the mailbox can be left half-written: a poisoned lock is still valid.
-        self.mailbox.lock().unwrap_or_else(PoisonError::into_inner)
-    }
 }
 
 fn feature(during: &'static str) -> impl FnOnce(aravis::glib::Error) -> Problem {
@@ -206,11 +188,7 @@ impl GenicamCamera {
             stream.push_buffer(b);
         }
 
-        let shared = Arc::new(Shared {
-            mailbox: Mutex::new(Mailbox::default()),
-            wake: Condvar::new(),
-            control_lost: AtomicBool::new(false),
-        });
+        let shared = Arc::new(Shared { status: Status::new(), control_lost: AtomicBool::new(false) });
         if let Some(dev) = camera.device() {
             let shared = Arc::clone(&shared);
             // Emitted by Aravis's heartbeat thread.
@@ -218,11 +196,14 @@ impl GenicamCamera {
         }
         camera.start_acquisition().map_err(feature("start the acquisition"))?;
         let start_ns = clock();
+        // The offsets just written: not a request.
+        let (requests, request_out) = latest(requested);
+        let (abandoned, leftovers) = channel();
         let control = {
             let shared = Arc::clone(&shared);
             std::thread::Builder::new()
                 .name("genicam-control".into())
-                .spawn(move || control_loop(camera, &shared))
+                .spawn(move || control_loop(camera, &shared, request_out, &leftovers))
                 .map_err(|_| Problem::ControlThread)?
         };
         let period_ns = (1e9 / frame_rate_hz) as u64;
@@ -249,6 +230,8 @@ impl GenicamCamera {
             reported_losses: 0,
             fault: None,
             shared,
+            requests,
+            abandoned,
             control: Some(control),
         })
     }
@@ -316,9 +299,10 @@ impl GenicamCamera {
         if let Some(p) = &self.fault {
             return Err(self.error(p.clone()));
         }
-        let thread_gone = self.control.as_ref().is_none_or(|c| c.is_finished());
-        let problem = if let Some(p) = self.shared.lock().error.clone() {
-            p
+        // First: once it says the thread is gone, its error is visible.
+        let thread_gone = ended(self.control.as_ref());
+        let problem = if let Some(p) = self.shared.status.error() {
+            p.clone()
         } else if self.shared.control_lost.load(Ordering::Acquire) {
             Problem::ControlLost
         } else if thread_gone {
@@ -421,31 +405,32 @@ fn write_offsets(camera: &aravis::Camera, (x, y): (u32, u32)) -> Result<(), Prob
 
 /// The control thread: owns the camera's control channel from the start of the
 /// acquisition (Aravis's feature access is not shared between threads), writes the newest
-/// offsets asked for, stops the acquisition when told to.
-fn control_loop(camera: aravis::Camera, shared: &Shared) {
+/// offsets asked for, stops the acquisition when told to: cleanly, or, if the camera was
+/// abandoned (its stream then comes in `leftovers` before the stop), without a word to it.
+fn control_loop(
+    camera: aravis::Camera,
+    shared: &Shared,
+    mut requests: Reader<(u32, u32)>,
+    leftovers: &Receiver<Option<aravis::Stream>>,
+) {
     loop {
-        let request = {
-            let mut mailbox = shared.lock();
-            loop {
-                if let Some(stop) = mailbox.stop {
-                    let leftovers = mailbox.leftovers.take();
-                    drop(mailbox);
-                    if stop == Stop::Clean {
-                        // Best effort: the camera may have gone meanwhile.
-                        let _ = camera.stop_acquisition();
-                    }
-                    drop(leftovers);
-                    return;
+        if shared.status.stopping() {
+            match leftovers.try_recv() {
+                Ok(stream) => drop(stream),
+                Err(_) => {
+                    // Best effort: the camera may have gone meanwhile.
+                    let _ = camera.stop_acquisition();
                 }
-                if let Some(r) = mailbox.request.take() {
-                    break r;
-                }
-                mailbox =
-                    shared.wake.wait_timeout(mailbox, CONTROL_IDLE).unwrap_or_else(PoisonError::into_inner).0;
             }
-        };
-        if let Err(problem) = write_offsets(&camera, request) {
-            shared.lock().error.get_or_insert(problem);
+            return;
+        }
+        if let Some(&request) = requests.take() {
+            if let Err(problem) = write_offsets(&camera, request) {
+                shared.status.fail(problem);
+            }
+        } else {
+            // Unparked by a request or the stop; a wake-up for nothing just looks again.
+            std::thread::park_timeout(CONTROL_IDLE);
         }
     }
 }
@@ -455,23 +440,22 @@ impl Drop for GenicamCamera {
         // A camera that failed may not answer at all: every register access would wait
         // out Aravis's retries (seconds), the stream's and the device's finalisation too.
         // The control thread is then left to finish alone, with the stream.
-        let stop = if self.fault.is_some() { Stop::Abandon } else { Stop::Clean };
+        let abandon = self.fault.is_some();
         if let Some((b, _)) = self.current.take() {
             self.push(b);
         }
-        {
-            let mut mailbox = self.shared.lock();
-            mailbox.stop = Some(stop);
-            if stop == Stop::Abandon {
-                mailbox.leftovers = self.stream.take();
-            }
+        if abandon {
+            // Before the stop, which makes it visible to the control thread. A thread that
+            // is gone has dropped its end: the stream is then finalised here.
+            let _ = self.abandoned.send(self.stream.take());
         }
-        self.shared.wake.notify_all();
-        if let Some(c) = self.control.take()
-            && stop == Stop::Clean
-        {
-            // A panicked control thread has nothing left to clean up.
-            let _ = c.join();
+        self.shared.status.stop();
+        if let Some(c) = self.control.take() {
+            c.thread().unpark();
+            if !abandon {
+                // A panicked control thread has nothing left to clean up.
+                let _ = c.join();
+            }
         }
     }
 }
@@ -502,8 +486,10 @@ impl Camera for GenicamCamera {
         let target = place(window, self.roi, self.grid);
         if target != self.requested {
             self.requested = target;
-            self.shared.lock().request = Some(target);
-            self.shared.wake.notify_one();
+            self.requests.publish(target);
+            if let Some(c) = &self.control {
+                c.thread().unpark();
+            }
         }
         Ok(())
     }

@@ -1,13 +1,16 @@
 //! [`V4l2Camera`]: the hal's [`Camera`] on any [`FrameSource`], through a capture thread.
 //!
-//! The thread does the blocking dequeue, crops the requested window out of each buffer
-//! and swaps the result into a mutex-guarded slot; `poll` swaps it out again. Three crop
-//! buffers circulate (the thread's, the slot's, the one `poll` lent out), so after the
-//! first frames nothing is allocated and the lock is held only for the swaps.
+//! The thread does the blocking dequeue and crops the requested window out of each buffer
+//! straight into a lock-free triple buffer (`crate::shared`); `poll` lends out the newest.
+//! Its three crop buffers (the thread's, the one in between, the one `poll` lent out) are
+//! allocated at the start, RoI-sized, so nothing is allocated per frame, and neither side
+//! ever waits for the other. Window requests go the other way through another one; the
+//! counters are atomics, the thread's error is set once.
 
 use core::time::Duration;
 use std::string::{String, ToString};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 use std::thread::JoinHandle;
 use std::vec::Vec;
 
@@ -16,6 +19,7 @@ use firmware::vision::{Frame, Window};
 use super::crop::{SensorLayout, crop_into, place_window};
 use super::timing::{SequenceGaps, Watchdog, mid_exposure_ns};
 use super::{Problem, V4l2Error};
+use crate::shared::{Reader, Status, Writer, ended, latest};
 use crate::{Camera, ErrorType};
 
 /// `V4L2_BUF_FLAG_ERROR`: the buffer came back, but its data is corrupt.
@@ -78,39 +82,50 @@ pub struct CaptureSettings {
 }
 
 /// A cropped frame and where and when it was taken.
+#[derive(Clone)]
 struct Captured {
     bytes: Vec<u8>,
     window: Window,
     t_mid_ns: u64,
 }
 
-struct Slot {
-    /// Where the next crop goes (already placed on the sensor).
-    window: Window,
-    /// The newest frame not yet taken by `poll`.
-    newest: Option<Captured>,
-    /// Crop buffers handed back by `poll`.
-    spare: Option<Vec<u8>>,
+/// What the capture thread and the camera share besides the mailboxes.
+struct Shared {
+    /// The stop flag, and why the capture thread stopped.
+    status: Status<V4l2Error>,
     /// Frames that came from the device alive (good or withheld): the watchdog's count.
-    arrived: u64,
+    arrived: AtomicU64,
     /// Lost since `take_dropped`: sequence gaps, corrupt buffers, frames replaced before
     /// `poll` took them.
-    dropped: u32,
-    /// Why the capture thread stopped.
-    error: Option<V4l2Error>,
+    dropped: AtomicU32,
 }
 
-type Shared = crate::shared::Shared<Slot>;
+impl Shared {
+    /// Adds `n` to the frames lost.
+    fn count_dropped(&self, n: u32) {
+        if n > 0 {
+            // Never fails: the closure always has a value.
+            let _ = self
+                .dropped
+                .fetch_update(Ordering::Relaxed, Ordering::Relaxed, |d| Some(d.saturating_add(n)));
+        }
+    }
+}
 
 /// A V4L2 camera (or any [`FrameSource`]) behind the hal's [`Camera`].
 pub struct V4l2Camera {
     shared: Arc<Shared>,
+    /// The newest cropped frame (from the capture thread); the one `poll` lent out last
+    /// stays in it until the next `poll`.
+    frames: Reader<Captured>,
+    /// Where the next crops go (to the capture thread).
+    windows: Writer<Window>,
+    /// The window last requested, placed on the sensor.
+    window: Window,
     thread: Option<JoinHandle<()>>,
     device: String,
     sensor: SensorLayout,
     roi: (u32, u32),
-    /// The frame `poll` lent out last.
-    current: Option<Captured>,
     clock: std::boxed::Box<dyn FnMut() -> u64 + Send>,
     watchdog: Watchdog,
 }
@@ -137,23 +152,32 @@ impl V4l2Camera {
         }
         let centre = Window { x: sensor.width / 2, y: sensor.height / 2, width: 0, height: 0 };
         let window = place_window(centre, settings.roi, (sensor.width, sensor.height), sensor.format);
-        let slot = Slot { window, newest: None, spare: None, arrived: 0, dropped: 0, error: None };
-        let shared = Arc::new(Shared::new(slot));
+        let shared = Arc::new(Shared {
+            status: Status::new(),
+            arrived: AtomicU64::new(0),
+            dropped: AtomicU32::new(0),
+        });
+        // Every crop is of the RoI's size: buffers of that size never grow.
+        let bytes = std::vec![0; sensor.format.row_bytes(window.width) * window.height as usize];
+        let (frame_in, frames) = latest(Captured { bytes, window, t_mid_ns: 0 });
+        let (windows, window_out) = latest(window);
         let thread_shared = Arc::clone(&shared);
         let exposure_ns = settings.exposure_ns;
         let thread = std::thread::Builder::new()
             .name("v4l2-capture".into())
-            .spawn(move || capture(source, exposure_ns, &thread_shared))
+            .spawn(move || capture(source, exposure_ns, window, &thread_shared, frame_in, window_out))
             .map_err(|_| fail(Problem::CaptureGone))?;
         let timeout = settings.period_ns.saturating_mul(u64::from(settings.watchdog_periods));
         let watchdog = Watchdog::new(clock(), timeout, settings.first_frame_ns.max(timeout));
         Ok(Self {
             shared,
+            frames,
+            windows,
+            window,
             thread: Some(thread),
             device,
             sensor,
             roi: settings.roi,
-            current: None,
             clock: std::boxed::Box::new(clock),
             watchdog,
         })
@@ -171,7 +195,7 @@ impl V4l2Camera {
 
     /// Where the next frames will be cropped.
     pub fn window(&self) -> Window {
-        self.shared.lock().window
+        self.window
     }
 
     fn error(&self, problem: Problem) -> V4l2Error {
@@ -179,26 +203,34 @@ impl V4l2Camera {
     }
 }
 
-/// The capture thread: dequeue, stamp, crop, publish, until stopped or an error (kept in
-/// the slot for `poll`; the camera is then unusable until reopened).
-fn capture<S: FrameSource>(mut source: S, exposure_ns: u64, shared: &Shared) {
+/// The capture thread: dequeue, stamp, crop, publish, until stopped or an error (kept
+/// for `poll`; the camera is then unusable until reopened).
+fn capture<S: FrameSource>(
+    mut source: S,
+    exposure_ns: u64,
+    mut window: Window,
+    shared: &Shared,
+    mut frames: Writer<Captured>,
+    mut windows: Reader<Window>,
+) {
     let device = source.device().to_string();
-    let fail = |e: V4l2Error| shared.lock().error = Some(e);
+    let fail = |e: V4l2Error| shared.status.fail(e);
     let mut gaps = SequenceGaps::default();
-    let mut work = Vec::new();
     let mut driver_crop: Option<Window> = None;
     let mut withhold = 0u32;
-    while !shared.stopping() {
-        if let Some(latency) = source.crop_latency() {
-            let window = shared.lock().window;
-            if driver_crop != Some(window) {
-                if let Err(e) = source.move_crop(window) {
-                    return fail(e);
-                }
-                driver_crop = Some(window);
-                // Buffers queued before the move may hold the old rectangle.
-                withhold = latency;
+    while !shared.status.stopping() {
+        if let Some(&newest) = windows.take() {
+            window = newest;
+        }
+        if let Some(latency) = source.crop_latency()
+            && driver_crop != Some(window)
+        {
+            if let Err(e) = source.move_crop(window) {
+                return fail(e);
             }
+            driver_crop = Some(window);
+            // Buffers queued before the move may hold the old rectangle.
+            withhold = latency;
         }
         let raw = match source.next_frame(WAIT) {
             Ok(Some(raw)) => raw,
@@ -210,28 +242,30 @@ fn capture<S: FrameSource>(mut source: S, exposure_ns: u64, shared: &Shared) {
             Ok(t) => t,
             Err(problem) => return fail(V4l2Error { device, problem }),
         };
-        let window = shared.lock().window;
+        if let Some(&newest) = windows.take() {
+            window = newest;
+        }
         let corrupt = raw.flags & BUF_FLAG_ERROR != 0;
         let withheld = withhold > 0;
         withhold = withhold.saturating_sub(1);
+        // Cropped in place into the buffer to publish (what it held before is not needed).
+        let frame = frames.buffer_mut();
         // The window in the buffer's own coordinates; a buffer not covering it is lost.
         let cropped = !corrupt
             && !withheld
             && window.x.checked_sub(raw.origin.0).zip(window.y.checked_sub(raw.origin.1)).is_some_and(
-                |(x, y)| crop_into(raw.data, &raw.layout, Window { x, y, ..window }, &mut work).is_ok(),
+                |(x, y)| {
+                    crop_into(raw.data, &raw.layout, Window { x, y, ..window }, &mut frame.bytes).is_ok()
+                },
             );
-        let mut slot = shared.lock();
-        slot.arrived += u64::from(!corrupt);
-        slot.dropped = slot.dropped.saturating_add(lost).saturating_add(u32::from(!cropped && !withheld));
+        // Counted before the frame is published, so `poll` finding it sees them.
+        shared.arrived.fetch_add(u64::from(!corrupt), Ordering::Relaxed);
+        shared.count_dropped(lost.saturating_add(u32::from(!cropped && !withheld)));
         if cropped {
-            let frame = Captured { bytes: core::mem::take(&mut work), window, t_mid_ns };
-            match slot.newest.replace(frame) {
-                // Replaced before `poll` took it: lost to the firmware.
-                Some(old) => {
-                    slot.dropped = slot.dropped.saturating_add(1);
-                    work = old.bytes;
-                }
-                None => work = slot.spare.take().unwrap_or_default(),
+            (frame.window, frame.t_mid_ns) = (window, t_mid_ns);
+            // Replaced before `poll` took it: lost to the firmware.
+            if frames.publish_in_place() {
+                shared.count_dropped(1);
             }
         }
     }
@@ -245,29 +279,23 @@ impl Camera for V4l2Camera {
     /// The newest frame cropped since the last call, if any; the capture thread's error
     /// (naming the device) once it has stopped, or the watchdog's when frames stop coming.
     fn poll(&mut self) -> Result<Option<Frame<'_>>, V4l2Error> {
-        let (arrived, fresh) = {
-            let mut slot = self.shared.lock();
-            if let Some(e) = &slot.error {
-                return Err(e.clone());
-            }
-            let fresh = slot.newest.take();
-            if let Some(new) = fresh {
-                if let Some(old) = self.current.replace(new) {
-                    slot.spare = Some(old.bytes);
-                }
-                (slot.arrived, true)
-            } else {
-                (slot.arrived, false)
-            }
-        };
-        if self.thread.as_ref().is_none_or(|t| t.is_finished()) {
+        let gone = ended(self.thread.as_ref());
+        if let Some(e) = self.shared.status.error() {
+            return Err(e.clone());
+        }
+        if gone {
             return Err(self.error(Problem::CaptureGone));
         }
+        // The frame lent out last is given back by this; `arrived` read after it counts
+        // the new frame.
+        let fresh = self.frames.take();
+        let arrived = self.shared.arrived.load(Ordering::Relaxed);
         let now = (self.clock)();
         if let Err(silent_ns) = self.watchdog.check(arrived, now) {
-            return Err(self.error(Problem::NoFrames { silent_ns }));
+            let problem = Problem::NoFrames { silent_ns };
+            return Err(V4l2Error { device: self.device.clone(), problem });
         }
-        let Some(c) = self.current.as_ref().filter(|_| fresh) else {
+        let Some(c) = fresh else {
             return Ok(None);
         };
         let w = c.window;
@@ -292,16 +320,18 @@ impl Camera for V4l2Camera {
     fn request_window(&mut self, window: Window) -> Result<(), V4l2Error> {
         let placed =
             place_window(window, self.roi, (self.sensor.width, self.sensor.height), self.sensor.format);
-        let mut slot = self.shared.lock();
-        if let Some(e) = &slot.error {
+        if let Some(e) = self.shared.status.error() {
             return Err(e.clone());
         }
-        slot.window = placed;
+        if placed != self.window {
+            self.window = placed;
+            self.windows.publish(placed);
+        }
         Ok(())
     }
 
     fn take_dropped(&mut self) -> u32 {
-        core::mem::take(&mut self.shared.lock().dropped)
+        self.shared.dropped.swap(0, Ordering::Relaxed)
     }
 }
 
@@ -309,7 +339,7 @@ impl Drop for V4l2Camera {
     /// Stops the capture thread; it notices within one buffer wait (50 ms; up to 2 s
     /// while a V4L2 stream is still starting).
     fn drop(&mut self) {
-        self.shared.stop();
+        self.shared.status.stop();
         if let Some(thread) = self.thread.take() {
             let _ = thread.join();
         }
