@@ -3,10 +3,11 @@
 //! streaming over the loopback interface.
 #![cfg(feature = "aravis")]
 
-use std::fs::File;
-use std::process::{Child, Command, Stdio};
+mod fake_camera;
+
 use std::time::{Duration, Instant};
 
+use fake_camera::{ADDRESS, FakeCamera, SENSOR};
 use hal::firmware::catcher::{ArmCommand, ArmState, Catcher, CatcherConfig, Inputs, Joints, Outputs, Phase};
 use hal::firmware::hand::{HandCommand, HandState};
 use hal::firmware::robot::HOME;
@@ -14,59 +15,6 @@ use hal::firmware::supervisor::Fault;
 use hal::firmware::vision::{BayerPattern, PixelFormat, Window};
 use hal::genicam::{CameraConfig, CameraId, GenicamCamera, GenicamError, Problem};
 use hal::{Arm, Camera, Clock, Device, ErrorType, Hand, Runner, TickSink};
-
-const FAKE: &str = "arv-fake-gv-camera-0.8";
-const ADDRESS: &str = "127.0.0.1";
-/// The fake camera's sensor.
-const SENSOR: (u32, u32) = (2048, 2048);
-
-/// A fake camera of its own for one test. It can only listen on an interface's address
-/// (127.0.0.1 here) and serves one controller: tests (and other processes running them)
-/// take turns through a file lock.
-struct FakeCamera {
-    child: Child,
-    _turn: File,
-}
-
-impl FakeCamera {
-    fn start() -> Self {
-        let path = std::env::temp_dir().join("eyecatch-arv-fake-gv-camera.lock");
-        let turn = File::create(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        turn.lock().unwrap_or_else(|e| panic!("lock {}: {e}", path.display()));
-        let child = match Command::new(FAKE)
-            .args(["-i", ADDRESS])
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-        {
-            Ok(c) => c,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => panic!(
-                "{FAKE} not found: install the package aravis-tools (apt-get install aravis-tools); \
-                 these tests need Aravis's fake GigE Vision camera"
-            ),
-            Err(e) => panic!("cannot start {FAKE}: {e}"),
-        };
-        let mut fake = Self { child, _turn: turn };
-        // It binds its sockets at once; give it a moment, and make sure it did not quit.
-        std::thread::sleep(Duration::from_millis(300));
-        if let Ok(Some(status)) = fake.child.try_wait() {
-            panic!("{FAKE} -i {ADDRESS} exited at once ({status})");
-        }
-        fake
-    }
-
-    fn kill(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-impl Drop for FakeCamera {
-    fn drop(&mut self) {
-        self.kill();
-    }
-}
 
 /// The controller's clock: ns since `origin`.
 fn clock(origin: Instant) -> impl FnMut() -> u64 + Send + 'static {

@@ -3,22 +3,18 @@
 //! and every device that cannot be opened is named.
 
 mod common;
+mod robot_run;
 
 use std::process::{Command, Output, Stdio};
 
 use common::TempDir;
 use firmware::robot::HOME;
+use robot_run::{assert_replays, device_errors, report, started};
 
 const DRY_RUN: &str = "[camera]\nkind = \"absent\"\n[arm]\nkind = \"simulated\"\n[hand]\nkind = \"absent\"\n";
 
 fn rt(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_eyecatch-rt")).args(args).output().unwrap()
-}
-
-fn report(out: &Output) -> serde_json::Value {
-    let text = String::from_utf8_lossy(&out.stdout);
-    serde_json::from_str(&text)
-        .unwrap_or_else(|e| panic!("{e}: stdout {text}, stderr {}", String::from_utf8_lossy(&out.stderr)))
 }
 
 fn stderr(out: &Output) -> String {
@@ -31,15 +27,9 @@ fn a_dry_run_on_simulated_drives_records_a_log_that_replays_bit_for_bit() {
     let robot = dir.path("robot.toml");
     std::fs::write(&robot, DRY_RUN).unwrap();
     let log = dir.path("run.mcap");
-    let out = rt(&[
-        "--config",
-        robot.to_str().unwrap(),
-        "--no-rt",
-        "--ticks",
-        "300",
-        "--record",
-        log.to_str().unwrap(),
-    ]);
+    let args =
+        ["--config", robot.to_str().unwrap(), "--no-rt", "--ticks", "300", "--record", log.to_str().unwrap()];
+    let out = started(|| rt(&args), &[]);
     // On a loaded machine without SCHED_FIFO a late tick is the firmware's safe stop (exit
     // 1): still a complete run.
     assert!(matches!(out.status.code(), Some(0 | 1)), "{out:?}");
@@ -56,23 +46,26 @@ fn a_dry_run_on_simulated_drives_records_a_log_that_replays_bit_for_bit() {
     let logged = r["log"]["ticks"].as_u64().unwrap() + r["log"]["dropped_ticks"].as_u64().unwrap();
     assert_eq!(logged, ticks);
 
-    // The drives answered every cycle but those a late tick cost, from where they stood:
-    // the firmware's home, in counts of the simulated encoders.
+    // The drives answered from where they stood: the firmware's home, in counts of the
+    // simulated encoders.
     let recorded = hal::recording::read_log(&log).unwrap();
     assert_eq!(recorded.metadata.get("source").map(String::as_str), Some("robot"));
     let states: Vec<_> = recorded.inputs.iter().filter_map(|i| i.arm).collect();
-    assert!(states.len() as u64 >= ticks / 2, "{} arm states in {ticks} ticks", states.len());
     for (q, home) in states[0].q.iter().zip(HOME) {
         assert!((q - home).abs() < 1e-4, "{q} vs home {home}");
     }
-
-    let replay = Command::new(env!("CARGO_BIN_EXE_eyecatch"))
-        .args(["replay", log.to_str().unwrap(), "--verify"])
-        .output()
-        .unwrap();
-    assert!(replay.status.success(), "{replay:?}");
-    let said = String::from_utf8_lossy(&replay.stdout);
-    assert!(said.contains(&format!("verified: {ticks} of {ticks} ticks bit for bit")), "{said}");
+    let errors = device_errors(&r);
+    if r["overruns"].as_u64() == Some(0) && errors.is_empty() {
+        // Every cycle answered: each tick reads the states of the SYNC the one before sent.
+        assert_eq!((out.status.code(), r["fault"].as_str()), (Some(0), None), "{r}");
+        assert!(states.len() as u64 >= ticks - 1, "{} arm states in {ticks} ticks", states.len());
+    } else {
+        // Without SCHED_FIFO on a loaded machine, a tick 6 ms late lapses the drives' RPDO
+        // deadline: they quick-stop and say so, and the firmware stops the arm.
+        assert!(errors.iter().all(|e| e.contains("EMCY 8250 (RPDO timeout)")), "{r}");
+        assert!(matches!(r["fault"].as_str(), Some("Overrun" | "Device")), "{r}");
+    }
+    assert_replays(&log, ticks);
 }
 
 #[test]

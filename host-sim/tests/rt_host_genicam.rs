@@ -6,79 +6,34 @@
 #![cfg(feature = "genicam")]
 
 mod common;
+#[path = "../../hal/tests/fake_camera/mod.rs"]
+mod fake_camera;
+mod robot_run;
 
-use std::fs::File;
 use std::io::Read;
-use std::path::Path;
-use std::process::{Child, Command, ExitStatus, Output, Stdio};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
 use common::TempDir;
+use fake_camera::{ADDRESS, FakeCamera, SENSOR};
 use firmware::catcher::Phase;
 use firmware::vision::{BayerPattern, PixelFormat};
+use robot_run::{STARTS, assert_replays, device_errors, report, start_failed_for_the_machine, started};
 
-const FAKE: &str = "arv-fake-gv-camera-0.8";
-const ADDRESS: &str = "127.0.0.1";
-/// The fake camera's sensor.
-const SENSOR: (u32, u32) = (2048, 2048);
 /// The frame rate asked of it (the robot file's default), Hz.
 const FRAME_RATE_HZ: u64 = 200;
 /// The RoI (the robot file's default), px.
 const ROI: u32 = 150;
-/// The camera's watchdog, frame periods: on a loaded machine (a parallel build) the fake
-/// camera may be starved for tens of ms, which is not what these tests are about.
+/// The camera's watchdog, frame periods, where its loss is the test: 0.1 s, against the
+/// default 5 (on a loaded machine the fake camera may be starved for tens of ms, which is
+/// not what these tests are about), as hal's tests.
 const WATCHDOG: u32 = 20;
-
-/// A fake camera of its own for one test (as in hal's `tests/genicam.rs`). It can only
-/// listen on an interface's address (127.0.0.1 here) and serves one controller: tests
-/// (and other processes running them, hal's included) take turns through a file lock.
-struct FakeCamera {
-    child: Child,
-    _turn: File,
-}
-
-impl FakeCamera {
-    fn start() -> Self {
-        let path = std::env::temp_dir().join("eyecatch-arv-fake-gv-camera.lock");
-        let turn = File::create(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        turn.lock().unwrap_or_else(|e| panic!("lock {}: {e}", path.display()));
-        let child = match Command::new(FAKE)
-            .args(["-i", ADDRESS])
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-        {
-            Ok(c) => c,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => panic!(
-                "{FAKE} not found: install the package aravis-tools (apt-get install aravis-tools); \
-                 these tests need Aravis's fake GigE Vision camera"
-            ),
-            Err(e) => panic!("cannot start {FAKE}: {e}"),
-        };
-        let mut fake = Self { child, _turn: turn };
-        // It binds its sockets at once; give it a moment, and make sure it did not quit.
-        std::thread::sleep(Duration::from_millis(300));
-        if let Ok(Some(status)) = fake.child.try_wait() {
-            panic!("{FAKE} -i {ADDRESS} exited at once ({status})");
-        }
-        fake
-    }
-
-    fn kill(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-impl Drop for FakeCamera {
-    fn drop(&mut self) {
-        self.kill();
-    }
-}
+/// And where it is not: 0.5 s.
+const WATCHDOG_LONG: u32 = 100;
 
 /// A robot file on the fake camera (and the firmware config it names) in `dir`.
-fn robot_file(dir: &TempDir) -> std::path::PathBuf {
+fn robot_file(dir: &TempDir, watchdog_periods: u32) -> PathBuf {
     // The firmware's camera is the fake camera's sensor, principal point at its centre;
     // every other field takes the firmware's defaults (its RoI is the camera's, 150 px).
     let firmware = format!(
@@ -95,7 +50,7 @@ fn robot_file(dir: &TempDir) -> std::path::PathBuf {
         format!(
             "firmware = \"catcher.toml\"\n\
              [camera]\nkind = \"genicam\"\naddress = \"{ADDRESS}\"\nroi = [{ROI}, {ROI}]\n\
-             frame_rate_hz = {FRAME_RATE_HZ}.0\nwatchdog_periods = {WATCHDOG}\n\
+             frame_rate_hz = {FRAME_RATE_HZ}.0\nwatchdog_periods = {watchdog_periods}\n\
              [arm]\nkind = \"simulated\"\n\
              [hand]\nkind = \"absent\"\n"
         ),
@@ -104,28 +59,19 @@ fn robot_file(dir: &TempDir) -> std::path::PathBuf {
     robot
 }
 
-fn report(out: &Output) -> serde_json::Value {
-    let text = String::from_utf8_lossy(&out.stdout);
-    serde_json::from_str(&text)
-        .unwrap_or_else(|e| panic!("{e}: stdout {text}, stderr {}", String::from_utf8_lossy(&out.stderr)))
-}
+/// The fake camera may take a moment to answer after its start (hal's tests retry too).
+const CANNOT_OPEN: &str = "GenICam camera 127.0.0.1: cannot open";
 
-/// The fake camera may take a moment to answer after its start: a run that could not
-/// open it (exit 2, the camera's open error) is tried again, as hal's tests retry opening.
-fn not_opened(status: Option<ExitStatus>, stderr: &str) -> bool {
-    status.and_then(|s| s.code()) == Some(2)
-        && stderr.contains(&format!("GenICam camera {ADDRESS}: cannot open"))
-}
-
-fn device_errors(r: &serde_json::Value) -> Vec<&str> {
-    r["device_errors"].as_array().unwrap().iter().map(|e| e.as_str().unwrap()).collect()
+/// An error of the fake camera's: it names its address.
+fn is_camera_error(e: &str) -> bool {
+    e.contains(&format!("GenICam camera {ADDRESS}"))
 }
 
 #[test]
 fn a_run_on_the_fake_camera_records_its_frames_into_a_log_that_replays_bit_for_bit() {
     let _fake = FakeCamera::start();
     let dir = TempDir::new("frames");
-    let robot = robot_file(&dir);
+    let robot = robot_file(&dir, WATCHDOG_LONG);
     let log = dir.path("run.mcap");
     let run = || {
         Command::new(env!("CARGO_BIN_EXE_eyecatch-rt"))
@@ -134,21 +80,19 @@ fn a_run_on_the_fake_camera_records_its_frames_into_a_log_that_replays_bit_for_b
             .output()
             .unwrap()
     };
-    let mut out = run();
-    for _ in 0..2 {
-        if !not_opened(Some(out.status), &String::from_utf8_lossy(&out.stderr)) {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(300));
-        out = run();
-    }
-    // On a loaded machine without SCHED_FIFO a late tick is the firmware's safe stop (exit
-    // 1): still a complete run. The camera never failed.
+    let out = started(run, &[CANNOT_OPEN]);
     assert!(matches!(out.status.code(), Some(0 | 1)), "{out:?}");
     let r = report(&out);
-    assert!(device_errors(&r).is_empty(), "{r}");
-    if out.status.code() == Some(1) {
-        assert_ne!(r["fault"].as_str(), Some("Device"), "{r}");
+    let errors = device_errors(&r);
+    // The camera never failed.
+    assert!(!errors.iter().any(|e| is_camera_error(e)), "{r}");
+    if r["overruns"].as_u64() == Some(0) {
+        assert_eq!((out.status.code(), r["fault"].as_str(), errors.len()), (Some(0), None, 0), "{r}");
+    } else {
+        // On a loaded machine without SCHED_FIFO a late tick is the firmware's safe stop
+        // (exit 1), and a tick 6 ms late lapses the simulated drives' RPDO deadline (an
+        // arm error): still a complete run.
+        assert!(errors.iter().all(|e| e.starts_with("simulated arm:")), "{r}");
     }
     let ticks = r["ticks"].as_u64().unwrap();
     assert_eq!((ticks, r["ending"].as_str()), (400, Some("ticks")), "{r}");
@@ -158,12 +102,18 @@ fn a_run_on_the_fake_camera_records_its_frames_into_a_log_that_replays_bit_for_b
     let recorded = hal::recording::read_log(&log).unwrap();
     assert!(recorded.damage.is_none(), "{:?}", recorded.damage);
     assert_eq!((recorded.config.camera.width_px, recorded.config.camera.height_px), SENSOR);
-    assert!(recorded.inputs.iter().all(|i| !i.device_fault));
     let frames: Vec<_> = recorded.inputs.iter().filter_map(|i| i.frame.as_ref()).collect();
-    // 400 ticks of 2 ms: 0.8 s, 160 frames at 200 Hz (from the first tick: the camera was
-    // opened before the arm was brought up). At least half of them, for a loaded machine.
+    // 400 ticks of 2 ms: 0.8 s, 160 frames at 200 Hz (from about the first tick: the
+    // camera is opened before the arm is brought up). At least half, for a loaded machine.
     let nominal = 400 * 2 * FRAME_RATE_HZ / 1000;
-    eprintln!("{} frames in {ticks} ticks ({nominal} at {FRAME_RATE_HZ} Hz); report {r}", frames.len());
+    let gap_ms =
+        |p: &[&hal::recording::FrameRecord]| (p[1].t_mid_exposure_ns - p[0].t_mid_exposure_ns) / 1_000_000;
+    let longest_gap_ms = frames.windows(2).map(gap_ms).max().unwrap_or(0);
+    eprintln!(
+        "{} frames in {ticks} ticks ({nominal} at {FRAME_RATE_HZ} Hz), {} overruns, longest gap between frames {longest_gap_ms} ms",
+        frames.len(),
+        r["overruns"]
+    );
     assert!(frames.len() as u64 >= nominal / 2, "{} frames in {ticks} ticks", frames.len());
     for f in &frames {
         // The part of a 150 px RoI the detector read, Bayer as asked, on the sensor.
@@ -176,13 +126,7 @@ fn a_run_on_the_fake_camera_records_its_frames_into_a_log_that_replays_bit_for_b
         assert!(p[1].t_mid_exposure_ns > p[0].t_mid_exposure_ns, "stamps not increasing");
     }
 
-    let replay = Command::new(env!("CARGO_BIN_EXE_eyecatch"))
-        .args(["replay", log.to_str().unwrap(), "--verify"])
-        .output()
-        .unwrap();
-    assert!(replay.status.success(), "{replay:?}");
-    let said = String::from_utf8_lossy(&replay.stdout);
-    assert!(said.contains(&format!("verified: {ticks} of {ticks} ticks bit for bit")), "{said}");
+    assert_replays(&log, ticks);
 }
 
 /// Waits for `child` to exit, at most `limit`.
@@ -198,8 +142,9 @@ fn wait(child: &mut Child, limit: Duration) -> Option<ExitStatus> {
 }
 
 /// Starts `eyecatch-rt` on `robot` recording into `log` (until a signal), and waits
-/// until it has opened the camera: the log is created after the camera is open. `None`
-/// if it could not open the camera (see [`not_opened`]).
+/// until it has opened the camera: the log is created after the camera is open, and the
+/// arm is brought up after it. `None` if it could not start for a reason of the machine
+/// ([`start_failed_for_the_machine`]).
 fn start_run(robot: &Path, log: &Path) -> Option<Child> {
     let _ = std::fs::remove_file(log);
     let mut child = Command::new(env!("CARGO_BIN_EXE_eyecatch-rt"))
@@ -211,16 +156,21 @@ fn start_run(robot: &Path, log: &Path) -> Option<Child> {
         .unwrap();
     let t = Instant::now();
     while !log.exists() {
-        if let Some(status) = child.try_wait().unwrap() {
-            let mut stderr = String::new();
-            child.stderr.take().unwrap().read_to_string(&mut stderr).unwrap();
-            if not_opened(Some(status), &stderr) {
-                return None;
-            }
-            panic!("eyecatch-rt exited before it opened the camera ({status}): {stderr}");
+        if child.try_wait().unwrap().is_some() {
+            break;
         }
         assert!(t.elapsed() < Duration::from_secs(20), "eyecatch-rt did not open the camera in 20 s");
         std::thread::sleep(Duration::from_millis(5));
+    }
+    // The arm's bring-up (simulated drives: a few ticks) may still fail.
+    std::thread::sleep(Duration::from_millis(100));
+    if let Some(status) = child.try_wait().unwrap() {
+        let mut stderr = String::new();
+        child.stderr.take().unwrap().read_to_string(&mut stderr).unwrap();
+        if start_failed_for_the_machine(Some(status), &stderr, &[CANNOT_OPEN]) {
+            return None;
+        }
+        panic!("eyecatch-rt ended at its start ({status}): {stderr}");
     }
     Some(child)
 }
@@ -229,19 +179,19 @@ fn start_run(robot: &Path, log: &Path) -> Option<Child> {
 fn a_camera_killed_mid_run_is_a_safe_stop_and_the_report_names_it() {
     let mut fake = FakeCamera::start();
     let dir = TempDir::new("killed");
-    let robot = robot_file(&dir);
+    let robot = robot_file(&dir, WATCHDOG);
     let log = dir.path("run.mcap");
     let mut child = None;
-    for _ in 0..3 {
+    for _ in 0..STARTS {
         child = start_run(&robot, &log);
         if child.is_some() {
             break;
         }
         std::thread::sleep(Duration::from_millis(300));
     }
-    let mut child = child.unwrap_or_else(|| panic!("eyecatch-rt could not open the fake camera, 3 tries"));
+    let mut child = child.unwrap_or_else(|| panic!("eyecatch-rt could not start, {STARTS} tries"));
     // The ticks run on the fake camera's frames...
-    std::thread::sleep(Duration::from_millis(500));
+    std::thread::sleep(Duration::from_millis(400));
     assert!(child.try_wait().unwrap().is_none(), "eyecatch-rt ended with the camera there");
     fake.kill();
     // ...and keep running without it (the watchdog: 20 periods, 0.1 s), until a signal.
@@ -262,34 +212,48 @@ fn a_camera_killed_mid_run_is_a_safe_stop_and_the_report_names_it() {
     assert_eq!(out.status.code(), Some(1), "{out:?}");
     let r = report(&out);
     assert_eq!((r["ending"].as_str(), r["phase"].as_str()), (Some("signal"), Some("SafeStop")), "{r}");
-    // An overrun on a loaded machine may have stopped the arm first (the fault latches the
-    // first cause); otherwise the camera's loss did.
-    if r["overruns"].as_u64() == Some(0) {
-        assert_eq!(r["fault"].as_str(), Some("Device"), "{r}");
-    } else {
-        assert!(r["fault"].is_string(), "{r}");
-    }
-    // The camera's error, named, and no other device's.
+    // The camera's error, named.
     let errors = device_errors(&r);
-    assert_eq!(errors.len(), 1, "{r}");
-    assert!(
-        errors[0].contains(&format!("GenICam camera {ADDRESS}"))
-            && errors[0].contains(&format!("no frame for {WATCHDOG} frame periods")),
-        "{r}"
-    );
+    let camera: Vec<_> = errors.iter().filter(|e| is_camera_error(e)).collect();
+    assert_eq!(camera.len(), 1, "{r}");
+    assert!(camera[0].contains(&format!("no frame for {WATCHDOG} frame periods")), "{r}");
+    let overruns = r["overruns"].as_u64().unwrap();
+    if overruns == 0 {
+        // The camera's loss stopped the arm, and nothing else failed.
+        assert_eq!((r["fault"].as_str(), errors.len()), (Some("Device"), 1), "{r}");
+        assert_eq!(r["first_failure"]["device"].as_str(), Some("camera"), "{r}");
+    } else {
+        // On a loaded machine a late tick may have stopped the arm first (the fault
+        // latches the first cause), and lapsed the simulated drives' RPDO deadline.
+        assert!(r["fault"].is_string(), "{r}");
+        assert!(errors.iter().all(|e| is_camera_error(e) || e.starts_with("simulated arm:")), "{r}");
+    }
 
-    // The log: frames until the camera failed, none after, and ticks on until the signal.
+    // The log: frames until the kill, then the failure, latched, and ticks on in the safe
+    // stop until the signal.
     let recorded = hal::recording::read_log(&log).unwrap();
     assert!(recorded.damage.is_none(), "{:?}", recorded.damage);
+    let frames = recorded.inputs.iter().filter(|i| i.frame.is_some()).count();
+    let last_frame = recorded.inputs.iter().rposition(|i| i.frame.is_some()).expect("no frame in the log");
     let failed = recorded.inputs.iter().position(|i| i.device_fault).expect("no device fault in the log");
-    let (before, after) = recorded.inputs.split_at(failed);
-    let frames = before.iter().filter(|i| i.frame.is_some()).count();
-    eprintln!("{frames} frames in the {failed} ticks before the camera failed, then {} ticks", after.len());
-    assert!(frames > 0, "no frame before the camera failed");
-    assert!(after.iter().all(|i| i.device_fault && i.frame.is_none()));
-    assert!(after.len() > 10, "only {} ticks after the camera failed", after.len());
-    let first_failed = recorded.outputs.iter().position(|o| o.tick == recorded.inputs[failed].tick).unwrap();
-    for o in &recorded.outputs[first_failed..] {
+    let ticks_after = recorded.inputs.len() - 1 - last_frame;
+    eprintln!(
+        "{frames} frames, the last at tick {}, then {ticks_after} ticks; the first device fault at tick {}; \
+         {overruns} overruns",
+        recorded.inputs[last_frame].tick, recorded.inputs[failed].tick
+    );
+    assert!(recorded.inputs[failed..].iter().all(|i| i.device_fault));
+    assert!(ticks_after > 10, "only {ticks_after} ticks after the last frame");
+    if overruns == 0 {
+        // The camera's loss was the first failure: no frame after it.
+        assert!(
+            failed > last_frame,
+            "a frame at tick {}, after the failure",
+            recorded.inputs[last_frame].tick
+        );
+    }
+    let first = recorded.outputs.iter().position(|o| o.tick == recorded.inputs[failed].tick).unwrap();
+    for o in &recorded.outputs[first..] {
         assert_eq!(o.outputs.phase, Phase::SafeStop, "tick {}", o.tick);
     }
 }

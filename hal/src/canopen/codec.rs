@@ -108,8 +108,21 @@ pub struct Emergency {
 }
 
 impl Emergency {
-    /// The class of the error code (its high byte), in words.
+    /// The error code in words: CiA 301's communication codes by name, the others by
+    /// their class (the high byte).
     pub fn class(&self) -> &'static str {
+        match self.code {
+            0x8110 => return "CAN overrun (objects lost)",
+            0x8120 => return "CAN error passive",
+            0x8130 => return "life guard or heartbeat error",
+            0x8140 => return "recovered from bus off",
+            0x8150 => return "CAN-ID collision",
+            0x8210 => return "PDO not processed: length error",
+            0x8220 => return "PDO length exceeded",
+            0x8240 => return "unexpected SYNC data length",
+            0x8250 => return "RPDO timeout",
+            _ => {}
+        }
         match self.code >> 8 {
             0x00 => "error reset or no error",
             0x10 => "generic error",
@@ -121,7 +134,7 @@ impl Emergency {
             0x70..=0x73 => "additional modules (sensor, brake)",
             0x80 => "monitoring",
             0x81 => "communication",
-            0x82 => "protocol error (PDO length, unexpected state)",
+            0x82 => "protocol error",
             0x84 => "velocity / speed",
             0x86 => "position / following error",
             0x87 => "sync controller",
@@ -343,6 +356,15 @@ mod tests {
         assert_eq!(
             sdo_reply(&[0x00, 0x60, 0x60, 0, 0, 0, 0, 0], 0x6060, 0),
             Err(SdoReplyError::Unsupported(0))
+        );
+    }
+
+    #[test]
+    fn emergency_codes_are_named_by_cia_301_then_by_class() {
+        let e = |code| Emergency { code, register: 0, vendor: [0; 5] }.class();
+        assert_eq!(
+            (e(0x8250), e(0x8130), e(0x8201), e(0x2310)),
+            ("RPDO timeout", "life guard or heartbeat error", "protocol error", "current")
         );
     }
 

@@ -136,6 +136,8 @@ pub struct RunReport {
     pub phase: String,
     /// Its fault, if it stopped the arm.
     pub fault: Option<String>,
+    /// The device that failed first, and at which tick.
+    pub first_failure: Option<FirstFailure>,
     /// Each failed device's first error.
     pub device_errors: Vec<String>,
     /// Wake-up lateness, µs.
@@ -150,6 +152,15 @@ pub struct RunReport {
     pub compute_bins: Vec<(usize, u64)>,
     /// The log, if recorded.
     pub log: Option<LogReport>,
+}
+
+/// Which device failed first.
+#[derive(Clone, Debug, Serialize)]
+pub struct FirstFailure {
+    /// `camera`, `arm`, `hand` or `clock`.
+    pub device: String,
+    /// The tick it failed in.
+    pub tick: u64,
 }
 
 /// One task's time per tick.
@@ -246,6 +257,9 @@ pub fn run(request: &RunRequest) -> Result<RunReport, RunError> {
     .flatten()
     .collect();
     let (ticks, overruns) = (runner.tick_index(), runner.overruns());
+    let first_failure = runner
+        .failure()
+        .map(|f| FirstFailure { device: format!("{:?}", f.device).to_lowercase(), tick: f.tick });
     drop(runner);
     let log = match (recorder, &request.record) {
         (Some(r), Some(path)) => {
@@ -265,6 +279,7 @@ pub fn run(request: &RunRequest) -> Result<RunReport, RunError> {
         overruns,
         phase: format!("{:?}", last.phase),
         fault: last.fault.map(|f| format!("{f:?}")),
+        first_failure,
         device_errors,
         lateness: timing.lateness.spread(),
         compute: timing.compute.spread(),

@@ -1,0 +1,62 @@
+//! Aravis's fake GigE Vision camera (`arv-fake-gv-camera-0.8`, package aravis-tools) for
+//! the tests that need a real GenICam device: hal's `tests/genicam.rs`, and host-sim's
+//! `tests/rt_host_genicam.rs`, which includes this file by path.
+
+use std::fs::File;
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+
+pub const FAKE: &str = "arv-fake-gv-camera-0.8";
+pub const ADDRESS: &str = "127.0.0.1";
+/// The fake camera's sensor.
+pub const SENSOR: (u32, u32) = (2048, 2048);
+
+/// A fake camera of its own for one test. It can only listen on an interface's address
+/// (127.0.0.1 here) and serves one controller: tests (and other processes running them,
+/// hal's and eyecatch-rt's) take turns through a file lock.
+pub struct FakeCamera {
+    child: Child,
+    _turn: File,
+}
+
+impl FakeCamera {
+    /// Starts it on [`ADDRESS`], once the other tests' fake cameras are gone.
+    pub fn start() -> Self {
+        let path = std::env::temp_dir().join("eyecatch-arv-fake-gv-camera.lock");
+        let turn = File::create(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        turn.lock().unwrap_or_else(|e| panic!("lock {}: {e}", path.display()));
+        let child = match Command::new(FAKE)
+            .args(["-i", ADDRESS])
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+        {
+            Ok(c) => c,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => panic!(
+                "{FAKE} not found: install the package aravis-tools (apt-get install aravis-tools); \
+                 these tests need Aravis's fake GigE Vision camera"
+            ),
+            Err(e) => panic!("cannot start {FAKE}: {e}"),
+        };
+        let mut fake = Self { child, _turn: turn };
+        // It binds its sockets at once; give it a moment, and make sure it did not quit.
+        std::thread::sleep(Duration::from_millis(300));
+        if let Ok(Some(status)) = fake.child.try_wait() {
+            panic!("{FAKE} -i {ADDRESS} exited at once ({status})");
+        }
+        fake
+    }
+
+    /// Kills it (a camera gone mid-stream).
+    pub fn kill(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl Drop for FakeCamera {
+    fn drop(&mut self) {
+        self.kill();
+    }
+}
