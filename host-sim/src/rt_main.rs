@@ -42,12 +42,14 @@ struct RunArgs {
 #[derive(Debug, Subcommand)]
 enum Command {
     /// The worst-case timing test: the firmware tick timed on recorded inputs (simulated
-    /// throws, or `--log` files), each tick run `--repeats` times on copies of its state,
+    /// throws, or `--log` files) and on adversarial versions of them (their frames replaced
+    /// by patterns at the detector's work limits), each tick run `--repeats` times on
+    /// copies of its state,
     /// under SCHED_FIFO unless `--no-rt`. Prints JSON, per task and per tick; exits 1 if
     /// a task's or the tick's slowest fastest run exceeds its budget (DESIGN.md §3), under
     /// SCHED_FIFO only (the budgets over budget are named on stderr either way).
     Wcet {
-        /// Ticks to time.
+        /// Ticks to time, of each kind of input (recorded, and each adversarial variant).
         #[arg(long, value_name = "N", default_value_t = 5000)]
         ticks: usize,
         /// Runs of each tick.
@@ -69,8 +71,9 @@ enum Command {
         /// SCHED_FIFO priority.
         #[arg(long, value_name = "P", default_value_t = 80, value_parser = clap::value_parser!(i32).range(1..=99))]
         priority: i32,
-        /// Run only tick T of the K-th throw once, untimed (for `valgrind --tool=callgrind
-        /// --toggle-collect='*measured_tick*'`), as LOG:T with LOG the throw's index.
+        /// Run only tick T of log K once, untimed (for `valgrind --tool=callgrind
+        /// --toggle-collect='*measured_tick*'`), K as the report's `logs` and `heaviest`
+        /// number them.
         #[arg(long, value_name = "K:T", value_parser = parse_tick)]
         only_tick: Option<(usize, u64)>,
     },

@@ -1,12 +1,22 @@
 //! `eyecatch-rt wcet` end to end, checked by counting (its timings are this machine's):
 //! every tick is timed once, as a whole and per task, the work stays inside the declared
 //! bounds, the heaviest tick it names is one that `--only-tick` can run alone, and the
-//! budgets exceeded are read off the report.
+//! budgets exceeded are read off the report. The adversarial inputs reach the vision
+//! task's bounds — full windows, every search stripe, the most runs and blobs the
+//! labeller takes — and never its early exit, while the catcher tracks as recorded.
 
+use std::collections::HashMap;
 use std::process::Command;
 
+use firmware::camera::Intrinsics;
+use firmware::catcher::Phase;
+use firmware::vision::{
+    BayerPattern, Detector, FrameReport, MAX_BLOBS, MAX_RUNS, MAX_WINDOW_PIXELS, Miss, PixelFormat,
+    VisionConfig, Window, roi,
+};
+use hal::recording::{Log, TickInput, first_difference};
 use host_sim::rig::WorldConfig;
-use host_sim::wcet::{WcetRequest, run};
+use host_sim::wcet::{InputKind, Replay, SQUARE, WcetRequest, pattern_frame, run, simulated_log};
 use serde_json::Value;
 
 fn wcet(args: &[&str]) -> Value {
@@ -15,17 +25,21 @@ fn wcet(args: &[&str]) -> Value {
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
+/// The most runs of one colour the pattern lays: whole squares just under `MAX_RUNS`.
+const MOST_RUNS: usize = MAX_RUNS / SQUARE as usize * SQUARE as usize;
+
 #[test]
 fn every_tick_is_timed_once_within_the_work_bounds_and_the_heaviest_runs_alone() {
     let r = wcet(&["--ticks", "1200", "--repeats", "2", "--no-rt"]);
-    assert_eq!(r["ticks"], 1200);
+    // 1200 ticks of each kind of inputs.
+    assert_eq!(r["ticks"], 4 * 1200);
     // Every task of the static schedule, in DESIGN.md §3's order, timed in every tick
     // (those it had no work in too), against its budget.
     let tasks = r["tasks"].as_array().unwrap();
     let names: Vec<_> = tasks.iter().map(|t| t["task"].as_str().unwrap()).collect();
     assert_eq!(names, ["vision", "estimator", "planner", "servo"]);
     for t in tasks {
-        assert_eq!(t["ticks"], 1200, "{t}");
+        assert_eq!(t["ticks"], 4 * 1200, "{t}");
         assert!(t["budget_us"].as_f64().unwrap() > 0.0, "{t}");
         let spread =
             ["min_us", "p50_us", "p99_us", "p999_us", "max_us"].map(|q| t["fastest"][q].as_f64().unwrap());
@@ -36,9 +50,29 @@ fn every_tick_is_timed_once_within_the_work_bounds_and_the_heaviest_runs_alone()
         let (most, bound) = (r["max_work"][task].as_u64().unwrap(), r["work_bounds"][task].as_u64().unwrap());
         assert!(most > 0 && most <= bound, "{task}: {most} of {bound}");
     }
+    // Each log says which inputs it is: each throw as simulated, then its adversarial
+    // variants, at log index 4 × throw + k; 1200 ticks of each kind.
+    let logs = r["logs"].as_array().unwrap();
+    let kinds = ["simulated", "adversarial-frames", "adversarial-ball", "adversarial-background"];
+    let mut ticks = [0; 4];
+    for (i, log) in logs.iter().enumerate() {
+        assert_eq!((log["log_index"].as_u64(), log["throw"].as_u64()), (Some(i as u64), Some(i as u64 / 4)));
+        assert_eq!(log["inputs"], kinds[i % 4], "{log}");
+        assert_eq!(log["labeller_errors"], 0, "{log}");
+        ticks[i % 4] += log["ticks"].as_u64().unwrap();
+    }
+    assert_eq!(ticks, [1200; 4]);
+    // The labeller at its bounds, never over.
+    let (vision, bounds) = (&r["max_vision"], &r["vision_bounds"]);
+    assert_eq!((bounds["runs"].as_u64(), bounds["blobs"].as_u64()), (Some(MAX_RUNS as u64), Some(32)));
+    assert_eq!(vision["runs"], serde_json::json!([MOST_RUNS, MOST_RUNS]));
+    assert_eq!(vision["blobs"], serde_json::json!([MAX_BLOBS, MAX_BLOBS]));
     // Fastest ≤ slowest, tick by tick, so also their maxima.
     assert!(r["fastest"]["max_us"].as_f64().unwrap() <= r["slowest"]["max_us"].as_f64().unwrap());
+    // The most work: a full window of the pattern with a ball spanning it.
     let h = &r["heaviest"];
+    assert_eq!(h["inputs"], "adversarial-ball", "{h}");
+    assert_eq!(h["inputs"], logs[h["log_index"].as_u64().unwrap() as usize]["inputs"]);
     let at = format!("{}:{}", h["log_index"], h["tick"]);
     let alone = wcet(&["--only-tick", &at, "--no-rt"]);
     assert_eq!(alone["ticks"], 0);
@@ -57,4 +91,185 @@ fn exceeded_names_each_task_over_its_budget_then_the_tick() {
     };
     assert_eq!(budgets(-1.0), ["vision", "estimator", "planner", "servo", "tick"]);
     assert!(budgets(f64::INFINITY).is_empty());
+}
+
+/// Each tick of `log` as `kind` gives it, with the catcher's outputs, what a second
+/// detector counts on the window it searched (vision's runs and blobs are not outputs),
+/// and the squares of each colour drawn in its frame.
+fn replay(
+    log: &Log,
+    kind: InputKind,
+    mut each: impl FnMut(&TickInput, &firmware::catcher::Outputs, Option<FrameReport>, [usize; 2]),
+) {
+    let mut replay = Replay::new(log, kind).unwrap();
+    let mut detector = Detector::new(&log.config.vision, &log.config.camera).unwrap();
+    let sensor = replay.sensor();
+    while let Some(input) = replay.next_input() {
+        let out = replay.tick(&input).unwrap();
+        let frame = input.inputs(sensor).unwrap().frame;
+        let report = frame.zip(out.telemetry.searched).map(|(f, w)| detector.detect(&f, Some(w)).unwrap());
+        each(&input, &out, report, replay.squares());
+    }
+}
+
+/// Every square of a frame all pattern labelled as one blob of `SQUARE` runs (the fewest
+/// the opening keeps), none a ball: `MAX_BLOBS` kept in both masks, the rest dropped.
+fn labelled(report: &FrameReport, squares: [usize; 2]) -> bool {
+    let w = &report.work;
+    w.runs == squares.map(|n| SQUARE as usize * n)
+        && w.blobs == [MAX_BLOBS; 2]
+        && w.dropped_blobs as usize == squares[0] + squares[1] - 2 * MAX_BLOBS
+        && report.ball == Err(Miss::NoBallLikeBlob)
+}
+
+/// [`labelled`], with the most runs the pattern lays in a large window, just under
+/// `MAX_RUNS` (not the labeller's early exit), unless Bayer's squares, drawn larger, fit
+/// fewer.
+fn at_the_bounds(report: &FrameReport, squares: [usize; 2], format: PixelFormat) -> bool {
+    labelled(report, squares)
+        && (matches!(format, PixelFormat::Bayer8(_)) || report.work.runs == [MOST_RUNS; 2])
+}
+
+/// The simulated camera's formats: RGB (the default), YUYV, a Bayer mosaic.
+const WORLDS: [PixelFormat; 3] =
+    [PixelFormat::Rgb8, PixelFormat::Yuyv, PixelFormat::Bayer8(BayerPattern::Grbg)];
+
+/// Throw 0 of campaign 1, its camera sending `format`.
+fn throw(format: PixelFormat) -> Log {
+    let mut world = WorldConfig::default();
+    world.camera.pixel_format = format;
+    simulated_log(&world, 1, 0).unwrap()
+}
+
+#[test]
+fn adversarial_frames_drive_every_search_stripe_to_the_labellers_bounds() {
+    for format in WORLDS {
+        let log = throw(format);
+        let sensor = (log.config.camera.width_px, log.config.camera.height_px);
+        let stripes: Vec<Window> = roi::stripes(&log.config.vision, sensor).collect();
+        let mut searched = Vec::new();
+        replay(&log, InputKind::AdversarialFrames, |input, out, report, squares| {
+            // Never a ball, so never a throw.
+            assert_eq!(out.phase, Phase::WaitForThrow, "{format:?} tick {}", input.tick);
+            let Some(report) = report else { return };
+            let window = out.telemetry.searched.unwrap();
+            assert!(stripes.contains(&window), "{format:?} tick {}: {window:?}", input.tick);
+            assert_eq!(out.work.pixels, window.pixels());
+            assert!(at_the_bounds(&report, squares, format), "{format:?} tick {}: {report:?}", input.tick);
+            searched.push(window);
+        });
+        // Every stripe of the full-image search, many times over.
+        assert!(stripes.iter().all(|s| searched.iter().filter(|w| *w == s).count() > 10), "{searched:?}");
+    }
+}
+
+#[test]
+fn adversarial_background_keeps_the_tracking_as_recorded_with_full_windows_at_the_bounds() {
+    for format in WORLDS {
+        let log = throw(format);
+        let recorded = log.outputs.iter().map(|o| (o.tick, o.outputs)).collect::<HashMap<_, _>>();
+        let frames = log.inputs.iter().map(|i| (i.tick, i.frame.as_ref())).collect::<HashMap<_, _>>();
+        let (mut tracked, mut full) = (0, 0);
+        replay(&log, InputKind::AdversarialBackground, |input, out, report, squares| {
+            let at = format!("{format:?} tick {}", input.tick);
+            // The catcher does exactly what it did on the recorded frames.
+            assert_eq!(first_difference(out, &recorded[&input.tick]), None, "{at}");
+            let Some(report) = report.filter(|_| input.frame.as_ref() != frames[&input.tick]) else { return };
+            // A pattern frame: never the labeller's early exit (which would leave no
+            // runs), every square labelled beside what is kept as recorded.
+            let runs = squares.map(|n| SQUARE as usize * n);
+            assert!(report.ball != Err(Miss::Clutter), "{at}: {report:?}");
+            assert!(report.work.runs[0] >= runs[0] && report.work.runs[1] >= runs[1], "{at}: {report:?}");
+            tracked += usize::from(out.telemetry.detection.is_some());
+            // The RoI widened to its largest after misses: all pattern.
+            if out.work.pixels == MAX_WINDOW_PIXELS && out.telemetry.detection.is_none() {
+                assert!(at_the_bounds(&report, squares, format), "{at}: {report:?}");
+                full += 1;
+            }
+        });
+        assert!(tracked > 50 && full > 0, "{format:?}: {tracked} detections, {full} full windows");
+    }
+}
+
+#[test]
+fn the_pattern_is_exactly_its_squares_in_every_pixel_format() {
+    let (config, sensor) = (VisionConfig::default(), (500, 375));
+    let formats = [
+        PixelFormat::Rgb8,
+        PixelFormat::Bgr8,
+        PixelFormat::Yuyv,
+        PixelFormat::Bayer8(BayerPattern::Rggb),
+        PixelFormat::Bayer8(BayerPattern::Bggr),
+        PixelFormat::Bayer8(BayerPattern::Grbg),
+        PixelFormat::Bayer8(BayerPattern::Gbrg),
+    ];
+    let windows = [
+        Window { x: 0, y: 0, width: 256, height: 256 },
+        Window { x: 3, y: 101, width: 256, height: 256 },
+        Window { x: 0, y: 279, width: 500, height: 96 },
+        Window { x: 171, y: 33, width: 150, height: 150 },
+    ];
+    for format in formats {
+        for window in windows {
+            let (record, squares) = pattern_frame(&config, format, sensor, window, false, 0);
+            let frame = record.frame(sensor).unwrap();
+            let mut detector = Detector::new(&config, &Intrinsics::default()).unwrap();
+            let report = detector.detect(&frame, Some(window)).unwrap();
+            let w = &report.work;
+            let at = format!("{format:?} {window:?}: {report:?}");
+            assert_eq!((report.window, w.pixels), (window, window.pixels()), "{at}");
+            assert!(w.runs.iter().all(|&n| n <= MAX_RUNS) && report.glove.is_none(), "{at}");
+            assert!(labelled(&report, squares), "{at}");
+            // A search stripe or a full RoI holds both colours' most squares.
+            if window.pixels() >= 500 * 96 {
+                assert!(at_the_bounds(&report, squares, format), "{at}");
+            }
+            // With the ring: the ball, centred, its box nearly the window, beside the
+            // squares (fewer of the ball's colour, the ring's runs taking their place).
+            let (record, squares) = pattern_frame(&config, format, sensor, window, true, 0);
+            let report = detector.detect(&record.frame(sensor).unwrap(), Some(window)).unwrap();
+            let (w, at) = (&report.work, format!("{format:?} {window:?} ring: {report:?}"));
+            let ball = report.ball.unwrap();
+            let centre = (
+                window.x as f64 + (window.width - 1) as f64 / 2.0,
+                window.y as f64 + (window.height - 1) as f64 / 2.0,
+            );
+            assert!((ball.u_px - centre.0).abs() < 0.5 && (ball.v_px - centre.1).abs() < 0.5, "{at}");
+            assert!(ball.semi_axes_px.1 > 0.4 * window.width.min(window.height) as f64, "{at}");
+            assert!(w.runs[0] > SQUARE as usize * squares[0] && w.runs[0] <= MAX_RUNS, "{at}");
+            assert_eq!((w.runs[1], w.blobs), (SQUARE as usize * squares[1], [MAX_BLOBS; 2]), "{at}");
+        }
+    }
+}
+
+#[test]
+fn adversarial_ball_is_found_in_every_full_window_at_the_labellers_bounds() {
+    for format in WORLDS {
+        let log = throw(format);
+        let mut sides = HashMap::new();
+        replay(&log, InputKind::AdversarialBall, |input, out, report, squares| {
+            let at = format!("{format:?} tick {}", input.tick);
+            // Seen, never moving, so never thrown.
+            assert_eq!(out.phase, Phase::WaitForThrow, "{at}");
+            let Some(report) = report else { return };
+            let window = out.telemetry.searched.unwrap();
+            *sides.entry((window.width, window.height)).or_insert(0) += 1;
+            assert_eq!(out.work.pixels, window.pixels(), "{at}");
+            // Never the labeller's early exit; the glove's squares all labelled.
+            assert!(report.ball != Err(Miss::Clutter), "{at}: {report:?}");
+            assert_eq!(report.work.runs[1], SQUARE as usize * squares[1], "{at}: {report:?}");
+            if window.pixels() == MAX_WINDOW_PIXELS {
+                // The ring, its box nearly the window, beside the most runs.
+                let ball = out.telemetry.detection.unwrap_or_else(|| panic!("{at}: {report:?}"));
+                assert!(ball.semi_axes_px.1 > 120.0, "{at}: {ball:?}");
+                let most = if matches!(format, PixelFormat::Bayer8(_)) { 0 } else { MOST_RUNS };
+                assert!(report.work.runs[0] > most.saturating_sub(256 + 3) && report.work.runs[1] >= most);
+                assert_eq!(report.work.blobs, [MAX_BLOBS; 2], "{at}");
+            }
+        });
+        // Found in the first stripe, then round the RoIs widening after misses: 150,
+        // 225, and 256 px, where it is found again.
+        let cycle = [(150, 150), (225, 225), (256, 256)].map(|s| sides.get(&s).copied().unwrap_or(0));
+        assert!(cycle.iter().all(|&n| n > 50) && cycle[2] >= cycle[0] - 1, "{format:?}: {sides:?}");
+    }
 }
