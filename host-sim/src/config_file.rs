@@ -67,6 +67,12 @@ pub fn to_toml(config: &ConfigFile) -> Result<String, toml::ser::Error> {
     ))
 }
 
+/// `value` as TOML for a log's metadata; a value TOML cannot hold (never one of ours)
+/// becomes a comment saying why, so the log is still written.
+pub fn toml_or_note(value: &impl serde::Serialize) -> String {
+    toml::to_string(value).unwrap_or_else(|e| format!("# not writable as TOML: {e}"))
+}
+
 /// Sets the number at a dotted `path` of any serde config (`servo.k_p`,
 /// `catch.baseline_duration_s`, `throw.spin_max_rev_s`, …) by a round trip through TOML,
 /// so every numeric field can be swept without a list to keep in step; the result is

@@ -821,7 +821,8 @@ pub(crate) struct Tally {
     outcome: Option<Outcome>,
     done_tick: Option<u64>,
     estimates: u32,
-    within: Option<bool>,
+    /// A tick's work went over the declared bounds.
+    outside_bounds: bool,
     max_work: TickWork,
     last_interception: Option<(f64, Vector3<f64>)>,
     committed: Option<(u64, Vector3<f64>)>,
@@ -834,8 +835,7 @@ impl Tally {
     /// Takes tick `tick`'s outputs; true once the run is over (the firmware finished or
     /// stopped `after_done_s` ago).
     pub(crate) fn add(&mut self, tick: u64, out: &Outputs, timing: &TimingConfig) -> bool {
-        let within = out.work.within(&firmware::catcher::WORK_BOUNDS);
-        self.within = Some(self.within.unwrap_or(true) && within);
+        self.outside_bounds |= !out.work.within(&firmware::catcher::WORK_BOUNDS);
         self.max_work = self.max_work.max(&out.work);
         self.estimates += u32::from(out.telemetry.estimate.is_some());
         if let Some(i) = out.telemetry.interception {
@@ -904,7 +904,7 @@ impl Tally {
             ticks,
             estimates: self.estimates,
             max_work: self.max_work,
-            within_bounds: self.within.unwrap_or(true),
+            within_bounds: !self.outside_bounds,
             truth: world.truth().to_vec(),
             phases: self.phases,
             final_interception_error_m,

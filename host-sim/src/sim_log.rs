@@ -10,6 +10,7 @@ use hal::recording::{
     ExtraChannel, Log, POSTCARD, RUST_SCHEMA, RecordError, RecordSummary, Recorder, RecorderOptions,
 };
 
+use crate::config_file::toml_or_note;
 use crate::rig::WorldConfig;
 use crate::world::judge::TruthSample;
 
@@ -27,13 +28,11 @@ pub fn create(
     frames: bool,
     wait_when_full: bool,
 ) -> Result<Recorder, RecordError> {
-    let text =
-        |v: Result<String, toml::ser::Error>| v.unwrap_or_else(|e| format!("# not writable as TOML: {e}"));
     let metadata = BTreeMap::from([
         ("source".to_string(), "simulator".to_string()),
         ("seed".to_string(), seed.to_string()),
         ("index".to_string(), index.to_string()),
-        ("world_toml".to_string(), text(toml::to_string(world))),
+        ("world_toml".to_string(), toml_or_note(world)),
     ]);
     let truth = ExtraChannel {
         topic: TRUTH_TOPIC.into(),
@@ -43,7 +42,7 @@ pub fn create(
         message_encoding: POSTCARD.into(),
     };
     let options = RecorderOptions { wait_when_full, frames, ..RecorderOptions::default() };
-    Recorder::create(path, config, &text(toml::to_string(config)), &metadata, &[truth], options)
+    Recorder::create(path, config, &toml_or_note(config), &metadata, &[truth], options)
 }
 
 /// Writes the truth and closes the log.

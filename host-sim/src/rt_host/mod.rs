@@ -30,7 +30,7 @@ use hal::rt::{MonotonicClock, RtError};
 use hal::{Runner, TickTiming};
 use serde::Serialize;
 
-use crate::config_file::{ConfigFileError, load_or_default};
+use crate::config_file::{ConfigFileError, load_or_default, toml_or_note};
 use crate::timing::{Histogram, Spread, Stopwatch, TASKS};
 use config::{RobotConfig, RobotFileError};
 use devices::{OpenError, RobotArm, RobotCamera, RobotHand};
@@ -201,13 +201,12 @@ pub fn run(request: &RunRequest) -> Result<RunReport, RunError> {
     let hand = RobotHand::open(&robot.hand).map_err(RunError::Open)?;
     let mut recorder = match &request.record {
         Some(path) => {
-            let text = |v: Result<String, toml::ser::Error>| v.unwrap_or_else(|e| format!("# {e}"));
             let metadata = BTreeMap::from([
                 ("source".to_string(), "robot".to_string()),
-                ("robot_toml".to_string(), text(toml::to_string(&robot))),
+                ("robot_toml".to_string(), toml_or_note(&robot)),
             ]);
             let options = RecorderOptions { frames: request.frames, ..RecorderOptions::default() };
-            let config_toml = text(toml::to_string(&firmware));
+            let config_toml = toml_or_note(&firmware);
             Some(
                 Recorder::create(path, &firmware, &config_toml, &metadata, &[], options)
                     .map_err(RunError::Record)?,
