@@ -223,7 +223,8 @@ fn a_corrupted_chunk_is_named_and_the_log_before_it_is_used() {
     let clean = fs::read(&full).unwrap();
     let ticks = read_log(&full).unwrap().inputs.len();
     // Damage at a quarter, half and three quarters of the file: inside a chunk's data, so
-    // only its checksum can tell, and none of its records may be used.
+    // only its checksum (or its decompressor, where the damage breaks the compressed
+    // stream first) can tell, and none of its records may be used.
     for quarter in 1..4 {
         let mut bytes = clean.clone();
         let at = bytes.len() * quarter / 4;
@@ -235,7 +236,8 @@ fn a_corrupted_chunk_is_named_and_the_log_before_it_is_used() {
         let run = eyecatch(&["replay", s(&bad), "--verify"]);
         let (out, err) = (text(&run.stdout), text(&run.stderr));
         assert_eq!(run.status.code(), Some(2), "{err}");
-        assert!(err.contains("bad.mcap: damaged after") && err.contains("CRC"), "{err}");
+        let named = err.contains("CRC") || err.contains("decompression");
+        assert!(err.contains("bad.mcap: damaged after") && named, "{err}");
         let log = read_log(&bad).unwrap();
         let n = log.inputs.len().min(log.outputs.len());
         assert!(n > 10 && n < ticks, "{n} of {ticks}");

@@ -2,8 +2,9 @@
 //! every tick is timed once, as a whole and per task, the work stays inside the declared
 //! bounds, the heaviest tick it names is one that `--only-tick` can run alone, and the
 //! budgets exceeded are read off the report. The adversarial inputs reach the vision
-//! task's bounds — full windows, every search stripe, the most runs and blobs the
-//! labeller takes — and never its early exit, while the catcher tracks as recorded.
+//! task's bounds — the most samples a window gives, every search stripe, as many runs as
+//! fit (up to the labeller's capacity) and the most blobs — and never its early exit,
+//! while the catcher tracks as recorded.
 
 use std::collections::HashMap;
 use std::process::Command;
@@ -11,12 +12,14 @@ use std::process::Command;
 use firmware::camera::Intrinsics;
 use firmware::catcher::Phase;
 use firmware::vision::{
-    BayerPattern, Detector, FrameReport, MAX_BLOBS, MAX_RUNS, MAX_WINDOW_PIXELS, Miss, PixelFormat,
+    BayerPattern, Detector, FrameReport, MAX_BLOBS, MAX_FRAME_SAMPLES, MAX_RUNS, Miss, PixelFormat,
     VisionConfig, Window, roi,
 };
 use hal::recording::{Log, TickInput, first_difference};
 use host_sim::rig::WorldConfig;
-use host_sim::wcet::{InputKind, Replay, SQUARE, WcetRequest, pattern_frame, run, simulated_log};
+use host_sim::wcet::{
+    InputKind, Replay, SQUARE, WcetRequest, pattern_frame, ring_window, run, simulated_log, square_runs,
+};
 use serde_json::Value;
 
 fn wcet(args: &[&str]) -> Value {
@@ -25,8 +28,17 @@ fn wcet(args: &[&str]) -> Value {
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
-/// The most runs of one colour the pattern lays: whole squares just under `MAX_RUNS`.
-const MOST_RUNS: usize = MAX_RUNS / SQUARE as usize * SQUARE as usize;
+/// The runs of each colour (ball, glove) the pattern lays in `window` (RGB, YUYV): pixel
+/// by pixel, bands of 3-px squares 4 px apart, 3 rows a band; sampled every s-th pixel,
+/// one-sample squares two samples apart, one sample row a band. Colours take turns band
+/// by band, each up to the labeller's capacity.
+fn most_runs(window: &Window) -> [usize; 2] {
+    let step = window.sampling_step(MAX_FRAME_SAMPLES);
+    let (w, h) = (window.width.div_ceil(step) as usize, window.height.div_ceil(step) as usize);
+    let (bands, per_band) = if step == 1 { (h / 3, (w + 1) / 4) } else { (h, w.div_ceil(2)) };
+    let runs = square_runs(step);
+    [bands.div_ceil(2), bands / 2].map(|b| (b * per_band).min(MAX_RUNS / runs) * runs)
+}
 
 #[test]
 fn every_tick_is_timed_once_within_the_work_bounds_and_the_heaviest_runs_alone() {
@@ -62,16 +74,19 @@ fn every_tick_is_timed_once_within_the_work_bounds_and_the_heaviest_runs_alone()
         ticks[i % 4] += log["ticks"].as_u64().unwrap();
     }
     assert_eq!(ticks, [1200; 4]);
-    // The labeller at its bounds, never over.
+    // The labeller at its bounds, never over: the most runs in the RoI widened to 256 px.
     let (vision, bounds) = (&r["max_vision"], &r["vision_bounds"]);
     assert_eq!((bounds["runs"].as_u64(), bounds["blobs"].as_u64()), (Some(MAX_RUNS as u64), Some(32)));
-    assert_eq!(vision["runs"], serde_json::json!([MOST_RUNS, MOST_RUNS]));
+    let widest = most_runs(&Window { x: 0, y: 0, width: 256, height: 256 });
+    assert_eq!(widest, [MAX_RUNS; 2]);
+    assert_eq!(vision["runs"], serde_json::json!(widest));
     assert_eq!(vision["blobs"], serde_json::json!([MAX_BLOBS, MAX_BLOBS]));
     // Fastest ≤ slowest, tick by tick, so also their maxima.
     assert!(r["fastest"]["max_us"].as_f64().unwrap() <= r["slowest"]["max_us"].as_f64().unwrap());
-    // The most work: a full window of the pattern with a ball spanning it.
+    // The most work: a widened RoI all pattern at the labeller's bounds, the estimator
+    // and the planner at work on the ball tracked as recorded.
     let h = &r["heaviest"];
-    assert_eq!(h["inputs"], "adversarial-ball", "{h}");
+    assert_eq!(h["inputs"], "adversarial-background", "{h}");
     assert_eq!(h["inputs"], logs[h["log_index"].as_u64().unwrap() as usize]["inputs"]);
     let at = format!("{}:{}", h["log_index"], h["tick"]);
     let alone = wcet(&["--only-tick", &at, "--no-rt"]);
@@ -107,27 +122,33 @@ fn replay(
     while let Some(input) = replay.next_input() {
         let out = replay.tick(&input).unwrap();
         let frame = input.inputs(sensor).unwrap().frame;
-        let report = frame.zip(out.telemetry.searched).map(|(f, w)| detector.detect(&f, Some(w)).unwrap());
+        let report =
+            frame.zip(out.telemetry.searched).map(|(f, w)| detector.search_as_tracked(&f, w).unwrap());
         each(&input, &out, report, replay.squares());
     }
 }
 
-/// Every square of a frame all pattern labelled as one blob of `SQUARE` runs (the fewest
-/// the opening keeps), none a ball: `MAX_BLOBS` kept in both masks, the rest dropped.
+/// Every square of a frame all pattern labelled as one blob of its runs (`SQUARE`, the
+/// fewest the opening keeps, or one sample), none a ball: `MAX_BLOBS` kept in both masks,
+/// the rest dropped.
 fn labelled(report: &FrameReport, squares: [usize; 2]) -> bool {
     let w = &report.work;
-    w.runs == squares.map(|n| SQUARE as usize * n)
+    w.runs == squares.map(|n| square_runs(report.step) * n)
         && w.blobs == [MAX_BLOBS; 2]
         && w.dropped_blobs as usize == squares[0] + squares[1] - 2 * MAX_BLOBS
         && report.ball == Err(Miss::NoBallLikeBlob)
 }
 
-/// [`labelled`], with the most runs the pattern lays in a large window, just under
-/// `MAX_RUNS` (not the labeller's early exit), unless Bayer's squares, drawn larger, fit
-/// fewer.
+/// [`labelled`], with the most runs the pattern lays in the window, up to `MAX_RUNS` (not
+/// the labeller's early exit), unless Bayer's squares, drawn larger, fit fewer.
 fn at_the_bounds(report: &FrameReport, squares: [usize; 2], format: PixelFormat) -> bool {
     labelled(report, squares)
-        && (matches!(format, PixelFormat::Bayer8(_)) || report.work.runs == [MOST_RUNS; 2])
+        && (matches!(format, PixelFormat::Bayer8(_)) || report.work.runs == most_runs(&report.window))
+}
+
+/// The pixels the catcher classifies in `window`: every `step`-th of every `step`-th row.
+fn samples(window: &Window, step: u32) -> usize {
+    window.width.div_ceil(step) as usize * window.height.div_ceil(step) as usize
 }
 
 /// The simulated camera's formats: RGB (the default), YUYV, a Bayer mosaic.
@@ -154,7 +175,8 @@ fn adversarial_frames_drive_every_search_stripe_to_the_labellers_bounds() {
             let Some(report) = report else { return };
             let window = out.telemetry.searched.unwrap();
             assert!(stripes.contains(&window), "{format:?} tick {}: {window:?}", input.tick);
-            assert_eq!(out.work.pixels, window.pixels());
+            // A 500×96 stripe: every other pixel of every other row.
+            assert_eq!((report.step, out.work.pixels), (2, samples(&window, 2)));
             assert!(at_the_bounds(&report, squares, format), "{format:?} tick {}: {report:?}", input.tick);
             searched.push(window);
         });
@@ -177,12 +199,12 @@ fn adversarial_background_keeps_the_tracking_as_recorded_with_full_windows_at_th
             let Some(report) = report.filter(|_| input.frame.as_ref() != frames[&input.tick]) else { return };
             // A pattern frame: never the labeller's early exit (which would leave no
             // runs), every square labelled beside what is kept as recorded.
-            let runs = squares.map(|n| SQUARE as usize * n);
+            let runs = squares.map(|n| square_runs(report.step) * n);
             assert!(report.ball != Err(Miss::Clutter), "{at}: {report:?}");
             assert!(report.work.runs[0] >= runs[0] && report.work.runs[1] >= runs[1], "{at}: {report:?}");
             tracked += usize::from(out.telemetry.detection.is_some());
-            // The RoI widened to its largest after misses: all pattern.
-            if out.work.pixels == MAX_WINDOW_PIXELS && out.telemetry.detection.is_none() {
+            // The RoI widened after misses (sampled): all pattern.
+            if report.step > 1 && out.telemetry.detection.is_none() {
                 assert!(at_the_bounds(&report, squares, format), "{at}: {report:?}");
                 full += 1;
             }
@@ -203,73 +225,107 @@ fn the_pattern_is_exactly_its_squares_in_every_pixel_format() {
         PixelFormat::Bayer8(BayerPattern::Grbg),
         PixelFormat::Bayer8(BayerPattern::Gbrg),
     ];
+    // Sampled (the widened RoIs, a stripe) and pixel by pixel (the paper's RoI); those
+    // around the ring's stripe hold the ring.
+    let stripe = ring_window(&config, sensor);
+    let (cx, cy) = (stripe.x + stripe.width / 2, stripe.y + stripe.height / 2);
+    let around = |side: u32| Window { x: cx - side / 2, y: cy - side / 2, width: side, height: side };
+    // The ring, inscribed in the stripe, and the margin it keeps from a window's edges.
+    let centre = (
+        f64::from(stripe.x) + f64::from(stripe.width - 1) / 2.0,
+        f64::from(stripe.y) + f64::from(stripe.height - 1) / 2.0,
+    );
+    let reach = f64::from(stripe.height) / 2.0 - 1.0;
+    let holds = |w: &Window| {
+        let within = |c: f64, start: u32, n: u32| {
+            c - reach >= f64::from(start) && c + reach <= f64::from(start + n - 1)
+        };
+        within(centre.0, w.x, w.width) && within(centre.1, w.y, w.height)
+    };
     let windows = [
         Window { x: 0, y: 0, width: 256, height: 256 },
-        Window { x: 3, y: 101, width: 256, height: 256 },
+        Window { x: 3, y: 101, width: 225, height: 225 },
         Window { x: 0, y: 279, width: 500, height: 96 },
         Window { x: 171, y: 33, width: 150, height: 150 },
+        stripe,
+        around(150),
+        around(225),
+        around(256),
     ];
     for format in formats {
         for window in windows {
             let (record, squares) = pattern_frame(&config, format, sensor, window, false, 0);
             let frame = record.frame(sensor).unwrap();
             let mut detector = Detector::new(&config, &Intrinsics::default()).unwrap();
-            let report = detector.detect(&frame, Some(window)).unwrap();
+            let report = detector.search_as_tracked(&frame, window).unwrap();
             let w = &report.work;
             let at = format!("{format:?} {window:?}: {report:?}");
-            assert_eq!((report.window, w.pixels), (window, window.pixels()), "{at}");
+            let step = if window.pixels() > 150 * 150 { 2 } else { 1 };
+            assert_eq!(
+                (report.window, report.step, w.pixels),
+                (window, step, samples(&window, step)),
+                "{at}"
+            );
             assert!(w.runs.iter().all(|&n| n <= MAX_RUNS) && report.glove.is_none(), "{at}");
-            assert!(labelled(&report, squares), "{at}");
-            // A search stripe or a full RoI holds both colours' most squares.
-            if window.pixels() >= 500 * 96 {
-                assert!(at_the_bounds(&report, squares, format), "{at}");
+            assert!(at_the_bounds(&report, squares, format), "{at}");
+            // With the ring, where the window holds it: the ball, centred, beside the squares
+            // (fewer of the ball's colour, the ring's runs taking their place).
+            let (record, ring_squares) = pattern_frame(&config, format, sensor, window, true, 0);
+            let with_ring = detector.search_as_tracked(&record.frame(sensor).unwrap(), window).unwrap();
+            if !holds(&window) {
+                assert_eq!((with_ring, ring_squares), (report, squares), "{at}");
+                continue;
             }
-            // With the ring: the ball, centred, its box nearly the window, beside the
-            // squares (fewer of the ball's colour, the ring's runs taking their place).
-            let (record, squares) = pattern_frame(&config, format, sensor, window, true, 0);
-            let report = detector.detect(&record.frame(sensor).unwrap(), Some(window)).unwrap();
+            let (report, squares) = (with_ring, ring_squares);
             let (w, at) = (&report.work, format!("{format:?} {window:?} ring: {report:?}"));
             let ball = report.ball.unwrap();
-            let centre = (
-                window.x as f64 + (window.width - 1) as f64 / 2.0,
-                window.y as f64 + (window.height - 1) as f64 / 2.0,
-            );
-            assert!((ball.u_px - centre.0).abs() < 0.5 && (ball.v_px - centre.1).abs() < 0.5, "{at}");
-            assert!(ball.semi_axes_px.1 > 0.4 * window.width.min(window.height) as f64, "{at}");
-            assert!(w.runs[0] > SQUARE as usize * squares[0] && w.runs[0] <= MAX_RUNS, "{at}");
-            assert_eq!((w.runs[1], w.blobs), (SQUARE as usize * squares[1], [MAX_BLOBS; 2]), "{at}");
+            // Within half a pixel, or half a step where it samples.
+            let near = |got: f64, want: f64| (got - want).abs() < 0.5 * f64::from(step).max(1.0) + 1e-9;
+            assert!(near(ball.u_px, centre.0) && near(ball.v_px, centre.1), "{at}");
+            // A disc of the ring's outer radius, holes filled.
+            assert!(ball.semi_axes_px.1 > 0.8 * reach, "{at}");
+            let runs = square_runs(step);
+            assert!(w.runs[0] > runs * squares[0] && w.runs[0] <= MAX_RUNS, "{at}");
+            assert_eq!((w.runs[1], w.blobs), (runs * squares[1], [MAX_BLOBS; 2]), "{at}");
         }
     }
 }
 
 #[test]
-fn adversarial_ball_is_found_in_every_full_window_at_the_labellers_bounds() {
+fn adversarial_ball_is_found_in_a_stripe_then_kept_in_the_roi_at_the_labellers_bounds() {
     for format in WORLDS {
         let log = throw(format);
-        let mut sides = HashMap::new();
+        let sensor = (log.config.camera.width_px, log.config.camera.height_px);
+        let stripes: Vec<Window> = roi::stripes(&log.config.vision, sensor).collect();
+        let ring = ring_window(&log.config.vision, sensor);
+        let roi = log.config.vision.roi_px;
+        let (mut searched, mut kept) = (Vec::new(), 0);
         replay(&log, InputKind::AdversarialBall, |input, out, report, squares| {
             let at = format!("{format:?} tick {}", input.tick);
             // Seen, never moving, so never thrown.
             assert_eq!(out.phase, Phase::WaitForThrow, "{at}");
             let Some(report) = report else { return };
             let window = out.telemetry.searched.unwrap();
-            *sides.entry((window.width, window.height)).or_insert(0) += 1;
-            assert_eq!(out.work.pixels, window.pixels(), "{at}");
+            searched.push(window);
+            assert_eq!(out.work.pixels, samples(&window, report.step), "{at}");
             // Never the labeller's early exit; the glove's squares all labelled.
             assert!(report.ball != Err(Miss::Clutter), "{at}: {report:?}");
-            assert_eq!(report.work.runs[1], SQUARE as usize * squares[1], "{at}: {report:?}");
-            if window.pixels() == MAX_WINDOW_PIXELS {
-                // The ring, its box nearly the window, beside the most runs.
+            assert_eq!(report.work.runs[1], square_runs(report.step) * squares[1], "{at}: {report:?}");
+            if (window.width, window.height) == (roi, roi) {
+                // The paper's RoI, pixel by pixel: the ring, its runs (two a row of it but
+                // at its top and bottom, so more than the stripe's rows) beside the squares'.
                 let ball = out.telemetry.detection.unwrap_or_else(|| panic!("{at}: {report:?}"));
-                assert!(ball.semi_axes_px.1 > 120.0, "{at}: {ball:?}");
-                let most = if matches!(format, PixelFormat::Bayer8(_)) { 0 } else { MOST_RUNS };
-                assert!(report.work.runs[0] > most.saturating_sub(256 + 3) && report.work.runs[1] >= most);
+                assert_eq!((report.step, out.work.pixels), (1, MAX_FRAME_SAMPLES), "{at}");
+                assert!(ball.semi_axes_px.1 > 0.4 * f64::from(ring.height), "{at}: {ball:?}");
+                let ring_runs = ring.height as usize;
+                assert!(report.work.runs[0] > SQUARE as usize * squares[0] + ring_runs, "{at}: {report:?}");
                 assert_eq!(report.work.blobs, [MAX_BLOBS; 2], "{at}");
+                kept += 1;
             }
         });
-        // Found in the first stripe, then round the RoIs widening after misses: 150,
-        // 225, and 256 px, where it is found again.
-        let cycle = [(150, 150), (225, 225), (256, 256)].map(|s| sides.get(&s).copied().unwrap_or(0));
-        assert!(cycle.iter().all(|&n| n > 50) && cycle[2] >= cycle[0] - 1, "{format:?}: {sides:?}");
+        // The stripes down to the ring's, then the RoI on it, every frame.
+        let to_ring = stripes.iter().position(|s| *s == ring).unwrap() + 1;
+        assert_eq!(searched[..to_ring], stripes[..to_ring], "{format:?}");
+        assert!(kept > 100 && kept == searched.len() - to_ring, "{format:?}: {kept} of {}", searched.len());
     }
 }

@@ -88,4 +88,4 @@ fn a_simulated_catch_gives_the_same_bits_on_any_thread_and_the_golden_ones() {
 }
 
 /// Pinned like [`GOLDEN`]: a deliberate change to the firmware or the world moves it.
-const CATCH_GOLDEN: u64 = 0x4232_701c_91ac_af5c;
+const CATCH_GOLDEN: u64 = 0xb5ce_2118_08ae_fe48;

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::catcher::config::MAX_REACH_STEPS_PER_TICK;
 use crate::estimate::ObservationBuffer;
 use crate::plan::MAX_CANDIDATES;
-use crate::vision::MAX_WINDOW_PIXELS;
+use crate::vision::MAX_FRAME_SAMPLES;
 
 /// The servo tick, ns.
 pub const TICK_NS: u64 = 2_000_000;
@@ -58,7 +58,7 @@ impl TickWork {
 
 /// The declared bound of every task in one tick.
 pub const WORK_BOUNDS: TickWork = TickWork {
-    pixels: MAX_WINDOW_PIXELS,
+    pixels: MAX_FRAME_SAMPLES,
     linear_solves: 1,
     lm_iterations: 1,
     lm_observations: ObservationBuffer::<512>::CAPACITY,

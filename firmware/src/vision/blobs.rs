@@ -7,6 +7,7 @@
 use heapless::Vec;
 
 use super::mask::Mask;
+use super::roi::Window;
 
 /// Runs per mask.
 pub const MAX_RUNS: usize = 4096;
@@ -62,6 +63,33 @@ impl Blob {
         s[4] += sx * y;
     }
 
+    /// The blob of a mask that sampled every `step`-th pixel of every `step`-th row of
+    /// `window`, in the window's pixels: sample (i, j) is pixel (step·i, step·j) and stands
+    /// for step² pixels (their area, and step²/12 px² of extent in each second moment);
+    /// the box spans the sampled blocks, clipped to the window.
+    pub(crate) fn upscaled(&self, step: u32, window: &Window) -> Self {
+        if step <= 1 {
+            return *self;
+        }
+        let (k, weight) = (f64::from(step), step * step);
+        let area = self.area * weight;
+        let a = f64::from(area);
+        let last = |v: u16, extent: u32| ((u32::from(v) * step + step - 1).min(extent - 1)) as u16;
+        let [sx, sy, sxx, syy, sxy] = self.sums;
+        let extent = a * (k * k - 1.0) / 12.0;
+        let (k3, k4) = (k * k * k, k * k * k * k);
+        Self {
+            area,
+            bbox: [
+                (u32::from(self.bbox[0]) * step) as u16,
+                (u32::from(self.bbox[1]) * step) as u16,
+                last(self.bbox[2], window.width),
+                last(self.bbox[3], window.height),
+            ],
+            sums: [k3 * sx, k3 * sy, k4 * sxx + extent, k4 * syy + extent, k4 * sxy],
+        }
+    }
+
     /// Centroid (x, y), window coordinates.
     pub fn centroid(&self) -> (f64, f64) {
         let a = f64::from(self.area);
@@ -101,6 +129,16 @@ pub struct Blobs {
     pub dropped: u32,
     /// Runs found (the work done).
     pub runs: usize,
+}
+
+impl Blobs {
+    /// Every kept blob [`Blob::upscaled`].
+    pub(crate) fn upscaled(mut self, step: u32, window: &Window) -> Self {
+        for b in self.kept.iter_mut() {
+            *b = b.upscaled(step, window);
+        }
+        self
+    }
 }
 
 /// Why labelling gave up.
@@ -172,13 +210,21 @@ impl Labeller {
         // 2. The largest MAX_BLOBS roots get slots (ties: the earlier root).
         let mut roots: Vec<usize, MAX_BLOBS> = Vec::new();
         let mut dropped = 0;
+        // The slot a larger root takes once all are full: the smallest kept, the latest
+        // of equals; found again only when it is taken.
+        let smallest = |roots: &[usize], area: &[u32]| {
+            (0..roots.len()).min_by_key(|&i| (area[roots[i]], usize::MAX - roots[i])).unwrap_or(0)
+        };
+        let mut weakest = 0;
         for k in (0..n).filter(|&k| usize::from(self.runs[k].parent) == k) {
             if roots.push(k).is_err() {
                 dropped += 1;
-                let smallest = (0..roots.len()).min_by_key(|&i| (self.area[roots[i]], usize::MAX - roots[i]));
-                if let Some(i) = smallest.filter(|&i| self.area[roots[i]] < self.area[k]) {
-                    roots[i] = k;
+                if self.area[roots[weakest]] < self.area[k] {
+                    roots[weakest] = k;
+                    weakest = smallest(&roots, &self.area);
                 }
+            } else if roots.is_full() {
+                weakest = smallest(&roots, &self.area);
             }
         }
         self.slot[..n].fill(NO_SLOT);
@@ -362,6 +408,31 @@ mod tests {
         assert!(blobs.kept[0].roundness() > 0.97);
         let (cx, cy) = blobs.kept[0].centroid();
         assert!((cx - 60.3).abs() < 0.1 && (cy - 19.6).abs() < 0.1);
+    }
+
+    #[test]
+    fn a_sampled_disc_upscales_to_the_disc() {
+        // A disc of radius 30 px centred at (131.7, 40.2) sampled every 3rd pixel and row
+        // (the mask holds the samples): upscaled, it is the disc in window pixels.
+        let (step, r) = (3usize, 30.0);
+        let mut grid = [[false; 130]; 40];
+        for (j, row) in grid.iter_mut().enumerate() {
+            for (i, cell) in row.iter_mut().enumerate() {
+                let (dx, dy) = ((step * i) as f64 - 131.7, (step * j) as f64 - 40.2);
+                *cell = dx * dx + dy * dy <= r * r;
+            }
+        }
+        let window = Window { x: 0, y: 0, width: 390, height: 120 };
+        let blobs = Labeller::new().label(&mask_of(&grid)).unwrap().upscaled(step as u32, &window);
+        let disc = blobs.kept[0];
+        let (cx, cy) = disc.centroid();
+        let area = core::f64::consts::PI * r * r;
+        assert!((f64::from(disc.area) - area).abs() < 0.03 * area, "{} vs {area}", disc.area);
+        assert!((cx - 131.7).abs() < 0.3 && (cy - 40.2).abs() < 0.3, "({cx}, {cy})");
+        let (major, minor) = disc.semi_axes();
+        assert!((major - r).abs() < 0.5 && (minor - r).abs() < 0.5, "{major} {minor}");
+        // The box covers the sampled blocks: from the first sample to the last's block end.
+        assert_eq!(disc.bbox, [102, 12, 161, 71]);
     }
 
     #[test]

@@ -29,38 +29,35 @@ pub(crate) struct HlsPixel {
     num: i32,
     /// Chroma d = max − min (0: grey, hue undefined).
     d: i32,
-    /// max + min = 2 L, in 0..=510.
-    sum: i32,
+    /// The largest and the smallest channel (max + min = 2 L).
+    max: u8,
+    min: u8,
 }
 
 impl HlsPixel {
     /// Chroma and lightness only; [`Self::with_hue`] completes it.
     #[inline]
     pub(crate) fn chroma(r: u8, g: u8, b: u8) -> Self {
-        let (r, g, b) = (i32::from(r), i32::from(g), i32::from(b));
-        let (max, min) = (r.max(g).max(b), r.min(g).min(b));
-        Self { sector: 0, num: 0, d: max - min, sum: max + min }
+        Self::of_extremes(r.max(g).max(b), r.min(g).min(b))
     }
 
-    /// Adds the hue sector and position of the same (r, g, b).
+    /// Chroma and lightness from the pixel's largest and smallest channel.
+    #[inline]
+    fn of_extremes(max: u8, min: u8) -> Self {
+        Self { sector: 0, num: 0, d: i32::from(max) - i32::from(min), max, min }
+    }
+
+    /// Adds the hue sector and position of the same (r, g, b), without a branch: the
+    /// channel order picks the sector, and f rises with the middle channel in even sectors
+    /// and falls in odd ones (see the module docs).
     #[inline]
     pub(crate) fn with_hue(self, r: u8, g: u8, b: u8) -> Self {
-        let (r, g, b) = (i32::from(r), i32::from(g), i32::from(b));
-        // Sector by channel order; f rises with the middle channel in even sectors and
-        // falls in odd ones (see the module docs).
-        let (sector, num) = if r >= g && g >= b {
-            (0, g - b)
-        } else if g > r && r >= b {
-            (1, g - r)
-        } else if g >= b && b > r {
-            (2, b - r)
-        } else if b > g && g > r {
-            (3, b - g)
-        } else if b > r && r >= g {
-            (4, r - g)
-        } else {
-            (5, r - b)
-        };
+        let order = usize::from(r >= g) | usize::from(g >= b) << 1 | usize::from(r >= b) << 2;
+        let sector = SECTOR_OF_ORDER[order];
+        let (max, min) = (i32::from(self.max), i32::from(self.min));
+        let mid = i32::from(r) + i32::from(g) + i32::from(b) - max - min;
+        // Either way, the pixel's colours decide: no branch to mispredict.
+        let num = core::hint::select_unpredictable(sector.is_multiple_of(2), mid - min, max - mid);
         Self { sector, num, ..self }
     }
 
@@ -75,6 +72,11 @@ impl HlsPixel {
         (self.d > 0).then(|| 60.0 * (f64::from(self.sector) + f64::from(self.num) / f64::from(self.d)))
     }
 }
+
+/// The hue sector of each channel order (r ≥ g) | (g ≥ b) << 1 | (r ≥ b) << 2, ties
+/// broken toward the lower sector: 0 r ≥ g ≥ b, 1 g > r ≥ b, 2 g ≥ b > r, 3 b > g > r,
+/// 4 b > r ≥ g, 5 r ≥ b > g. Orders 3 and 4 cannot occur.
+const SECTOR_OF_ORDER: [u8; 8] = [3, 4, 2, 0, 0, 5, 1, 0];
 
 /// One colour class's test, its hue window centred on a given (possibly adapted) hue.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -128,9 +130,8 @@ impl ColourTest {
     /// [`HlsPixel::chroma`]).
     #[inline]
     pub(crate) fn admits_chroma(&self, p: &HlsPixel) -> bool {
-        // max = (sum + d)/2 ≤ 255; `get` only spares a panic path.
-        let max = ((p.sum + p.d) / 2) as usize;
-        self.chroma.get(max).is_some_and(|&(lo, hi)| p.d >= i32::from(lo) && p.d <= i32::from(hi))
+        let (lo, hi) = self.chroma[usize::from(p.max)];
+        p.d >= i32::from(lo) && p.d <= i32::from(hi)
     }
 
     /// Whether the pixel's hue is in the window (needs [`HlsPixel::with_hue`]).
@@ -138,7 +139,7 @@ impl ColourTest {
     pub(crate) fn admits_hue(&self, p: &HlsPixel) -> bool {
         let (lo, hi) = self.sector_bounds[usize::from(p.sector)];
         let f = SCALE * p.num;
-        lo * p.d <= f && f <= hi * p.d
+        (lo * p.d <= f) & (f <= hi * p.d)
     }
 
     /// Whether the pixel belongs to the class.
@@ -177,56 +178,90 @@ impl<'t> Classifier<'t> {
         ball: &mut [u64],
         glove: &mut [u64],
     ) {
+        // The mask words being filled: (index, ball bits, glove bits), stored when full.
+        let store = |(i, b, g): (usize, u64, u64), ball: &mut [u64], glove: &mut [u64]| {
+            if let (Some(wb), Some(wg)) = (ball.get_mut(i), glove.get_mut(i)) {
+                *wb |= b;
+                *wg |= g;
+            }
+        };
+        let mut words = (x_start / 64, 0, 0);
         for (x, [r, g, b]) in (x_start..).zip(pixels) {
+            if x / 64 != words.0 {
+                store(words, ball, glove);
+                words = (x / 64, 0, 0);
+            }
             let (max, min) = (r.max(g).max(b), r.min(g).min(b));
             let d = u16::from(max - min);
-            // max ≤ 255: always in the table.
-            let Some(&[bl, bs, gl, gs]) = self.chroma.get(usize::from(max)) else { continue };
+            let [bl, bs, gl, gs] = self.chroma[usize::from(max)];
             let (in_ball, in_glove) = (d.wrapping_sub(bl) <= bs, d.wrapping_sub(gl) <= gs);
             if in_ball || in_glove {
-                let p = HlsPixel::new(r, g, b);
-                let bit = 1u64 << (x % 64);
-                if in_ball && self.tests[0].admits_hue(&p) {
-                    ball[x / 64] |= bit;
-                }
-                if in_glove && self.tests[1].admits_hue(&p) {
-                    glove[x / 64] |= bit;
-                }
+                let p = HlsPixel::of_extremes(max, min).with_hue(r, g, b);
+                let hit =
+                    |admitted: bool, test: &ColourTest| u64::from(admitted & test.admits_hue(&p)) << (x % 64);
+                words.1 |= hit(in_ball, self.tests[0]);
+                words.2 |= hit(in_glove, self.tests[1]);
             }
+        }
+        store(words, ball, glove);
+    }
+
+    /// [`Self::classify`] of `count` pixels of an interleaved row, every `step`-th from x0,
+    /// red at byte R and blue at byte B of each; pixel by pixel without stepping.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn classify_interleaved<const R: usize, const B: usize>(
+        &self,
+        row: &[u8],
+        x0: usize,
+        step: usize,
+        count: usize,
+        x_start: usize,
+        ball: &mut [u64],
+        glove: &mut [u64],
+    ) {
+        let rgb = |c: &[u8; 3]| [c[R], c[1], c[B]];
+        let bytes = row.get(3 * x0..).unwrap_or(&[]);
+        if step <= 1 {
+            let pixels = bytes.chunks_exact(3).take(count).filter_map(|c| c.first_chunk());
+            self.classify(pixels.map(rgb), x_start, ball, glove)
+        } else {
+            self.classify(interleaved(bytes, 0, step).take(count).map(rgb), x_start, ball, glove)
         }
     }
 
-    /// Classifies pixels x0..x0 + n of frame row `y` into the two mask rows, reading RGB
-    /// and BGR rows in place and converting the other formats through `scratch` (n px).
-    /// For a Bayer frame, `cells` (from [`Self::bayer_cells`]) limits the demosaic to the
-    /// marked 2×2 cells of the window.
+    /// Classifies n samples of frame row `y`, every `step`-th pixel from x0, into the two
+    /// mask rows, reading RGB and BGR rows in place and converting the other formats
+    /// through `scratch` (n px). `cells` (from [`Self::candidate_cells`], step 1 only)
+    /// limits the work, and a Bayer frame's demosaic, to the marked 2×2 cells.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn classify_row(
         &self,
         frame: &Frame<'_>,
         y: u32,
         x0: u32,
+        step: usize,
         scratch: &mut [[u8; 3]],
         cells: Option<&[u64]>,
         ball: &mut [u64],
         glove: &mut [u64],
     ) {
         let n = scratch.len();
-        let start = 3 * x0 as usize;
-        let bytes = frame.row(y).get(start..start + 3 * n).unwrap_or(&[]);
-        let mut classify_span = |px0: usize, px1: usize| match frame.format() {
-            PixelFormat::Rgb8 => {
-                let span = bytes.get(3 * px0..3 * px1).unwrap_or(&[]);
-                self.classify(span.chunks_exact(3).map(|c| [c[0], c[1], c[2]]), px0, ball, glove)
-            }
-            PixelFormat::Bgr8 => {
-                let span = bytes.get(3 * px0..3 * px1).unwrap_or(&[]);
-                self.classify(span.chunks_exact(3).map(|c| [c[2], c[1], c[0]]), px0, ball, glove)
-            }
-            PixelFormat::Yuyv | PixelFormat::Bayer8(_) => {
-                let span = &mut scratch[px0..px1];
-                row_rgb(frame, y, x0 + px0 as u32, span);
-                self.classify(span.iter().copied(), px0, ball, glove)
+        let row = frame.row(y);
+        let mut classify_span = |px0: usize, px1: usize| {
+            let (from, count) = (x0 as usize + step * px0, px1 - px0);
+            match frame.format() {
+                PixelFormat::Rgb8 => {
+                    self.classify_interleaved::<0, 2>(row, from, step, count, px0, ball, glove)
+                }
+                PixelFormat::Bgr8 => {
+                    self.classify_interleaved::<2, 0>(row, from, step, count, px0, ball, glove)
+                }
+                PixelFormat::Yuyv | PixelFormat::Bayer8(_) => {
+                    let span = &mut scratch[px0..px1];
+                    row_rgb(frame, y, from as u32, step, span);
+                    self.classify(span.iter().copied(), px0, ball, glove)
+                }
             }
         };
         let Some(cells) = cells else { return classify_span(0, n) };
@@ -352,25 +387,25 @@ const CELL_SATURATION_FACTOR_PERCENT: i32 = 60;
 /// Words of a row of cells.
 const MAX_CELL_WORDS: usize = (MAX_WINDOW_WIDTH / 2).div_ceil(64);
 
-/// Writes the RGB of frame pixels x0..x0+n of row `y` (frame coordinates) into `out`.
-/// Bayer mosaics are demosaiced bilinearly, replicating the frame's edge pixels.
-pub(crate) fn row_rgb(frame: &Frame<'_>, y: u32, x0: u32, out: &mut [[u8; 3]]) {
+/// Writes the RGB of n frame pixels of row `y` (frame coordinates), every `step`-th from
+/// x0, into `out`. Bayer mosaics are demosaiced bilinearly, mirroring the frame's edges.
+pub(crate) fn row_rgb(frame: &Frame<'_>, y: u32, x0: u32, step: usize, out: &mut [[u8; 3]]) {
     let row = frame.row(y);
-    let x0 = x0 as usize;
+    let (x0, step) = (x0 as usize, step.max(1));
     match frame.format() {
         PixelFormat::Rgb8 => {
-            for (px, src) in out.iter_mut().zip(row.get(3 * x0..).unwrap_or(&[]).chunks_exact(3)) {
-                *px = [src[0], src[1], src[2]];
+            for (px, c) in out.iter_mut().zip(interleaved(row, x0, step)) {
+                *px = [c[0], c[1], c[2]];
             }
         }
         PixelFormat::Bgr8 => {
-            for (px, src) in out.iter_mut().zip(row.get(3 * x0..).unwrap_or(&[]).chunks_exact(3)) {
-                *px = [src[2], src[1], src[0]];
+            for (px, c) in out.iter_mut().zip(interleaved(row, x0, step)) {
+                *px = [c[2], c[1], c[0]];
             }
         }
         PixelFormat::Yuyv => {
             for (i, px) in out.iter_mut().enumerate() {
-                let x = x0 + i;
+                let x = x0 + step * i;
                 let pair = x & !1;
                 let (y_, u, v) = match (row.get(2 * x), row.get(2 * pair + 1), row.get(2 * pair + 3)) {
                     (Some(&y_), Some(&u), Some(&v)) => (y_, u, v),
@@ -387,9 +422,14 @@ pub(crate) fn row_rgb(frame: &Frame<'_>, y: u32, x0: u32, out: &mut [[u8; 3]]) {
             let h = frame.height();
             let up = frame.row(if y > 0 { y - 1 } else { 1.min(h - 1) });
             let down = frame.row(if y + 1 < h { y + 1 } else { y.saturating_sub(1) });
-            demosaic_row(pattern, y, [up, row, down], x0, out);
+            demosaic_row(pattern, y, [up, row, down], x0, step, out);
         }
     }
+}
+
+/// The 3-byte pixels of an interleaved row, every `step`-th from pixel x0.
+fn interleaved(row: &[u8], x0: usize, step: usize) -> impl Iterator<Item = &[u8; 3]> {
+    row.get(3 * x0..).unwrap_or(&[]).chunks(3 * step.max(1)).filter_map(|c| c.first_chunk())
 }
 
 /// BT.601 limited-range YCbCr to RGB, integer (×256) coefficients.
@@ -405,11 +445,20 @@ fn yuv_to_rgb(y: u8, u: u8, v: u8) -> [u8; 3] {
 /// Bilinear demosaic of one row: each missing colour is the mean of the nearest sites of
 /// that colour (2 or 4 of them), with the frame's edges mirrored. The site's colour
 /// follows from the parities of x and y against the red site's. Interior pixels take a
-/// fast path over 3×3 windows; the two edge columns take the general one.
-fn demosaic_row(pattern: BayerPattern, y: u32, rows: [&[u8]; 3], x0: usize, out: &mut [[u8; 3]]) {
+/// fast path over 3×3 windows; the two edge columns, and every-`step`-th-pixel sampling,
+/// take the general one.
+fn demosaic_row(
+    pattern: BayerPattern,
+    y: u32,
+    rows: [&[u8]; 3],
+    x0: usize,
+    step: usize,
+    out: &mut [[u8; 3]],
+) {
     let [up, mid, down] = rows;
     let n = mid.len();
-    if n == 0 || up.len() != n || down.len() != n || x0 + out.len() > n {
+    let span = step * out.len().saturating_sub(1) + 1;
+    if n == 0 || up.len() != n || down.len() != n || x0 + span > n {
         // Rows of a checked frame always have its width; anything else reads as black.
         out.fill([0; 3]);
         return;
@@ -447,6 +496,12 @@ fn demosaic_row(pattern: BayerPattern, y: u32, rows: [&[u8]; 3], x0: usize, out:
         let at = |row: &[u8]| [row[l], row[x], row[r]].map(u16::from);
         site(x, at(up), at(mid), at(down))
     };
+    if step > 1 {
+        for (i, px) in out.iter_mut().enumerate() {
+            *px = general(x0 + step * i);
+        }
+        return;
+    }
     for x in (x0..lo).chain(hi..end) {
         out[x - x0] = general(x);
     }
@@ -631,6 +686,7 @@ mod tests {
                             &frame,
                             y0 + y as u32,
                             x0,
+                            1,
                             &mut row[..ww],
                             cells,
                             &mut b,
@@ -641,6 +697,19 @@ mod tests {
                     let full = run(None);
                     let pre = run(Some(cells.row(y / 2)));
                     assert_eq!(full, pre, "{format:?} window at ({x0}, {y0}), row {y}");
+                    // Sampling every step-th pixel reads the same pixels' classes.
+                    let bit = |m: &[u64; 2], x: usize| (m[x / 64] >> (x % 64)) & 1;
+                    for step in [2usize, 3] {
+                        let n = ww.div_ceil(step);
+                        let (mut b, mut g) = ([0u64; 2], [0u64; 2]);
+                        let y = y0 + y as u32;
+                        classifier.classify_row(&frame, y, x0, step, &mut row[..n], None, &mut b, &mut g);
+                        for i in 0..n {
+                            let (got, want) =
+                                ((bit(&b, i), bit(&g, i)), (bit(&full.0, step * i), bit(&full.1, step * i)));
+                            assert_eq!(got, want, "{format:?} step {step}, row {y}, sample {i}");
+                        }
+                    }
                     kept += cells.row(y / 2).iter().map(|w| w.count_ones()).sum::<u32>();
                     total += ww.div_ceil(2) as u32;
                 }
@@ -716,16 +785,15 @@ mod tests {
                 Frame::new(&mosaic, w as u32, h as u32, w, PixelFormat::Bayer8(pattern), (0, 0), (37, 9), 0)
                     .unwrap();
             for y in 0..h {
-                for (x0, n) in [(0, w), (0, 1), (5, 20), (36, 1), (1, 36)] {
+                let spans =
+                    [(0, w, 1), (0, 1, 1), (5, 20, 1), (36, 1, 1), (1, 36, 1), (0, 19, 2), (1, 12, 3)];
+                for (x0, n, step) in spans {
                     let mut out = [[0u8; 3]; 37];
-                    row_rgb(&frame, y as u32, x0 as u32, &mut out[..n]);
+                    row_rgb(&frame, y as u32, x0 as u32, step, &mut out[..n]);
                     for i in 0..n {
-                        assert_eq!(
-                            out[i],
-                            reference_demosaic(pattern, &mosaic, w, h, x0 + i, y),
-                            "{pattern:?} ({}, {y})",
-                            x0 + i
-                        );
+                        let x = x0 + step * i;
+                        let want = reference_demosaic(pattern, &mosaic, w, h, x, y);
+                        assert_eq!(out[i], want, "{pattern:?} ({x}, {y})");
                     }
                 }
             }
@@ -751,7 +819,7 @@ mod tests {
                 Frame::new(&data, w, h, w as usize, PixelFormat::Bayer8(pattern), (0, 0), (8, 6), 0).unwrap();
             let mut out = [[0u8; 3]; 8];
             for y in 0..h {
-                row_rgb(&frame, y, 0, &mut out);
+                row_rgb(&frame, y, 0, 1, &mut out);
                 assert!(out.iter().all(|px| *px == colour), "{pattern:?} row {y}: {out:?}");
             }
         }

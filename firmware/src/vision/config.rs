@@ -162,6 +162,16 @@ impl Default for VisionConfig {
 /// detector's scratch memory and bounds its work per call.
 pub const MAX_WINDOW_PIXELS: usize = 256 * 256;
 
+/// Most pixels the tracker's search of one frame classifies: the paper's 150×150 RoI.
+/// A larger window (a widened RoI, a search stripe) is sampled every s-th pixel of every
+/// s-th row, s the smallest step that fits, so the vision task's worst case is set by this
+/// bound and not by the window (DESIGN.md §3).
+pub const MAX_FRAME_SAMPLES: usize = 150 * 150;
+
+/// Most pixels the colour adaptation reads per frame (the ball's box, sampled likewise):
+/// a mean hue needs no more.
+pub const MAX_ADAPT_SAMPLES: usize = 1024;
+
 /// Widest window, px (a full 500-px row fits).
 pub const MAX_WINDOW_WIDTH: usize = 512;
 

@@ -1,11 +1,14 @@
 //! Vision (paper Sec. II): from each frame, the ball's centre in normalized image
 //! coordinates, and whether the thrower still holds it.
 //!
-//! Per call, on one window of at most [`MAX_WINDOW_PIXELS`] pixels (the dynamic RoI, or one
-//! stripe of the full-image search):
-//! 1. every pixel to HLS and tested against the ball's and the glove's colour classes
+//! Per frame, on one window (the dynamic RoI, or one stripe of the full-image search),
+//! sampled every s-th pixel of every s-th row so that at most [`MAX_FRAME_SAMPLES`] pixels
+//! are classified (s = 1 for the paper's 150×150 RoI):
+//! 1. every sample to HLS and tested against the ball's and the glove's colour classes
 //!    ([`colour`]): two bit masks;
-//! 2. a 3×3 opening removes noise ([`mask`]);
+//! 2. a 3×3 opening removes noise ([`mask`]) — at s = 1 only: a far ball 5 px across is
+//!    two or three samples of a sampled window, which the opening would erase, and the
+//!    area bound drops specks;
 //! 3. connected components with their moments ([`blobs`]);
 //! 4. ball candidates filtered by area, roundness and the window border; the one nearest
 //!    the predicted position wins (the paper's neighbourhood criterion);
@@ -13,8 +16,9 @@
 //!    projection bias: the image of a sphere is an ellipse whose centre s_e lies outward of
 //!    the projection s of the sphere's centre, s = s_e / (1 + B²), B the ellipse's minor
 //!    semi-axis in normalized units (exact for a perspective view of a sphere);
-//! 6. the colour window adapts to the hue of the ball's own pixels ("equalized" test),
-//!    never beyond `max_hue_shift_deg` of the nominal hue;
+//! 6. the colour window adapts to the hue of the ball's own pixels ("equalized" test; at
+//!    most [`MAX_ADAPT_SAMPLES`] of them), never beyond `max_hue_shift_deg` of the nominal
+//!    hue;
 //! 7. the RoI tracker and the release detector are updated.
 
 pub mod blobs;
@@ -26,7 +30,7 @@ pub mod release;
 pub mod roi;
 
 pub use blobs::{Blob, LabelError, MAX_BLOBS, MAX_RUNS};
-pub use config::{ColourClass, MAX_WINDOW_PIXELS, VisionConfig};
+pub use config::{ColourClass, MAX_ADAPT_SAMPLES, MAX_FRAME_SAMPLES, MAX_WINDOW_PIXELS, VisionConfig};
 pub use frame::{BayerPattern, Channel, Frame, FrameError, PixelFormat};
 pub use release::{Release, ReleaseDetector, Sighting};
 pub use roi::{Tracker, Window};
@@ -74,7 +78,7 @@ pub enum Miss {
 /// Work done by one call, against its declared bounds.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Work {
-    /// Pixels classified (≤ [`MAX_WINDOW_PIXELS`]).
+    /// Pixels classified (≤ [`MAX_FRAME_SAMPLES`] a frame of the tracker's search).
     pub pixels: usize,
     /// Runs labelled, ball and glove masks (each ≤ [`MAX_RUNS`]).
     pub runs: [usize; 2],
@@ -89,6 +93,8 @@ pub struct Work {
 pub struct FrameReport {
     /// The window searched (sensor pixels).
     pub window: Window,
+    /// Its sampling step: every `step`-th pixel of every `step`-th row was classified.
+    pub step: u32,
     /// The ball, or why not.
     pub ball: Result<Detection, Miss>,
     /// The largest glove blob, if any.
@@ -152,15 +158,17 @@ impl AdaptiveHue {
     }
 
     /// Moves the centre toward the mean hue of the class's pixels in `window` — those
-    /// passing the test widened by the allowed shift — by `hue_adapt_rate`, within
-    /// `max_hue_shift_deg` of nominal.
+    /// passing the test widened by the allowed shift, at most [`MAX_ADAPT_SAMPLES`] of
+    /// them — by `hue_adapt_rate`, within `max_hue_shift_deg` of nominal.
     fn adapt(&mut self, frame: &Frame<'_>, window: &Window, row: &mut [[u8; 3]; MAX_WINDOW_WIDTH]) {
         let wide = ColourTest::new(&self.class, self.centre_deg, self.class.max_hue_shift_deg);
         let (ox, oy) = frame.offset();
+        let step = window.sampling_step(MAX_ADAPT_SAMPLES);
+        let samples = (window.width.div_ceil(step) as usize).min(MAX_WINDOW_WIDTH);
         let (mut sum, mut n) = (0.0, 0u32);
-        for y in window.y..window.y + window.height {
-            let px = &mut row[..window.width as usize];
-            row_rgb(frame, y - oy, window.x - ox, px);
+        for y in (window.y..window.y + window.height).step_by(step as usize) {
+            let px = &mut row[..samples];
+            row_rgb(frame, y - oy, window.x - ox, step as usize, px);
             for &[r, g, b] in px.iter() {
                 let p = HlsPixel::new(r, g, b);
                 if let Some(h) = p.hue_deg().filter(|_| wide.contains(&p)) {
@@ -247,12 +255,23 @@ impl Detector {
     /// tracker, the colour adaptation and the release decision.
     pub fn process(&mut self, frame: &Frame<'_>) -> Result<FrameReport, VisionError> {
         let window = self.next_window();
-        let report = self.search(frame, window, self.prediction())?;
+        let report = self.search(frame, window, self.prediction(), MAX_FRAME_SAMPLES)?;
         let found = report.ball.ok().map(|d| (d.u_px, d.v_px));
         self.tracker.update(&self.config, self.sensor(), found);
         let ball = report.ball.ok().map(|d| Sighting { u_px: d.u_px, v_px: d.v_px, area_px: d.area_px });
         let release = self.release.update(&self.config, ball.as_ref(), report.glove.as_ref());
         Ok(FrameReport { release, ..report })
+    }
+
+    /// Searches `window` of `frame` as [`Self::process`] would (sampled within
+    /// [`MAX_FRAME_SAMPLES`]), without touching the tracker or the release decision: a
+    /// second detector's count of the work a frame gave the tracker.
+    pub fn search_as_tracked(
+        &mut self,
+        frame: &Frame<'_>,
+        window: Window,
+    ) -> Result<FrameReport, VisionError> {
+        self.search(frame, window, None, MAX_FRAME_SAMPLES)
     }
 
     /// Searches the whole of `frame` (or `window` of it), tile by tile, without
@@ -266,7 +285,7 @@ impl Detector {
             None => extent,
         };
         if area.pixels() <= MAX_WINDOW_PIXELS {
-            return self.search(frame, area, None);
+            return self.search(frame, area, None, MAX_WINDOW_PIXELS);
         }
         let mut best: Option<FrameReport> = None;
         let mut work = Work::default();
@@ -276,7 +295,7 @@ impl Detector {
         let config = VisionConfig { stripe_rows: rows, stripe_overlap_rows: rows / 2, ..self.config };
         for s in roi::stripes(&config, (area.width, area.height)) {
             let w = Window { x: area.x + s.x, y: area.y + s.y, width: s.width, height: s.height };
-            let r = self.search(frame, w, None)?;
+            let r = self.search(frame, w, None, MAX_WINDOW_PIXELS)?;
             work.pixels += r.work.pixels;
             for k in 0..2 {
                 work.runs[k] = work.runs[k].max(r.work.runs[k]);
@@ -304,12 +323,14 @@ impl Detector {
         })
     }
 
-    /// One bounded search of `window` in `frame`.
+    /// One search of `window` in `frame`, sampled with the smallest step that classifies
+    /// at most `samples` pixels (≤ [`MAX_WINDOW_PIXELS`]).
     fn search(
         &mut self,
         frame: &Frame<'_>,
         window: Window,
         prediction: Option<(f64, f64)>,
+        samples: usize,
     ) -> Result<FrameReport, VisionError> {
         let (ox, oy) = frame.offset();
         let (right, bottom) = (ox + frame.width(), oy + frame.height());
@@ -318,10 +339,11 @@ impl Detector {
         }
         let extent = Window { x: ox, y: oy, width: frame.width(), height: frame.height() };
         let w = window.intersect(&extent).ok_or(VisionError::WindowOutsideFrame { window })?;
-        let (width, height) = (w.width as usize, w.height as usize);
+        let step = w.sampling_step(samples.min(MAX_WINDOW_PIXELS));
+        let (width, height) = (w.width.div_ceil(step) as usize, w.height.div_ceil(step) as usize);
         let sensor = self.sensor();
         let [ball_mask, glove_mask, scratch] = &mut self.masks;
-        if w.pixels() > MAX_WINDOW_PIXELS
+        if width * height > MAX_WINDOW_PIXELS
             || !ball_mask.reset(width, height)
             || !glove_mask.reset(width, height)
         {
@@ -333,15 +355,16 @@ impl Detector {
         let words = width.div_ceil(64);
         let [cells, cell_scratch] = &mut self.cells;
         let local = Window { x: w.x - ox, y: w.y - oy, width: w.width, height: w.height };
-        let pre_tested = classifier.candidate_cells(frame, &local, cells, cell_scratch);
+        let pre_tested = step == 1 && classifier.candidate_cells(frame, &local, cells, cell_scratch);
         for y in 0..height {
             let (mut ball_row, mut glove_row) =
                 ([0u64; MAX_WINDOW_WIDTH / 64], [0u64; MAX_WINDOW_WIDTH / 64]);
             let scratch_row = &mut self.row[..width];
             classifier.classify_row(
                 frame,
-                w.y - oy + y as u32,
+                w.y - oy + step * y as u32,
                 w.x - ox,
+                step as usize,
                 scratch_row,
                 pre_tested.then(|| cells.row(y / 2)),
                 &mut ball_row,
@@ -351,28 +374,30 @@ impl Detector {
             glove_mask.row_mut(y).copy_from_slice(&glove_row[..words]);
         }
         // 2. Noise removal.
-        if self.config.opening {
+        if self.config.opening && step == 1 {
             ball_mask.open(scratch);
             glove_mask.open(scratch);
         }
-        let mut work = Work { pixels: w.pixels(), ..Work::default() };
+        let mut work = Work { pixels: width * height, ..Work::default() };
 
         // 3.–4. Ball: label, filter, select.
         let ball = match self.labeller.label(ball_mask) {
             Err(LabelError::TooManyRuns) => Err(Miss::Clutter),
             Ok(blobs) => {
+                let blobs = blobs.upscaled(step, &w);
                 work.runs[0] = blobs.runs;
                 work.blobs[0] = blobs.kept.len();
                 work.dropped_blobs += blobs.dropped;
                 // The chosen blob, holes filled, before the glove's labelling reuses the runs.
                 select_ball(&self.config, &blobs, &w, sensor, prediction)
-                    .map(|i| self.labeller.filled(i).unwrap_or(blobs.kept[i]))
+                    .map(|i| self.labeller.filled(i).map_or(blobs.kept[i], |b| b.upscaled(step, &w)))
             }
         };
         // Glove: the largest blob big enough.
         let glove = match self.labeller.label(glove_mask) {
             Err(LabelError::TooManyRuns) => None,
             Ok(blobs) => {
+                let blobs = blobs.upscaled(step, &w);
                 work.runs[1] = blobs.runs;
                 work.blobs[1] = blobs.kept.len();
                 work.dropped_blobs += blobs.dropped;
@@ -401,7 +426,14 @@ impl Detector {
             };
             self.ball.adapt(frame, &bbox, &mut self.row);
         }
-        Ok(FrameReport { window: w, ball: ball.map(|(d, _)| d), glove, release: self.release.state(), work })
+        Ok(FrameReport {
+            window: w,
+            step,
+            ball: ball.map(|(d, _)| d),
+            glove,
+            release: self.release.state(),
+            work,
+        })
     }
 
     /// Centroid → undistorted, normalized, bias-corrected measurement.

@@ -26,6 +26,20 @@ impl Window {
         self.width as usize * self.height as usize
     }
 
+    /// Samples taken when every `step`-th pixel of every `step`-th row is read, from the
+    /// top-left corner.
+    pub fn samples(&self, step: u32) -> usize {
+        let step = step.max(1);
+        self.width.div_ceil(step) as usize * self.height.div_ceil(step) as usize
+    }
+
+    /// The smallest step whose samples fit in `bound` (at least 1). Bounded by the
+    /// window's longer side, whose step takes a single sample.
+    pub fn sampling_step(&self, bound: usize) -> u32 {
+        let longest = self.width.max(self.height).max(1);
+        (1..longest).find(|&s| self.samples(s) <= bound).unwrap_or(longest)
+    }
+
     /// The overlap with `other`, if any.
     pub fn intersect(&self, other: &Window) -> Option<Window> {
         let (x0, y0) = (self.x.max(other.x), self.y.max(other.y));
@@ -174,6 +188,23 @@ mod tests {
             }
         }
         assert!(covered.iter().all(|r| r.iter().all(|&c| c)));
+    }
+
+    #[test]
+    fn the_sampling_step_is_the_smallest_that_fits() {
+        let bound = crate::vision::config::MAX_FRAME_SAMPLES;
+        let w = |width, height| Window { x: 0, y: 0, width, height };
+        for (width, height, step) in
+            [(150, 150, 1), (151, 150, 2), (225, 225, 2), (256, 256, 2), (500, 96, 2)]
+        {
+            let win = w(width, height);
+            assert_eq!(win.sampling_step(bound), step, "{width}×{height}");
+            assert!(win.samples(step) <= bound && (step == 1 || win.samples(step - 1) > bound));
+        }
+        // Every pixel sampled once at step 1; one sample when the bound is 1.
+        assert_eq!(w(37, 11).samples(1), 37 * 11);
+        assert_eq!(w(37, 11).sampling_step(1), 37);
+        assert_eq!(w(7, 5).samples(3), 3 * 2);
     }
 
     #[test]

@@ -7,12 +7,11 @@ use std::borrow::Cow;
 use std::collections::HashMap;
 
 use firmware::catcher::{Catcher, Outputs, Phase};
-use firmware::vision::config::MAX_ROI_SIDE;
 use firmware::vision::{Detection, PixelFormat, Window, roi};
 use hal::recording::{Log, TickInput};
 use serde::Serialize;
 
-use super::pattern::{Palette, pattern_background, pattern_frame_with};
+use super::pattern::{Palette, pattern_background, pattern_frame_with, ring_window};
 use crate::error::CliError;
 
 /// Which inputs a timed log is.
@@ -27,16 +26,15 @@ pub enum InputKind {
     /// the requested window): it never sees a ball, so it searches the full image in
     /// stripes, each at its worst.
     AdversarialFrames,
-    /// As adversarial-frames, with a ring the detector takes for the ball in a search
-    /// stripe or an RoI at its largest: it finds it in a stripe, then misses it as the RoI
-    /// widens, and finds it again at 256×256, where besides labelling the most runs it
-    /// fills the ring's hole and adapts the ball's colour over its box, nearly the whole
-    /// window. Never moving, it is never thrown.
+    /// As adversarial-frames, with a ring the detector takes for the ball, inscribed in
+    /// the middle search stripe: it finds it there, then keeps it in the RoI, where besides
+    /// labelling the most runs it fills the ring's hole and adapts the ball's colour over
+    /// its box, nearly the whole window. Never moving, it is never thrown.
     AdversarialBall,
     /// Once the throw has started, the recorded frames with everything but the detected
     /// ball replaced by the pattern: the catcher tracks, estimates and plans as recorded
-    /// while vision is at its worst, and a window without the ball (the RoI widened to
-    /// 256×256 after misses) is all pattern.
+    /// while vision is at its worst, and a window without the ball (the RoI widened after
+    /// misses) is all pattern.
     AdversarialBackground,
 }
 
@@ -128,11 +126,18 @@ impl<'a> Replay<'a> {
         };
         let (frame, squares) = match self.kind {
             InputKind::AdversarialFrames | InputKind::AdversarialBall => {
-                let w = self.window;
-                let largest = MAX_ROI_SIDE.min(self.sensor.0).min(self.sensor.1);
-                let ball =
-                    self.kind == InputKind::AdversarialBall && (w.width != w.height || w.width == largest);
-                pattern_frame_with(&palette, format, self.sensor, w, ball, recorded.t_mid_exposure_ns)
+                // Once found, the RoI stays on the ring, at its most samples (the
+                // paper's 150×150, pixel by pixel).
+                let ring = (self.kind == InputKind::AdversarialBall)
+                    .then(|| ring_window(&self.log.config.vision, self.sensor));
+                pattern_frame_with(
+                    &palette,
+                    format,
+                    self.sensor,
+                    self.window,
+                    ring,
+                    recorded.t_mid_exposure_ns,
+                )
             }
             _ => pattern_background(
                 &self.log.config.vision,

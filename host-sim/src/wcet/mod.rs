@@ -28,12 +28,14 @@ use firmware::catcher::{
     Catcher, CatcherConfig, Outputs, TASK_BUDGETS_NS, TICK_BUDGET_NS, TICK_NS, TaskProbe, TickWork,
     WORK_BOUNDS,
 };
-use firmware::vision::{Detection, Detector, FrameReport, MAX_BLOBS, MAX_RUNS, Miss};
+use firmware::vision::{
+    Detection, Detector, FrameReport, MAX_ADAPT_SAMPLES, MAX_BLOBS, MAX_RUNS, Miss, Window,
+};
 use hal::recording::{Log, TickInput, read_log};
 use serde::Serialize;
 
 pub use inputs::{InputKind, Replay};
-pub use pattern::{SQUARE, pattern_frame};
+pub use pattern::{SQUARE, pattern_frame, ring_window, square_runs};
 
 use crate::error::CliError;
 use crate::rig::{LogRequest, Recorders, WorldConfig, run_throw_recorded};
@@ -83,17 +85,20 @@ pub struct VisionWork {
     pub blobs: [usize; 2],
     /// Blobs over capacity, both masks.
     pub dropped_blobs: u32,
-    /// Pixels of the box of the ball found (from its semi-axes), over which the detector
-    /// adapts the ball's colour.
-    pub ball_box_px: usize,
+    /// Pixels of the box of the ball found (from its semi-axes) over which the detector
+    /// adapts the ball's colour, as many as it samples there (≤ `MAX_ADAPT_SAMPLES`).
+    pub adapt_samples: usize,
 }
 
 impl VisionWork {
     fn of(report: &FrameReport) -> Self {
         let w = &report.work;
-        let side = |d: &Detection| 2 * d.semi_axes_px.0.ceil() as usize + 1;
-        let ball_box_px = report.ball.as_ref().map_or(0, |d| (side(d) * side(d)).min(report.window.pixels()));
-        Self { runs: w.runs, blobs: w.blobs, dropped_blobs: w.dropped_blobs, ball_box_px }
+        let side = |d: &Detection| (2 * d.semi_axes_px.0.ceil() as u32 + 1).min(report.window.width);
+        let adapt_samples = report.ball.as_ref().map_or(0, |d| {
+            let ball_box = Window { x: 0, y: 0, width: side(d), height: side(d) };
+            ball_box.samples(ball_box.sampling_step(MAX_ADAPT_SAMPLES))
+        });
+        Self { runs: w.runs, blobs: w.blobs, dropped_blobs: w.dropped_blobs, adapt_samples }
     }
 
     fn max(&self, other: &Self) -> Self {
@@ -102,7 +107,7 @@ impl VisionWork {
             runs: pair(self.runs, other.runs),
             blobs: pair(self.blobs, other.blobs),
             dropped_blobs: self.dropped_blobs.max(other.dropped_blobs),
-            ball_box_px: self.ball_box_px.max(other.ball_box_px),
+            adapt_samples: self.adapt_samples.max(other.adapt_samples),
         }
     }
 }
@@ -289,7 +294,7 @@ struct Tally {
 fn weight(w: &TickWork, v: &VisionWork) -> f64 {
     w.pixels as f64 * 10.0
         + (v.runs[0] + v.runs[1]) as f64 * RUN_NS
-        + v.ball_box_px as f64 * ADAPT_NS
+        + v.adapt_samples as f64 * ADAPT_NS
         + (w.lm_iterations as f64 + w.linear_solves as f64) * w.lm_observations as f64 * 100.0
         + w.candidates as f64 * 500.0
         + w.reach_steps as f64 * 1500.0
@@ -300,10 +305,9 @@ fn weight(w: &TickWork, v: &VisionWork) -> f64 {
 /// alone (best of 200 detector calls on this machine).
 const RUN_NS: f64 = 30.0;
 
-/// A pixel of the found ball's box, which the detector reads again to adapt its colour
-/// (with the filled blob and the measurement), ns: a ring spanning a 256×256 window of
-/// the pattern costs 240 µs more than the pattern alone, with 256 runs fewer.
-const ADAPT_NS: f64 = 4.0;
+/// A sample of the found ball's box, which the detector reads again to adapt its colour,
+/// ns: about 70 instructions (callgrind).
+const ADAPT_NS: f64 = 10.0;
 
 /// Times every tick of the logs, each kind of inputs up to `request.ticks`; with
 /// `only_tick = Some((log, tick))`, runs just that tick once (after replaying up to it)
@@ -395,7 +399,7 @@ fn time_log(
         let Some(out) = replay.tick(&input) else { break };
         let frame = input.inputs(sensor).ok().and_then(|i| i.frame);
         let vision = match (frame, out.telemetry.searched) {
-            (Some(frame), Some(w)) => shadow.detect(&frame, Some(w)).ok(),
+            (Some(frame), Some(w)) => shadow.search_as_tracked(&frame, w).ok(),
             _ => None,
         };
         summary.labeller_errors += u32::from(vision.is_some_and(|r| r.ball == Err(Miss::Clutter)));

@@ -4,27 +4,39 @@
 //! - a background that passes both colour classes' saturation and lightness tests but
 //!   neither hue window, so every 2×2 cell passes the pre-test and every pixel takes the
 //!   full colour test (the hue as well);
-//! - bands of [`SQUARE`]-px squares one column apart, the ball's colour and the glove's
-//!   taking turns band by band, so both masks are opened and labelled: each square is the
-//!   smallest blob the 3×3 opening keeps, [`SQUARE`] runs, and 9 px, below
-//!   `min_area_px`, so never a ball (the tracker stays where it is);
-//! - of each colour ⌊`MAX_RUNS` / [`SQUARE`]⌋ = 1365 squares at most, 4095 runs: one more
-//!   run than `MAX_RUNS` is the labeller's early exit. Of those blobs `MAX_BLOBS` are kept
-//!   and each of the rest is weighed against the kept;
-//! - optionally a ring inscribed in the window, which the detector takes for the ball
-//!   ([`Ring`]): then it also fills the ring's hole and adapts the ball's colour over its
-//!   box, nearly the whole window, and the ball's squares make room for the ring's runs.
+//! - bands of squares one sample apart, the ball's colour and the glove's taking turns
+//!   band by band, so both masks are labelled: in a window classified pixel by pixel each
+//!   square is the smallest blob the 3×3 opening keeps, [`SQUARE`] px and runs, 9 px,
+//!   below `min_area_px`; in a sampled window (no opening) one sample, step² px, also
+//!   below it — so never a ball (the tracker stays where it is);
+//! - of each colour at most `MAX_RUNS` runs (⌊`MAX_RUNS` / [`SQUARE`]⌋ = 1365 squares,
+//!   4095 runs, pixel by pixel): one more run than `MAX_RUNS` is the labeller's early exit.
+//!   Of those blobs `MAX_BLOBS` are kept and each of the rest is weighed against the kept;
+//! - optionally a ring which the detector takes for the ball ([`Ring`]), inscribed in the
+//!   middle stripe of the full-image search and drawn in every window that holds it:
+//!   found in that stripe, then in the RoI centred on it, never moving; there the
+//!   detector also fills the ring's hole and adapts the ball's colour over its box, and the
+//!   ball's squares make room for the ring's runs.
 //!
-//! A 256×256 window or a 500×96 search stripe holds both colours' 1365 squares in RGB
-//! and YUYV (in Bayer, whose squares are drawn larger, 756 in 256×256). The colours are
+//! A 150×150 RoI holds both colours' 1365 squares in RGB and YUYV (in Bayer, whose
+//! squares are drawn larger, fewer); a sampled window as many one-sample squares as fit
+//! one sample apart, up to `MAX_RUNS`. The colours are
 //! worked out from the config's classes per pixel format, so that the pixels the
 //! detector decodes are exactly the squares (see [`Palette`]).
 
-use firmware::vision::{Channel, ColourClass, Detection, MAX_RUNS, PixelFormat, VisionConfig, Window};
+use firmware::vision::{
+    Channel, ColourClass, Detection, MAX_FRAME_SAMPLES, MAX_RUNS, PixelFormat, VisionConfig, Window, roi,
+};
 use hal::recording::FrameRecord;
 
 /// Side of the smallest square the detector's 3×3 opening keeps, and its runs.
 pub const SQUARE: u32 = 3;
+
+/// The runs of one square of the pattern in a window the detector samples every `step`-th
+/// pixel: [`SQUARE`] where it classifies every pixel (and opens the masks), else one.
+pub fn square_runs(step: u32) -> usize {
+    if step <= 1 { SQUARE as usize } else { 1 }
+}
 
 /// Pixels a frame made for a window has around it, as the recorder crops one (a Bayer
 /// pixel is demosaiced from its neighbours).
@@ -42,28 +54,55 @@ const CLEARANCE_PX: u32 = 2;
 /// against the firmware's fixed-point one.
 const EPS: f64 = 0.005;
 
-/// How squares are drawn in one pixel format so that, decoded, each is classified as a
-/// [`SQUARE`]-px square.
+/// How squares are drawn in one pixel format and window so that, decoded and sampled as
+/// the detector samples the window, each is classified as a square of [`square_runs`]
+/// samples.
 #[derive(Clone, Copy, Debug)]
 struct Layout {
-    /// Side drawn.
+    /// The window's sampling step.
+    step: u32,
+    /// Side of a square as classified, px: from its first sample to its last.
     side: u32,
-    /// Background rows between a band of ball squares and one of glove squares.
-    band_gap: u32,
-    /// Background pixels between the window's edges and the squares.
+    /// Pixels drawn around each square that decode as neither colour (Bayer).
+    ring: u32,
+    /// From one square to the next along a band, and from one band to the next, px.
+    pitch: (u32, u32),
+    /// From the window's top-left corner to the first square, px (a multiple of the step).
     inset: u32,
+    /// Least background between a square's ring and the window's far edges, px.
+    edge: u32,
 }
 
 impl Layout {
-    fn of(format: PixelFormat) -> Self {
+    fn of(format: PixelFormat, window: &Window) -> Self {
+        let step = window.sampling_step(MAX_FRAME_SAMPLES);
+        let runs = square_runs(step) as u32;
+        let side = step * (runs - 1) + 1;
+        // Squares and bands start on samples, one background sample apart at least.
+        let grid = |px: u32| px.div_ceil(step) * step;
+        let pitch = |least: u32, samples: u32| grid(side + least).max(step * samples);
         match format {
             // Every pixel whose neighbourhood reaches the background fails both tests (see
-            // `Palette::bayer`): a square loses a 1 px ring. Two rows apart, no pixel
-            // mixes a ball square with a glove square; inset, none is mirrored about the
-            // image's edge (which would keep its ring there).
-            PixelFormat::Bayer8(_) => Self { side: SQUARE + 2, band_gap: 2, inset: 1 },
-            _ => Self { side: SQUARE, band_gap: 0, inset: 0 },
+            // `Palette::bayer`): a square is drawn with a 1 px ring. Three pixels apart
+            // (two rings and the background), four between bands, no pixel mixes two
+            // squares; inset, none is mirrored about the image's edge (which would keep
+            // its ring there).
+            PixelFormat::Bayer8(_) => Self {
+                step,
+                side,
+                ring: 1,
+                pitch: (pitch(3, runs + 1), pitch(4, runs)),
+                inset: grid(2),
+                edge: 1,
+            },
+            _ => Self { step, side, ring: 0, pitch: (pitch(1, runs + 1), pitch(0, runs)), inset: 0, edge: 0 },
         }
+    }
+
+    /// The pixels drawn for the square at (x, y): it and its ring.
+    fn drawn(&self, x: u32, y: u32) -> Window {
+        let side = self.side + 2 * self.ring;
+        Window { x: x - self.ring, y: y - self.ring, width: side, height: side }
     }
 }
 
@@ -74,9 +113,17 @@ const RING_MARGIN_PX: f64 = 3.0;
 /// Width of a ring, px: thick enough that the opening keeps it whole.
 const RING_WIDTH_PX: f64 = 4.0;
 
+/// The window the pattern's ring is inscribed in: the middle stripe of the full-image
+/// search. The ring stays there whatever the catcher searches (one inscribed in each
+/// window would move with the RoI, and so be thrown).
+pub fn ring_window(vision: &VisionConfig, sensor: (u32, u32)) -> Window {
+    let stripes: Vec<Window> = roi::stripes(vision, sensor).collect();
+    stripes[stripes.len() / 2]
+}
+
 /// A ring of the ball's colour inscribed in a window: a ball to the detector (round, a
 /// few thousand pixels, within the area bounds, not cut by the window), whose holes it
-/// fills and over whose box, nearly the whole window, it adapts the ball's colour.
+/// fills and over whose box it adapts the ball's colour.
 #[derive(Clone, Copy, Debug)]
 struct Ring {
     centre: (f64, f64),
@@ -90,7 +137,7 @@ impl Ring {
     fn new(window: Window, format: PixelFormat) -> Self {
         let half = |x: u32, n: u32| f64::from(x) + 0.5 * (f64::from(n) - 1.0);
         // A Bayer ring loses a pixel on each side, as the squares do.
-        let drawn = f64::from(Layout::of(format).side - SQUARE);
+        let drawn = f64::from(2 * Layout::of(format, &window).ring);
         let outer = 0.5 * f64::from(window.width.min(window.height)) - RING_MARGIN_PX - 1.0;
         Self {
             centre: (half(window.x, window.width), half(window.y, window.height)),
@@ -107,6 +154,15 @@ impl Ring {
         if self.pairs { at(x & !1) || at(x | 1) } else { at(x) }
     }
 
+    /// Whether it lies in `window`, clear of its edges.
+    fn inside(&self, window: &Window) -> bool {
+        let reach = self.radii.1 + RING_MARGIN_PX;
+        let within = |c: f64, start: u32, n: u32| {
+            c - reach >= f64::from(start) && c + reach <= f64::from(start + n) - 1.0
+        };
+        within(self.centre.0, window.x, window.width) && within(self.centre.1, window.y, window.height)
+    }
+
     /// Whether `square` comes within [`CLEARANCE_PX`] of the ring.
     fn near(&self, square: &Window) -> bool {
         let mid = |x: u32, n: u32| f64::from(x) + 0.5 * f64::from(n - 1);
@@ -117,14 +173,20 @@ impl Ring {
         r + reach >= self.radii.0 && r - reach <= self.radii.1
     }
 
-    /// Its runs in `window`, row by row.
-    fn runs(&self, window: Window) -> usize {
+    /// Its runs in `window` sampled every `step`-th pixel and row.
+    fn runs(&self, window: Window, step: u32) -> usize {
+        let step = step as usize;
         (window.y..window.y + window.height)
+            .step_by(step)
             .map(|y| {
-                let xs = window.x..window.x + window.width;
-                xs.clone()
-                    .filter(|&x| self.contains(x, y) && (x == window.x || !self.contains(x - 1, y)))
-                    .count()
+                let xs = (window.x..window.x + window.width).step_by(step);
+                let mut previous = false;
+                xs.filter(|&x| {
+                    let start = self.contains(x, y) && !previous;
+                    previous = self.contains(x, y);
+                    start
+                })
+                .count()
             })
             .sum()
     }
@@ -308,35 +370,40 @@ fn squares(
     keep: Option<Window>,
     ring: Option<&Ring>,
 ) -> Vec<(u32, u32, usize)> {
-    // What `keep` may add to each mask: the opening leaves runs of 3 px or more, so a row
-    // of n pixels holds at most ⌊(n + 1)/4⌋.
-    let reserve =
-        keep.and_then(|k| k.intersect(&window)).map_or(0, |k| k.height as usize * (k.width as usize + 1) / 4);
+    // What `keep` may add to each mask: a row of n samples holds at most ⌊(n + 1)/2⌋
+    // runs, or ⌊(n + 1)/4⌋ of 3 px or more where the opening runs.
+    let step = layout.step;
+    let per_run = if step == 1 { 4 } else { 2 };
+    let reserve = keep
+        .and_then(|k| k.intersect(&window))
+        .map_or(0, |k| k.height.div_ceil(step) as usize * (k.width.div_ceil(step) as usize + 1) / per_run);
     // In the ball's mask, the ring's own runs, and one per row for any the opening splits.
-    let ring_reserve = ring.map_or(0, |r| r.runs(window) + window.height as usize);
-    let caps = [reserve + ring_reserve, reserve].map(|r| MAX_RUNS.saturating_sub(r) / SQUARE as usize);
+    let ring_reserve = ring.map_or(0, |r| r.runs(window, step) + window.height.div_ceil(step) as usize);
+    let caps = [reserve + ring_reserve, reserve].map(|r| MAX_RUNS.saturating_sub(r) / square_runs(step));
     let clear = keep.map(|k| Window {
         x: k.x.saturating_sub(CLEARANCE_PX),
         y: k.y.saturating_sub(CLEARANCE_PX),
         width: k.width + 2 * CLEARANCE_PX,
         height: k.height + 2 * CLEARANCE_PX,
     });
-    let (side, inset) = (layout.side, layout.inset);
-    let (right, bottom) = (window.x + window.width - inset, window.y + window.height - inset);
+    // Where a square's ring may end.
+    let reach = layout.side + layout.ring + layout.edge;
+    let (right, bottom) = (window.x + window.width, window.y + window.height);
     let mut placed = Vec::new();
     let mut counts = [0; 2];
     let bands =
-        (window.y + inset..).step_by((side + layout.band_gap) as usize).take_while(|y| y + side <= bottom);
+        (window.y + layout.inset..).step_by(layout.pitch.1 as usize).take_while(|y| y + reach <= bottom);
     for (band, y) in bands.enumerate() {
         let class = band % 2;
         if palette.squares[class].is_none() {
             continue;
         }
-        for x in (window.x + inset..).step_by(side as usize + 1).take_while(|x| x + side <= right) {
+        let columns = (window.x + layout.inset..).step_by(layout.pitch.0 as usize);
+        for x in columns.take_while(|x| x + reach <= right) {
             if counts[class] == caps[class] {
                 break;
             }
-            let square = Window { x, y, width: side, height: side };
+            let square = layout.drawn(x, y);
             if clear.is_none_or(|c| c.intersect(&square).is_none()) && ring.is_none_or(|r| !r.near(&square)) {
                 placed.push((x, y, class));
                 counts[class] += 1;
@@ -355,19 +422,21 @@ fn paint(
     extent: Window,
     window: Option<Window>,
     keep: Option<(Window, &FrameRecord)>,
-    ring: bool,
+    ring: Option<Window>,
 ) -> (Vec<u8>, [usize; 2]) {
-    let layout = Layout::of(format);
+    let layout = Layout::of(format, &window.unwrap_or(extent));
     let (w, h) = (extent.width as usize, extent.height as usize);
     let mut inks = Vec::with_capacity(w * h);
     for y in extent.y..extent.y + extent.height {
         let band = window
             .filter(|win| (win.y..win.y + win.height).contains(&y))
-            .map_or(0, |win| ((y - win.y) / (layout.side + layout.band_gap)) as usize % 2);
+            .map_or(0, |win| ((y - win.y) / layout.pitch.1) as usize % 2);
         inks.extend(std::iter::repeat_n(palette.background[band], w));
     }
-    let ring =
-        window.filter(|_| ring).zip(palette.squares[0]).map(|(win, ink)| (Ring::new(win, format), ink));
+    let ring = ring
+        .map(|r| Ring::new(r, format))
+        .filter(|r| window.is_some_and(|w| r.inside(&w)))
+        .zip(palette.squares[0]);
     if let Some((r, ink)) = &ring {
         for (i, y) in (extent.y..extent.y + extent.height).enumerate() {
             for (px, x) in inks[i * w..(i + 1) * w].iter_mut().zip(extent.x..) {
@@ -384,9 +453,10 @@ fn paint(
     for &(x, y, class) in &placed {
         counts[class] += 1;
         let Some(ink) = palette.squares[class] else { continue };
-        for row in (y - extent.y)..(y - extent.y + layout.side) {
-            let start = row as usize * w + (x - extent.x) as usize;
-            inks[start..start + layout.side as usize].fill(ink);
+        let d = layout.drawn(x, y);
+        for row in (d.y - extent.y)..(d.y - extent.y + d.height) {
+            let start = row as usize * w + (d.x - extent.x) as usize;
+            inks[start..start + d.width as usize].fill(ink);
         }
     }
     let mut bytes = Vec::with_capacity(format.row_bytes(extent.width) * h);
@@ -424,10 +494,10 @@ fn avg(a: u8, b: u8) -> u8 {
     ((u16::from(a) + u16::from(b)).div_ceil(2)) as u8
 }
 
-/// A frame of the pattern for the catcher's request `window`, on a `sensor` (with a ring
-/// the detector takes for the ball if `ball`): what a camera delivering the window it is
-/// asked for sends, with the recorder's margin; and the squares of each class (ball,
-/// glove) in it.
+/// A frame of the pattern for the catcher's request `window`, on a `sensor` (with the
+/// ring the detector takes for the ball if `ball` and the window holds it): what a
+/// camera delivering the window it is asked for sends, with the recorder's margin; and
+/// the squares of each class (ball, glove) in it.
 pub fn pattern_frame(
     vision: &VisionConfig,
     format: PixelFormat,
@@ -436,16 +506,17 @@ pub fn pattern_frame(
     ball: bool,
     t_mid_exposure_ns: u64,
 ) -> (FrameRecord, [usize; 2]) {
-    pattern_frame_with(&Palette::new(vision, format), format, sensor, window, ball, t_mid_exposure_ns)
+    let ring = ball.then(|| ring_window(vision, sensor));
+    pattern_frame_with(&Palette::new(vision, format), format, sensor, window, ring, t_mid_exposure_ns)
 }
 
-/// [`pattern_frame`] with its palette worked out.
+/// [`pattern_frame`] with its palette and its ring's window worked out.
 pub(crate) fn pattern_frame_with(
     palette: &Palette,
     format: PixelFormat,
     sensor: (u32, u32),
     window: Window,
-    ball: bool,
+    ring: Option<Window>,
     t_mid_exposure_ns: u64,
 ) -> (FrameRecord, [usize; 2]) {
     // Even columns and rows, as the recorder crops (YUYV pairs stay whole).
@@ -454,7 +525,7 @@ pub(crate) fn pattern_frame_with(
     let x1 = ((window.x + window.width + MARGIN_PX + 1) & !1).min(sensor.0);
     let y1 = ((window.y + window.height + MARGIN_PX + 1) & !1).min(sensor.1);
     let extent = Window { x: x0, y: y0, width: x1 - x0, height: y1 - y0 };
-    let (pixels, squares) = paint(format, palette, extent, extent.intersect(&window), None, ball);
+    let (pixels, squares) = paint(format, palette, extent, extent.intersect(&window), None, ring);
     let frame = FrameRecord {
         format,
         width: extent.width,
@@ -478,14 +549,8 @@ pub(crate) fn pattern_background(
     let extent =
         Window { x: recorded.offset.0, y: recorded.offset.1, width: recorded.width, height: recorded.height };
     let keep = ball.and_then(|d| keep_zone(vision, recorded, d));
-    let (pixels, squares) = paint(
-        recorded.format,
-        palette,
-        extent,
-        window.intersect(&extent),
-        keep.map(|k| (k, recorded)),
-        false,
-    );
+    let (pixels, squares) =
+        paint(recorded.format, palette, extent, window.intersect(&extent), keep.map(|k| (k, recorded)), None);
     let frame = FrameRecord {
         format: recorded.format,
         width: recorded.width,
