@@ -77,6 +77,17 @@ fn vision(c: &mut Criterion) {
         c.bench_function(&format!("vision/full_500x375/{name}"), |b| {
             b.iter(|| black_box(detector.detect(black_box(&frame), None).unwrap()))
         });
+        // The tracker's windows beyond the paper's RoI, sampled every other pixel and row.
+        for (window, label) in [
+            (Window { x: 0, y: 140, width: 500, height: 96 }, "stripe_500x96"),
+            (Window { x: 172, y: 32, width: 256, height: 256 }, "roi_256x256"),
+        ] {
+            let sampled = detector.search_as_tracked(&frame, window).unwrap();
+            assert!(sampled.ball.is_ok() && sampled.step == 2, "{name} {label}: {sampled:?}");
+            c.bench_function(&format!("vision/{label}_sampled/{name}"), |b| {
+                b.iter(|| black_box(detector.search_as_tracked(black_box(&frame), window).unwrap()))
+            });
+        }
     }
 }
 
