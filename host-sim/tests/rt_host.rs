@@ -1,13 +1,20 @@
 //! `eyecatch-rt --config robot.toml` end to end: a dry run on simulated CiA 402 drives
 //! records a log that replays bit for bit, a signal ends the run once the arm is at rest,
-//! and every device that cannot be opened is named.
+//! a Dynamixel hand on a simulated AX-12 bus reports its stalled fingers' overloads, and
+//! every device that cannot be opened is named.
 
+// The rest of it (servo faults, wire costs) is for hal's tests.
+#[allow(dead_code)]
+#[path = "../../hal/tests/ax12_bus/mod.rs"]
+mod ax12_bus;
 mod common;
 mod robot_run;
 
 use std::process::{Command, Output, Stdio};
 
+use ax12_bus::Event;
 use common::TempDir;
+use firmware::hand::SERVOS;
 use firmware::robot::HOME;
 use robot_run::{assert_replays, device_errors, report, started};
 
@@ -45,6 +52,8 @@ fn a_dry_run_on_simulated_drives_records_a_log_that_replays_bit_for_bit() {
     assert_eq!(tasks, ["vision", "estimator", "planner", "servo"]);
     let logged = r["log"]["ticks"].as_u64().unwrap() + r["log"]["dropped_ticks"].as_u64().unwrap();
     assert_eq!(logged, ticks);
+    // No hand, no overload counts.
+    assert_eq!(r.get("hand_overloads"), Some(&serde_json::Value::Null), "{r}");
 
     // The drives answered from where they stood: the firmware's home, in counts of the
     // simulated encoders.
@@ -88,6 +97,48 @@ fn sigterm_ends_the_run_once_the_arm_is_at_rest() {
     let r = report(&out);
     assert_eq!(r["ending"].as_str(), Some("signal"), "{r}");
     assert!(r["ticks"].as_u64().unwrap() > 0);
+}
+
+#[test]
+fn a_dynamixel_hand_with_fingers_stalled_on_a_ball_runs_and_reports_their_overloads() {
+    let (sim, port, _slave) = ax12_bus::line();
+    // Servos 3 and 12 held where they are: every status they send has the overload bit.
+    let stalled = [3, 12];
+    for id in stalled {
+        sim.stall(id, true);
+    }
+    let dir = TempDir::new("dynamixel");
+    let robot = dir.path("robot.toml");
+    // Generous limits: a loaded machine slows the simulated bus, which is not the test.
+    let hand = format!(
+        "[hand]\nkind = \"dynamixel\"\nport = \"{port}\"\nreply_timeout_ms = 1000\nmax_state_age_ms = 10000\n"
+    );
+    std::fs::write(&robot, DRY_RUN.replace("[hand]\nkind = \"absent\"\n", &hand)).unwrap();
+    // 1 s: each servo is polled every ≈12 ms.
+    let out = started(|| rt(&["--config", robot.to_str().unwrap(), "--no-rt", "--ticks", "500"]), &[]);
+    assert!(matches!(out.status.code(), Some(0 | 1)), "{out:?}");
+    let r = report(&out);
+    assert_eq!((r["ticks"].as_u64(), r["ending"].as_str()), (Some(500), Some("ticks")), "{r}");
+    // The stall is no hand failure (a late tick on a loaded machine may still stop the arm).
+    assert_ne!(r["first_failure"]["device"].as_str(), Some("hand"), "{r}");
+    assert!(device_errors(&r).iter().all(|e| !e.contains("Dynamixel")), "{r}");
+    if r["overruns"].as_u64() == Some(0) && device_errors(&r).is_empty() {
+        assert_eq!((out.status.code(), r["fault"].as_str()), (Some(0), None), "{r}");
+    }
+    // Every servo was polled; only the stalled ones counted overloads.
+    sim.with(|s| {
+        for id in 1..=SERVOS as u8 {
+            let read = Event::Read { id, address: 0x24, count: 2 };
+            assert!(s.log.iter().any(|l| l.event == read), "servo {id} never polled");
+        }
+    });
+    let counts: Vec<u64> =
+        r["hand_overloads"].as_array().unwrap().iter().map(|n| n.as_u64().unwrap()).collect();
+    assert_eq!(counts.len(), SERVOS, "{r}");
+    for (joint, n) in counts.iter().enumerate() {
+        let id = joint as u8 + 1;
+        assert_eq!(*n > 0, stalled.contains(&id), "servo {id}: {counts:?}");
+    }
 }
 
 #[test]

@@ -7,7 +7,7 @@ use std::fmt;
 use std::time::Duration;
 
 use firmware::catcher::{ArmCommand, ArmState};
-use firmware::hand::{HandCommand, HandState};
+use firmware::hand::{HandCommand, HandState, SERVOS};
 use firmware::vision::{Frame, Window};
 use hal::canopen::sim::{SimBus, SimDrive};
 use hal::canopen::socketcan::{SocketCanError, SocketCanTransport};
@@ -440,6 +440,16 @@ impl RobotHand {
                 let freshness = Freshness::new(h.max_state_age_ms.saturating_mul(1_000_000), monotonic_ns());
                 Ok(Self::Dynamixel { hand: Box::new(hand), freshness })
             }
+        }
+    }
+
+    /// Per servo, the readings that came with the overload bit
+    /// ([`hal::dynamixel::DynamixelHand::overloads`]): a finger stalled on the ball,
+    /// expected while it grips. None without a Dynamixel hand.
+    pub fn overloads(&self) -> Option<[u32; SERVOS]> {
+        match self {
+            Self::Dynamixel { hand, .. } => Some(hand.overloads()),
+            Self::Absent => None,
         }
     }
 }

@@ -25,6 +25,7 @@ use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 
 use firmware::catcher::{Catcher, Outputs, Phase, TASK_BUDGETS_NS};
+use firmware::hand::SERVOS;
 use hal::recording::{RecordError, Recorder, RecorderOptions};
 use hal::rt::{MonotonicClock, RtError};
 use hal::{Runner, TickTiming};
@@ -140,6 +141,10 @@ pub struct RunReport {
     pub first_failure: Option<FirstFailure>,
     /// Each failed device's first error.
     pub device_errors: Vec<String>,
+    /// Per servo of a Dynamixel hand, the readings that came with the overload bit: a
+    /// finger stalled on the ball, expected while it grips, so counted, not a fault. None
+    /// without a Dynamixel hand.
+    pub hand_overloads: Option<[u32; SERVOS]>,
     /// Wake-up lateness, µs.
     pub lateness: Spread,
     /// Compute per tick, µs.
@@ -259,6 +264,7 @@ pub fn run(request: &RunRequest) -> Result<RunReport, RunError> {
     let first_failure = runner
         .failure()
         .map(|f| FirstFailure { device: format!("{:?}", f.device).to_lowercase(), tick: f.tick });
+    let hand_overloads = runner.hand.overloads();
     drop(runner);
     let log = match (recorder, &request.record) {
         (Some(r), Some(path)) => {
@@ -280,6 +286,7 @@ pub fn run(request: &RunRequest) -> Result<RunReport, RunError> {
         fault: last.fault.map(|f| format!("{f:?}")),
         first_failure,
         device_errors,
+        hand_overloads,
         lateness: timing.lateness.spread(),
         compute: timing.compute.spread(),
         tasks: TASK_BUDGETS_NS
