@@ -23,8 +23,8 @@ pub mod recording;
 #[cfg(feature = "rt")]
 pub mod rt;
 mod runner;
-#[cfg(any(feature = "dynamixel", feature = "v4l2", feature = "aravis"))]
-mod shared;
+#[cfg(any(feature = "rt", feature = "v4l2", feature = "aravis"))]
+pub mod shared;
 #[cfg(feature = "v4l2")]
 pub mod v4l2;
 

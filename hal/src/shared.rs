@@ -23,33 +23,33 @@ struct Stamped<T> {
 
 /// A newest-value mailbox for one producer and one consumer; `initial` fills its buffers
 /// (and is never reported as new). Nothing in it blocks or allocates.
-pub(crate) fn latest<T: Clone + Send>(initial: T) -> (Writer<T>, Reader<T>) {
+pub fn latest<T: Clone + Send>(initial: T) -> (Writer<T>, Reader<T>) {
     let (input, output) = triple_buffer::triple_buffer(&Stamped { seq: 0, value: initial });
     (Writer { input, seq: 0 }, Reader { output, seen: 0 })
 }
 
 /// The producing end of [`latest`].
-pub(crate) struct Writer<T: Send> {
+pub struct Writer<T: Send> {
     input: triple_buffer::Input<Stamped<T>>,
     seq: u64,
 }
 
 impl<T: Send> Writer<T> {
     /// Publishes `value`; whether it replaced one the reader never took.
-    pub(crate) fn publish(&mut self, value: T) -> bool {
+    pub fn publish(&mut self, value: T) -> bool {
         *self.buffer_mut() = value;
         self.publish_in_place()
     }
 
     /// The buffer to fill in place, then [`Self::publish_in_place`]: it holds some older
     /// value (whatever the reader handed back), so the writer must overwrite all of it.
-    pub(crate) fn buffer_mut(&mut self) -> &mut T {
+    pub fn buffer_mut(&mut self) -> &mut T {
         &mut self.input.input_buffer_mut().value
     }
 
     /// Publishes what [`Self::buffer_mut`] was filled with; whether it replaced a value the
     /// reader never took.
-    pub(crate) fn publish_in_place(&mut self) -> bool {
+    pub fn publish_in_place(&mut self) -> bool {
         self.seq += 1;
         self.input.input_buffer_mut().seq = self.seq;
         self.input.publish()
@@ -57,14 +57,14 @@ impl<T: Send> Writer<T> {
 }
 
 /// The consuming end of [`latest`].
-pub(crate) struct Reader<T: Send> {
+pub struct Reader<T: Send> {
     output: triple_buffer::Output<Stamped<T>>,
     seen: u64,
 }
 
 impl<T: Send> Reader<T> {
     /// The newest value, if it is newer than the last one this returned.
-    pub(crate) fn take(&mut self) -> Option<&T> {
+    pub fn take(&mut self) -> Option<&T> {
         self.output.update();
         let newest = self.output.output_buffer();
         if newest.seq > self.seen {
@@ -77,33 +77,40 @@ impl<T: Send> Reader<T> {
 }
 
 /// A device thread's stop flag and first error.
-pub(crate) struct Status<E> {
+pub struct Status<E> {
     stop: AtomicBool,
     error: OnceLock<E>,
 }
 
+impl<E> Default for Status<E> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 impl<E> Status<E> {
-    pub(crate) fn new() -> Self {
+    /// Running, no error.
+    pub fn new() -> Self {
         Self { stop: AtomicBool::new(false), error: OnceLock::new() }
     }
 
     /// Asks the thread to stop: once it sees that, it also sees what was done before.
-    pub(crate) fn stop(&self) {
+    pub fn stop(&self) {
         self.stop.store(true, Ordering::Release);
     }
 
     /// Whether it was asked to.
-    pub(crate) fn stopping(&self) -> bool {
+    pub fn stopping(&self) -> bool {
         self.stop.load(Ordering::Acquire)
     }
 
     /// Records `error`, unless one came first.
-    pub(crate) fn fail(&self, error: E) {
+    pub fn fail(&self, error: E) {
         let _ = self.error.set(error);
     }
 
     /// The first error, if any.
-    pub(crate) fn error(&self) -> Option<&E> {
+    pub fn error(&self) -> Option<&E> {
         self.error.get()
     }
 }
@@ -111,7 +118,7 @@ impl<E> Status<E> {
 /// Whether the thread has ended (or was never started). Once this says so, everything the
 /// thread did is visible, its [`Status::fail`] included: check it *before* the error, so
 /// that an error set just before the end is not taken for a thread gone without one.
-pub(crate) fn ended<R>(thread: Option<&JoinHandle<R>>) -> bool {
+pub fn ended<R>(thread: Option<&JoinHandle<R>>) -> bool {
     let ended = thread.is_none_or(JoinHandle::is_finished);
     // `is_finished` may read the thread's last release with a relaxed load.
     fence(Ordering::Acquire);

@@ -13,12 +13,14 @@
 
 use std::cell::RefCell;
 use std::rc::Rc;
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU32, Ordering};
 
 use firmware::catcher::{ArmCommand, ArmState, Catcher, CatcherConfig};
 use firmware::hand::{HandCommand, HandState};
 use firmware::vision::{Frame, Window};
 use hal::rt::{MonotonicClock, SleepError, monotonic_ns};
+use hal::shared::{Reader, Status, Writer, latest};
 use hal::{Arm, Camera, Clock, ErrorType, Hand, Runner};
 
 use crate::rig::{
@@ -32,35 +34,45 @@ use firmware::catcher::TICK_NS;
 /// How often the world thread wakes, ns: a quarter of the tick.
 pub const WORLD_PERIOD_NS: u64 = 500_000;
 
-/// What the world thread and the controller hand each other: newest values only.
+/// What the world thread and the controller share besides the mailboxes: each device's
+/// first error (the camera's also carries the world thread's stop flag), and the frames
+/// the camera dropped. Lock-free on both
+/// sides (`hal::shared`), as on the robot: the tick may be SCHED_FIFO, the world is not.
 #[derive(Default)]
-struct Mailbox {
-    arm_state: Option<ArmState>,
-    hand_state: Option<HandState>,
-    frame: Option<SimFrame>,
-    dropped: u32,
-    arm_command: Option<ArmCommand>,
-    hand_command: Option<HandCommand>,
-    window: Option<Window>,
-    camera_error: Option<String>,
-    arm_error: Option<String>,
-    hand_error: Option<String>,
-    stop: bool,
+struct Shared {
+    devices: [Status<String>; 3],
+    dropped: AtomicU32,
 }
 
-#[derive(Clone, Default)]
-struct Mail(Arc<Mutex<Mailbox>>);
+/// Which device a [`Posted`] is, and its entry in [`Shared::devices`].
+const CAMERA: usize = 0;
+const ARM: usize = 1;
+const HAND: usize = 2;
 
-impl Mail {
-    fn lock(&self) -> MutexGuard<'_, Mailbox> {
-        // A poisoned lock means the world thread panicked: its join reports that.
-        self.0.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
-    }
+/// The world's ends of the mailboxes: newest values only.
+struct WorldSide {
+    frame: Writer<Option<SimFrame>>,
+    arm_state: Writer<Option<ArmState>>,
+    hand_state: Writer<Option<HandState>>,
+    window: Reader<Option<Window>>,
+    arm_command: Reader<Option<ArmCommand>>,
+    hand_command: Reader<Option<HandCommand>>,
+    shared: Arc<Shared>,
+}
+
+/// The newest value a reader has not seen yet.
+fn newest<T: Copy + Send>(reader: &mut Reader<Option<T>>) -> Option<T> {
+    reader.take().copied().flatten()
 }
 
 /// The world's side: wakes every period, applies the commands, advances the world to
 /// now, posts what the devices say; returns the world when told to stop.
-fn world_thread(world: World, config: &WorldConfig, mail: &Mail, origin_ns: u64) -> Result<World, RigError> {
+fn world_thread(
+    world: World,
+    config: &WorldConfig,
+    mut mail: WorldSide,
+    origin_ns: u64,
+) -> Result<World, RigError> {
     // The devices' side is never real-time, as on the robot (`rt-sim --fifo` made the
     // spawning thread SCHED_FIFO).
     hal::rt::leave_real_time().map_err(|e| RigError::WorldThread(e.to_string()))?;
@@ -68,49 +80,43 @@ fn world_thread(world: World, config: &WorldConfig, mail: &Mail, origin_ns: u64)
     let (mut camera, mut arm, mut hand) = sim_devices(&shared, config, TICK_NS / WORLD_PERIOD_NS);
     let mut world_clock = SimClock::unpaced(&shared);
     let mut due = origin_ns;
-    loop {
+    let status = Arc::clone(&mail.shared);
+    let fail = |device: usize, e: SimDeviceError| status.devices[device].fail(e.0);
+    while !status.devices[CAMERA].stopping() {
         due += WORLD_PERIOD_NS;
         // A clock that cannot sleep makes this loop spin; the world stays correct.
         let _ = MonotonicClock.wait_until(due);
         let now = monotonic_ns().saturating_sub(origin_ns);
-        let (arm_command, hand_command, window, stop) = {
-            let mut m = mail.lock();
-            (m.arm_command.take(), m.hand_command.take(), m.window.take(), m.stop)
-        };
-        if stop {
-            break;
-        }
         let advanced = world_clock.wait_until(now);
-        let sent = arm_command.map_or(Ok(()), |c| arm.send(&c));
-        let held = hand_command.map_or(Ok(()), |c| hand.send(&c));
-        let moved = window.map_or(Ok(()), |w| camera.request_window(w));
-        let (arm_state, hand_state) = (arm.read(), hand.read());
-        let frame = camera.poll_owned();
-        let dropped = camera.take_dropped();
-        let mut m = mail.lock();
-        let keep = |slot: &mut Option<String>, e: SimDeviceError| {
-            slot.get_or_insert(e.0);
-        };
+        let sent = newest(&mut mail.arm_command).map_or(Ok(()), |c| arm.send(&c));
+        let held = newest(&mut mail.hand_command).map_or(Ok(()), |c| hand.send(&c));
+        let moved = newest(&mut mail.window).map_or(Ok(()), |w| camera.request_window(w));
         if let Err(e) = advanced.and(moved) {
-            keep(&mut m.camera_error, e);
+            fail(CAMERA, e);
         }
-        match frame {
+        match camera.poll_owned() {
+            // A frame the controller never took is dropped, as a camera's backend does.
             Ok(Some(f)) => {
-                m.dropped += u32::from(m.frame.replace(f).is_some());
+                let replaced = mail.frame.publish(Some(f));
+                status.dropped.fetch_add(u32::from(replaced), Ordering::Relaxed);
             }
             Ok(None) => {}
-            Err(e) => keep(&mut m.camera_error, e),
+            Err(e) => fail(CAMERA, e),
         }
-        m.dropped += dropped;
-        match sent.and(arm_state) {
-            Ok(Some(s)) => m.arm_state = Some(s),
+        status.dropped.fetch_add(camera.take_dropped(), Ordering::Relaxed);
+        match sent.and(arm.read()) {
+            Ok(Some(s)) => {
+                mail.arm_state.publish(Some(s));
+            }
             Ok(None) => {}
-            Err(e) => keep(&mut m.arm_error, e),
+            Err(e) => fail(ARM, e),
         }
-        match held.and(hand_state) {
-            Ok(Some(s)) => m.hand_state = Some(s),
+        match held.and(hand.read()) {
+            Ok(Some(s)) => {
+                mail.hand_state.publish(Some(s));
+            }
             Ok(None) => {}
-            Err(e) => keep(&mut m.hand_error, e),
+            Err(e) => fail(HAND, e),
         }
     }
     drop((camera, arm, hand, world_clock));
@@ -121,83 +127,92 @@ fn world_thread(world: World, config: &WorldConfig, mail: &Mail, origin_ns: u64)
 #[derive(Debug)]
 pub struct WorldDeviceError(pub String);
 
-/// The controller's side of one device: the mailbox.
-struct Posted<const D: u8> {
-    mail: Mail,
-    current: Option<SimFrame>,
+/// The controller's side of one device: the newest state `S` the world posted, and the
+/// mailbox for its newest command `C`.
+struct Posted<S: Send, C: Send, const D: usize> {
+    state: Reader<Option<S>>,
+    command: Writer<Option<C>>,
+    shared: Arc<Shared>,
 }
 
-/// Which device a [`Posted`] is.
-const CAMERA: u8 = 0;
-const ARM: u8 = 1;
-const HAND: u8 = 2;
-
-impl<const D: u8> Posted<D> {
-    fn new(mail: &Mail) -> Self {
-        Self { mail: mail.clone(), current: None }
-    }
-
+impl<S: Send, C: Send, const D: usize> Posted<S, C, D> {
     /// The device's first error, if the world thread posted one.
-    fn check(m: &Mailbox) -> Result<(), WorldDeviceError> {
-        let error = match D {
-            CAMERA => &m.camera_error,
-            ARM => &m.arm_error,
-            _ => &m.hand_error,
-        };
-        error.as_ref().map_or(Ok(()), |e| Err(WorldDeviceError(e.clone())))
+    fn check(&self) -> Result<(), WorldDeviceError> {
+        self.shared.devices[D].error().map_or(Ok(()), |e| Err(WorldDeviceError(e.clone())))
+    }
+
+    fn send(&mut self, command: C) -> Result<(), WorldDeviceError> {
+        self.command.publish(Some(command));
+        self.check()
     }
 }
 
-impl<const D: u8> ErrorType for Posted<D> {
+impl<S: Copy + Send, C: Send, const D: usize> Posted<S, C, D> {
+    fn read(&mut self) -> Result<Option<S>, WorldDeviceError> {
+        self.check()?;
+        Ok(newest(&mut self.state))
+    }
+}
+
+impl<S: Send, C: Send, const D: usize> ErrorType for Posted<S, C, D> {
     type Error = WorldDeviceError;
 }
 
-impl Camera for Posted<CAMERA> {
+/// The controller's camera, arm and hand.
+type PostedCamera = Posted<SimFrame, Window, CAMERA>;
+type PostedArm = Posted<ArmState, ArmCommand, ARM>;
+type PostedHand = Posted<HandState, HandCommand, HAND>;
+
+impl Camera for PostedCamera {
     fn poll(&mut self) -> Result<Option<Frame<'_>>, WorldDeviceError> {
-        let mut m = self.mail.lock();
-        Self::check(&m)?;
-        self.current = m.frame.take();
-        drop(m);
-        frame_view(&self.current).map_err(|e| WorldDeviceError(e.0))
+        self.check()?;
+        // The frame stays in the mailbox's buffer until the next poll.
+        frame_view(self.state.take().unwrap_or(&None)).map_err(|e| WorldDeviceError(e.0))
     }
 
     fn request_window(&mut self, window: Window) -> Result<(), WorldDeviceError> {
-        let mut m = self.mail.lock();
-        m.window = Some(window);
-        Self::check(&m)
+        self.send(window)
     }
 
     fn take_dropped(&mut self) -> u32 {
-        std::mem::take(&mut self.mail.lock().dropped)
+        self.shared.dropped.swap(0, Ordering::Relaxed)
     }
 }
 
-impl Arm for Posted<ARM> {
+impl Arm for PostedArm {
     fn read(&mut self) -> Result<Option<ArmState>, WorldDeviceError> {
-        let mut m = self.mail.lock();
-        Self::check(&m)?;
-        Ok(m.arm_state.take())
+        Posted::read(self)
     }
 
     fn send(&mut self, command: &ArmCommand) -> Result<(), WorldDeviceError> {
-        let mut m = self.mail.lock();
-        m.arm_command = Some(*command);
-        Self::check(&m)
+        Posted::send(self, *command)
     }
 }
 
-impl Hand for Posted<HAND> {
+impl Hand for PostedHand {
     fn read(&mut self) -> Result<Option<HandState>, WorldDeviceError> {
-        let mut m = self.mail.lock();
-        Self::check(&m)?;
-        Ok(m.hand_state.take())
+        Posted::read(self)
     }
 
     fn send(&mut self, command: &HandCommand) -> Result<(), WorldDeviceError> {
-        let mut m = self.mail.lock();
-        m.hand_command = Some(*command);
-        Self::check(&m)
+        Posted::send(self, *command)
     }
+}
+
+/// The mailboxes between the world thread and the controller's three devices.
+fn mailboxes() -> (WorldSide, PostedCamera, PostedArm, PostedHand) {
+    let shared = Arc::new(Shared::default());
+    let (frame, frames) = latest(None);
+    let (arm_state, arm_states) = latest(None);
+    let (hand_state, hand_states) = latest(None);
+    let (windows, window) = latest(None);
+    let (arm_commands, arm_command) = latest(None);
+    let (hand_commands, hand_command) = latest(None);
+    let camera = Posted { state: frames, command: windows, shared: Arc::clone(&shared) };
+    let arm = Posted { state: arm_states, command: arm_commands, shared: Arc::clone(&shared) };
+    let hand = Posted { state: hand_states, command: hand_commands, shared: Arc::clone(&shared) };
+    let world = WorldSide { frame, arm_state, hand_state, window, arm_command, hand_command, shared };
+    (world, camera, arm, hand)
 }
 
 /// The host's monotonic clock, counted from the world's time 0.
@@ -238,16 +253,14 @@ pub fn run_throw(
         .transpose()
         .map_err(RigError::Record)?;
     let end_ns = world.release_ns() + (world_config.timing.max_after_release_s * 1e9) as u64;
-    let mail = Mail::default();
+    let (world_side, camera, arm, hand) = mailboxes();
+    let shared = Arc::clone(&world_side.shared);
     let origin_ns = monotonic_ns();
-    let thread_mail = mail.clone();
     let thread_config = world_config.clone();
     let world = std::thread::Builder::new()
         .name("eyecatch-world".into())
-        .spawn(move || world_thread(world, &thread_config, &thread_mail, origin_ns))
+        .spawn(move || world_thread(world, &thread_config, world_side, origin_ns))
         .map_err(|e| RigError::WorldThread(e.to_string()))?;
-    let (camera, arm, hand) =
-        (Posted::<CAMERA>::new(&mail), Posted::<ARM>::new(&mail), Posted::<HAND>::new(&mail));
     let mut runner = Runner::new(camera, arm, hand, WorldTime { origin_ns }, catcher);
     let mut tally = Tally::default();
     loop {
@@ -264,7 +277,7 @@ pub fn run_throw(
     }
     let ticks_run = runner.tick_index();
     drop(runner);
-    mail.lock().stop = true;
+    shared.devices[CAMERA].stop();
     let world = world.join().map_err(|_| RigError::WorldThread("the world thread panicked".into()))??;
     if let Some(recorder) = recorder {
         crate::sim_log::finish(recorder, world.truth()).map_err(RigError::Record)?;
