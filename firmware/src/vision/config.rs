@@ -157,9 +157,10 @@ impl Default for VisionConfig {
     }
 }
 
-/// Largest window one detector call may cover, px: a 256×256 RoI (the paper's 150
-/// widened 1.5× once, with room), or a 500-px-wide stripe of 128 rows. It fixes the
-/// detector's scratch memory and bounds its work per call.
+/// Most pixels one detector call classifies, px: a 256×256 window, or a 500-px-wide
+/// stripe of 128 rows, pixel by pixel (as the one-shot `detect` takes them). It fixes the
+/// detector's scratch memory; the tracker's search of a frame is held to
+/// [`MAX_FRAME_SAMPLES`].
 pub const MAX_WINDOW_PIXELS: usize = 256 * 256;
 
 /// Most pixels the tracker's search of one frame classifies: the paper's 150×150 RoI.

@@ -5,8 +5,8 @@
 //! sampled every s-th pixel of every s-th row so that at most [`MAX_FRAME_SAMPLES`] pixels
 //! are classified (s = 1 for the paper's 150×150 RoI):
 //! 1. every sample to HLS and tested against the ball's and the glove's colour classes
-//!    ([`colour`]): two bit masks;
-//! 2. a 3×3 opening removes noise ([`mask`]) — at s = 1 only: a far ball 5 px across is
+//!    (`colour`): two bit masks;
+//! 2. a 3×3 opening removes noise (`mask`) — at s = 1 only: a far ball 5 px across is
 //!    two or three samples of a sampled window, which the opening would erase, and the
 //!    area bound drops specks;
 //! 3. connected components with their moments ([`blobs`]);
