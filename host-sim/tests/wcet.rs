@@ -146,11 +146,6 @@ fn at_the_bounds(report: &FrameReport, squares: [usize; 2], format: PixelFormat)
         && (matches!(format, PixelFormat::Bayer8(_)) || report.work.runs == most_runs(&report.window))
 }
 
-/// The pixels the catcher classifies in `window`: every `step`-th of every `step`-th row.
-fn samples(window: &Window, step: u32) -> usize {
-    window.width.div_ceil(step) as usize * window.height.div_ceil(step) as usize
-}
-
 /// The simulated camera's formats: RGB (the default), YUYV, a Bayer mosaic.
 const WORLDS: [PixelFormat; 3] =
     [PixelFormat::Rgb8, PixelFormat::Yuyv, PixelFormat::Bayer8(BayerPattern::Grbg)];
@@ -176,7 +171,7 @@ fn adversarial_frames_drive_every_search_stripe_to_the_labellers_bounds() {
             let window = out.telemetry.searched.unwrap();
             assert!(stripes.contains(&window), "{format:?} tick {}: {window:?}", input.tick);
             // A 500×96 stripe: every other pixel of every other row.
-            assert_eq!((report.step, out.work.pixels), (2, samples(&window, 2)));
+            assert_eq!((report.step, out.work.pixels), (2, window.samples(2)));
             assert!(at_the_bounds(&report, squares, format), "{format:?} tick {}: {report:?}", input.tick);
             searched.push(window);
         });
@@ -261,11 +256,7 @@ fn the_pattern_is_exactly_its_squares_in_every_pixel_format() {
             let w = &report.work;
             let at = format!("{format:?} {window:?}: {report:?}");
             let step = if window.pixels() > 150 * 150 { 2 } else { 1 };
-            assert_eq!(
-                (report.window, report.step, w.pixels),
-                (window, step, samples(&window, step)),
-                "{at}"
-            );
+            assert_eq!((report.window, report.step, w.pixels), (window, step, window.samples(step)), "{at}");
             assert!(w.runs.iter().all(|&n| n <= MAX_RUNS) && report.glove.is_none(), "{at}");
             assert!(at_the_bounds(&report, squares, format), "{at}");
             // With the ring, where the window holds it: the ball, centred, beside the squares
@@ -307,7 +298,7 @@ fn adversarial_ball_is_found_in_a_stripe_then_kept_in_the_roi_at_the_labellers_b
             let Some(report) = report else { return };
             let window = out.telemetry.searched.unwrap();
             searched.push(window);
-            assert_eq!(out.work.pixels, samples(&window, report.step), "{at}");
+            assert_eq!(out.work.pixels, window.samples(report.step), "{at}");
             // Never the labeller's early exit; the glove's squares all labelled.
             assert!(report.ball != Err(Miss::Clutter), "{at}: {report:?}");
             assert_eq!(report.work.runs[1], square_runs(report.step) * squares[1], "{at}: {report:?}");

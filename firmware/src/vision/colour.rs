@@ -207,7 +207,8 @@ impl<'t> Classifier<'t> {
     }
 
     /// [`Self::classify`] of `count` pixels of an interleaved row, every `step`-th from x0,
-    /// red at byte R and blue at byte B of each; pixel by pixel without stepping.
+    /// red at byte R and blue at byte B of each. Every pixel (the RoI, the hot path) is read
+    /// in exact 3-byte chunks.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     fn classify_interleaved<const R: usize, const B: usize>(

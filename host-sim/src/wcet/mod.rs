@@ -4,11 +4,12 @@
 //! tick does the same work), optionally under SCHED_FIFO with locked memory.
 //!
 //! Each source log is timed four ways ([`InputKind`]): as recorded, with every frame an
-//! adversarial pattern ([`pattern`]), the same with a ball-like ring in the largest
-//! windows, and with the pattern around the tracked ball. So the vision task meets its
-//! worst case: a full window or search stripe of structure that defeats the cell
-//! pre-test and fills both masks with as many runs and blobs as the labeller takes, with
-//! a ball whose box spans the window. Log index 4 s + k is source s's k-th kind, for
+//! adversarial pattern ([`pattern`]), the same with a ball-like ring found in a search
+//! stripe and then kept in the RoI, and with the pattern around the tracked ball. So the
+//! vision task meets its worst case: a window at the most samples it classifies, or a
+//! search stripe, of structure that defeats the cell pre-test and fills both masks with
+//! as many runs and blobs as fit, with a ball whose holes it fills and whose colour it
+//! re-reads. Log index 4 s + k is source s's k-th kind, for
 //! `--only-tick`.
 //!
 //! Per tick it keeps the fastest run (the code's cost) and the slowest (with whatever the
@@ -302,7 +303,9 @@ fn weight(w: &TickWork, v: &VisionWork) -> f64 {
 
 /// A run labelled, with its share of both masks' opening, ns: the pattern's 8190 runs
 /// over a 256×256 window or a search stripe cost 240–250 µs more than its background
-/// alone (best of 200 detector calls on this machine).
+/// alone (best of 200 detector calls on this machine, before the labeller stopped
+/// rescanning its kept blobs for each one dropped). The weights only rank ticks; callgrind
+/// counts the one picked.
 const RUN_NS: f64 = 30.0;
 
 /// A sample of the found ball's box, which the detector reads again to adapt its colour,

@@ -18,10 +18,10 @@
 //!   detector also fills the ring's hole and adapts the ball's colour over its box, and the
 //!   ball's squares make room for the ring's runs.
 //!
-//! A 150×150 RoI holds both colours' 1365 squares in RGB and YUYV (in Bayer, whose
-//! squares are drawn larger, fewer); a sampled window as many one-sample squares as fit
-//! one sample apart, up to `MAX_RUNS`. The colours are
-//! worked out from the config's classes per pixel format, so that the pixels the
+//! A 150×150 RoI holds 925 squares of each colour in RGB and YUYV, 2775 runs (in Bayer,
+//! whose squares are drawn larger, fewer); a sampled window as many one-sample squares as
+//! fit one sample apart, up to `MAX_RUNS` (4096 in the sampled 256×256 RoI). The colours
+//! are worked out from the config's classes per pixel format, so that the pixels the
 //! detector decodes are exactly the squares (see [`Palette`]).
 
 use firmware::vision::{
