@@ -7,7 +7,7 @@ mod fake_camera;
 
 use std::time::{Duration, Instant};
 
-use fake_camera::{ADDRESS, FakeCamera, SENSOR};
+use fake_camera::{ADDRESS, FakeCamera, SENSOR, WATCHDOG_PERIODS as WATCHDOG};
 use hal::firmware::catcher::{ArmCommand, ArmState, Catcher, CatcherConfig, Inputs, Joints, Outputs, Phase};
 use hal::firmware::hand::{HandCommand, HandState};
 use hal::firmware::robot::HOME;
@@ -20,10 +20,6 @@ use hal::{Arm, Camera, Clock, Device, ErrorType, Hand, Runner, TickSink};
 fn clock(origin: Instant) -> impl FnMut() -> u64 + Send + 'static {
     move || origin.elapsed().as_nanos() as u64
 }
-
-/// The watchdog's periods here: on a loaded machine (a parallel build) the fake camera
-/// may be starved for tens of ms, which is not what these tests are about.
-const WATCHDOG: u32 = 20;
 
 fn config(roi: (u32, u32)) -> CameraConfig {
     CameraConfig {
@@ -244,18 +240,20 @@ fn a_killed_camera_is_an_error_naming_it_within_bounded_ticks_and_the_firmware_s
     }
 
     fake.kill();
-    // The watchdog: 20 periods of 5 ms, 50 ticks; the bound leaves room for a slow machine.
+    // The watchdog: 40 periods of 5 ms, 100 ticks of 2 ms; the bound leaves 100 ms more for
+    // a slow machine.
+    let bound = WATCHDOG * 5 / 2 + 50;
     let mut ticks = 0;
     let out = loop {
         let out = runner.step();
         ticks += 1;
-        if runner.failure().is_some() || ticks == 500 {
+        if runner.failure().is_some() || ticks == 4 * bound {
             break out;
         }
     };
-    let failure = runner.failure().expect("no failure in 500 ticks after the kill");
+    let failure = runner.failure().expect("no failure in 4 bounds' ticks after the kill");
     assert_eq!(failure.device, Device::Camera);
-    assert!(ticks <= 150, "the camera failed {ticks} ticks after the kill");
+    assert!(ticks <= bound, "the camera failed {ticks} ticks after the kill");
     assert_eq!(out.phase, Phase::SafeStop);
     // An overrun on a loaded machine may have come first; otherwise the device fault.
     if runner.overruns() == 0 {
@@ -267,7 +265,8 @@ fn a_killed_camera_is_an_error_naming_it_within_bounded_ticks_and_the_firmware_s
     assert!(matches!(e.problem, Problem::NoFrames { periods: WATCHDOG, .. }), "{e}");
     let text = e.to_string();
     assert!(
-        text.contains("GenICam camera 127.0.0.1") && text.contains("no frame for 20 frame periods"),
+        text.contains("GenICam camera 127.0.0.1")
+            && text.contains(&format!("no frame for {WATCHDOG} frame periods")),
         "{text}"
     );
     assert_eq!(runner.camera.request_window(Window { x: 0, y: 0, width: 1, height: 1 }), Err(e));

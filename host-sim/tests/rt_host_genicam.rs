@@ -16,7 +16,7 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
 use common::TempDir;
-use fake_camera::{ADDRESS, FakeCamera, SENSOR};
+use fake_camera::{ADDRESS, FakeCamera, SENSOR, WATCHDOG_PERIODS as WATCHDOG};
 use firmware::catcher::Phase;
 use firmware::vision::{BayerPattern, PixelFormat};
 use robot_run::{STARTS, assert_replays, device_errors, report, start_failed_for_the_machine, started};
@@ -25,11 +25,7 @@ use robot_run::{STARTS, assert_replays, device_errors, report, start_failed_for_
 const FRAME_RATE_HZ: u64 = 200;
 /// The RoI (the robot file's default), px.
 const ROI: u32 = 150;
-/// The camera's watchdog, frame periods, where its loss is the test: 0.1 s, against the
-/// default 5 (on a loaded machine the fake camera may be starved for tens of ms, which is
-/// not what these tests are about), as hal's tests.
-const WATCHDOG: u32 = 20;
-/// And where it is not: 0.5 s.
+/// The camera's watchdog, frame periods, where losing the camera is not the test: 0.5 s.
 const WATCHDOG_LONG: u32 = 100;
 
 /// A robot file on the fake camera (and the firmware config it names) in `dir`.
@@ -194,7 +190,7 @@ fn a_camera_killed_mid_run_is_a_safe_stop_and_the_report_names_it() {
     std::thread::sleep(Duration::from_millis(400));
     assert!(child.try_wait().unwrap().is_none(), "eyecatch-rt ended with the camera there");
     fake.kill();
-    // ...and keep running without it (the watchdog: 20 periods, 0.1 s), until a signal.
+    // ...and keep running without it (the watchdog: 40 periods, 0.2 s), until a signal.
     std::thread::sleep(Duration::from_millis(500));
     assert!(child.try_wait().unwrap().is_none(), "eyecatch-rt ended when the camera went");
     let pid = i32::try_from(child.id()).unwrap();

@@ -10,6 +10,14 @@ pub const FAKE: &str = "arv-fake-gv-camera-0.8";
 pub const ADDRESS: &str = "127.0.0.1";
 /// The fake camera's sensor.
 pub const SENSOR: (u32, u32) = (2048, 2048);
+/// The camera watchdog, frame periods, of the tests where losing the fake camera is the
+/// test: 40, 0.2 s at 200 Hz (the default is 5). The fake camera (Aravis 0.8.26) now and
+/// then sends nothing for 100 ms: its frame loop computes the wait as
+/// `(next_timestamp_us - g_get_real_time ()) / 1000` in unsigned arithmetic, and when the
+/// clock passes the frame's time between the loop's check and that line the difference
+/// wraps and the wait takes its 100 ms cap (cut short only by a control packet). Seen about
+/// once in 800 frames, on an idle machine too; a 20-period watchdog tripped on it.
+pub const WATCHDOG_PERIODS: u32 = 40;
 
 /// A fake camera of its own for one test. It can only listen on an interface's address
 /// (127.0.0.1 here) and serves one controller: tests (and other processes running them,
