@@ -9,6 +9,11 @@
 //! hue H = 60° (k + f), k the sector of the channel ordering and f = num/d ∈ [0, 1] its
 //! position inside it. A hue window becomes, per sector, bounds lo_k ≤ f ≤ hi_k, tested as
 //! lo_k·d ≤ SCALE·num ≤ hi_k·d; the saturation band is tested the same way.
+//!
+//! RGB and BGR rows (in place, or every step-th pixel gathered) are classified 16 pixels
+//! at a time: the same tests as exact 16-bit inequalities with no table lookup
+//! ([`LaneTest`]), which the compiler vectorizes; a test checks them against the
+//! per-pixel ones on every colour.
 
 use super::config::{ColourClass, MAX_WINDOW_WIDTH};
 use super::frame::{BayerPattern, Channel, Frame, PixelFormat};
@@ -88,8 +93,12 @@ pub(crate) struct ColourTest {
     /// both linear in d for a given max — tabulated so a pixel costs two compares;
     /// empty is (255, 0).
     chroma: [(u8, u8); 256],
-    /// SCALE · S_min.
+    /// SCALE · S_min and SCALE · S_max.
     saturation_min: i32,
+    saturation_max: i32,
+    /// 510 · L_min and 510 · L_max, bounds of max + min.
+    sum_min: i32,
+    sum_max: i32,
 }
 
 impl ColourTest {
@@ -123,7 +132,7 @@ impl ColourTest {
                 *range = (lo as u8, hi as u8);
             }
         }
-        Self { sector_bounds, chroma, saturation_min: s_min }
+        Self { sector_bounds, chroma, saturation_min: s_min, saturation_max: s_max, sum_min, sum_max }
     }
 
     /// Whether the pixel's lightness and saturation are in the class (needs only
@@ -155,6 +164,9 @@ pub(crate) struct Classifier<'t> {
     /// Per max: (lo, hi − lo) of the chroma d for the ball and the glove, so that
     /// d ∈ [lo, hi] is one unsigned compare, d − lo ≤ hi − lo; empty is (256, 0).
     chroma: [[u16; 4]; 256],
+    /// Both tests in the form of [`classify_chunk`], if their hue windows have one (else
+    /// every pixel takes the table path).
+    lanes: Option<[LaneTest; 2]>,
 }
 
 impl<'t> Classifier<'t> {
@@ -165,7 +177,8 @@ impl<'t> Classifier<'t> {
             let ((bl, bs), (gl, gs)) = (span(b), span(g));
             *c = [bl, bs, gl, gs];
         }
-        Self { tests: [ball, glove], chroma }
+        let lanes = LaneTest::new(ball).zip(LaneTest::new(glove)).map(<[_; 2]>::from);
+        Self { tests: [ball, glove], chroma, lanes }
     }
 
     /// Sets bit x of `ball` and `glove` (window rows of whole words) for each pixel of
@@ -223,11 +236,52 @@ impl<'t> Classifier<'t> {
     ) {
         let rgb = |c: &[u8; 3]| [c[R], c[1], c[B]];
         let bytes = row.get(3 * x0..).unwrap_or(&[]);
-        if step <= 1 {
+        if let (true, Some(lanes)) = (step <= 1, &self.lanes) {
+            let bytes = bytes.get(..3 * count).unwrap_or(bytes);
+            let mut chunks = bytes.chunks_exact(3 * CHUNK);
+            let mut x = x_start;
+            for c in &mut chunks {
+                if let Some(c) = c.first_chunk() {
+                    store_chunk(x, classify_chunk(lanes, deinterleave::<R, B>(c)), ball, glove);
+                }
+                x += CHUNK;
+            }
+            let pixels = chunks.remainder().chunks_exact(3).filter_map(|c| c.first_chunk());
+            self.classify(pixels.map(rgb), x, ball, glove)
+        } else if step <= 1 {
             let pixels = bytes.chunks_exact(3).take(count).filter_map(|c| c.first_chunk());
             self.classify(pixels.map(rgb), x_start, ball, glove)
         } else {
-            self.classify(interleaved(bytes, 0, step).take(count).map(rgb), x_start, ball, glove)
+            self.classify_any(interleaved(bytes, 0, step).take(count).map(rgb), x_start, ball, glove)
+        }
+    }
+
+    /// [`Self::classify`] of any pixels, gathered into chunks for [`classify_chunk`] if
+    /// the tests have its form; the last, partial chunk is classified pixel by pixel.
+    #[inline]
+    fn classify_any(
+        &self,
+        mut pixels: impl Iterator<Item = [u8; 3]>,
+        x_start: usize,
+        ball: &mut [u64],
+        glove: &mut [u64],
+    ) {
+        let Some(lanes) = &self.lanes else { return self.classify(pixels, x_start, ball, glove) };
+        let mut x = x_start;
+        loop {
+            let [mut r, mut g, mut b] = [[0; CHUNK]; 3];
+            let mut n = 0;
+            // The planes first, so that no pixel is taken beyond a chunk.
+            for (((r, g), b), px) in r.iter_mut().zip(&mut g).zip(&mut b).zip(&mut pixels) {
+                [*r, *g, *b] = px;
+                n += 1;
+            }
+            if n < CHUNK {
+                let rest = r.into_iter().zip(g).zip(b).take(n).map(|((r, g), b)| [r, g, b]);
+                return self.classify(rest, x, ball, glove);
+            }
+            store_chunk(x, classify_chunk(lanes, [r, g, b]), ball, glove);
+            x += CHUNK;
         }
     }
 
@@ -261,6 +315,8 @@ impl<'t> Classifier<'t> {
                 PixelFormat::Yuyv | PixelFormat::Bayer8(_) => {
                     let span = &mut scratch[px0..px1];
                     row_rgb(frame, y, from as u32, step, span);
+                    // Pixel by pixel: after a demosaic, chunks cost more than they save
+                    // on a scene's few candidate cells.
                     self.classify(span.iter().copied(), px0, ball, glove)
                 }
             }
@@ -365,6 +421,169 @@ impl<'t> Classifier<'t> {
         }
         cells.dilate(scratch);
         true
+    }
+}
+
+/// Pixels classified together by [`classify_chunk`]: 16 bytes fill an SSE2 register.
+const CHUNK: usize = 16;
+
+/// The (r, g, b) planes of a chunk of interleaved pixels, red at byte R and blue at B.
+#[inline(always)]
+fn deinterleave<const R: usize, const B: usize>(c: &[u8; 3 * CHUNK]) -> [[u8; CHUNK]; 3] {
+    let mut planes = [[0; CHUNK]; 3];
+    for (i, px) in c.chunks_exact(3).enumerate().take(CHUNK) {
+        planes[0][i] = px[R];
+        planes[1][i] = px[1];
+        planes[2][i] = px[B];
+    }
+    planes
+}
+
+/// ORs the ball and glove bits of the chunk of pixels from x into the mask rows.
+#[inline(always)]
+fn store_chunk(x: usize, [b, g]: [u32; 2], ball: &mut [u64], glove: &mut [u64]) {
+    let (i, shift) = (x / 64, x % 64);
+    let (b, g) = (u128::from(b) << shift, u128::from(g) << shift);
+    for (k, (b, g)) in [(b as u64, g as u64), ((b >> 64) as u64, (g >> 64) as u64)].into_iter().enumerate() {
+        if let (Some(wb), Some(wg)) = (ball.get_mut(i + k), glove.get_mut(i + k)) {
+            *wb |= b;
+            *wg |= g;
+        }
+    }
+}
+
+/// [`Classifier::classify`] of a chunk of pixels, both classes at once in 8- and 16-bit
+/// lanes: the chroma table and the hue sector's bounds become the linear tests they encode
+/// (see [`LaneTest`]), so no per-pixel lookup keeps the compiler from vectorizing.
+#[inline(always)]
+// Lane loops read clearest, and vectorize, with explicit indices.
+#[allow(clippy::needless_range_loop)]
+fn classify_chunk([ball, glove]: &[LaneTest; 2], [r, g, b]: [[u8; CHUNK]; 3]) -> [u32; 2] {
+    let mut lanes =
+        ChunkLanes { max2: [0; CHUNK], d: [0; CHUNK], sum: [0; CHUNK], num: [0; CHUNK], sector: [0; CHUNK] };
+    for i in 0..CHUNK {
+        let (r, g, b) = (r[i], g[i], b[i]);
+        let (max, min) = (r.max(g).max(b), r.min(g).min(b));
+        let mid = r ^ g ^ b ^ max ^ min;
+        // SECTOR_OF_ORDER in arithmetic (for the orders that occur, not 3 and 4): the
+        // sectors 0..6 have orders 7, 6, 2, 0, 1, 5, and odd sectors an even number of
+        // the three orderings true.
+        let (rg, gb, rb) = (u8::from(r >= g), u8::from(g >= b), u8::from(r >= b));
+        lanes.sector[i] = (3 + rg + 2 * (rb & !gb & 1)) - (gb + rb + 2 * (rg & gb));
+        lanes.num[i] = u16::from(if (rg ^ gb ^ rb) == 0 { max - mid } else { mid - min });
+        lanes.d[i] = u16::from(max - min);
+        lanes.sum[i] = u16::from(max) + u16::from(min);
+        lanes.max2[i] = 2 * u16::from(max);
+    }
+    [ball.bits(&lanes), glove.bits(&lanes)]
+}
+
+/// Per lane of a chunk, what both classes' tests need.
+struct ChunkLanes {
+    max2: [u16; CHUNK],
+    d: [u16; CHUNK],
+    sum: [u16; CHUNK],
+    num: [u16; CHUNK],
+    /// The hue sector, 0..6.
+    sector: [u8; CHUNK],
+}
+
+/// A [`ColourTest`] in 8- and 16-bit arithmetic. Its chroma tests are SCALE·d ≥ s_min·max,
+/// SCALE·d ≤ s_max·max, max + min in [sum_min, sum_max] and d ≥ 1 (what the chroma table
+/// holds). Its hue window is one run of sectors, numbered s = 0, 1, … from its first, the
+/// bounds of sector s being lo = max(start − SCALE·s, 0) and hi = min(end − SCALE·s,
+/// SCALE): cheaper to work out than to pick from six. Then lo·d ≤ SCALE·num ≤ hi·d. Each
+/// x·y / SCALE is the high half of 8x · 2y (x ≤ SCALE, y ≤ 255), its remainder zero if
+/// the low half is, so every test is exact.
+#[derive(Clone, Copy, Debug)]
+struct LaneTest {
+    /// 8 · s_min, 8 · s_max.
+    s_min8: u16,
+    s_max8: u16,
+    sum_min: u16,
+    sum_max: u16,
+    /// 6 − the window's first sector, and its number of sectors.
+    turn: u8,
+    len: u8,
+    /// SCALE times the window's start and end, in sectors from its first.
+    start: u16,
+    end: u16,
+}
+
+impl LaneTest {
+    /// The same test, its chroma bounds clamped to where they still decide (d ≤ max and
+    /// max + min ≤ 510 always hold), or `None` if the sectors' hue bounds are not of
+    /// the form above.
+    fn new(t: &ColourTest) -> Option<Self> {
+        let eight = |x: i32| 8 * x.clamp(0, SCALE) as u16;
+        let sum = |x: i32| x.clamp(0, 511) as u16;
+        let never = t.saturation_min > SCALE;
+        let chroma = |first: usize, len: usize, start, end| Self {
+            s_min8: eight(t.saturation_min),
+            s_max8: eight(t.saturation_max),
+            sum_min: if never { 511 } else { sum(t.sum_min) },
+            sum_max: sum(t.sum_max),
+            turn: (6 - first) as u8,
+            len: len as u8,
+            start,
+            end,
+        };
+        let inside = |k: usize| t.sector_bounds.get(k % 6).is_some_and(|&(lo, hi)| lo <= hi);
+        // The run from each first sector, as long as it goes; the first that reproduces
+        // every sector's bounds.
+        (0..6).filter(|&first| inside(first)).find_map(|first| {
+            let len = (1..6).take_while(|&s| inside(first + s)).count() + 1;
+            let (lo, _) = t.sector_bounds.get(first).copied()?;
+            let (_, hi) = t.sector_bounds.get((first + len - 1) % 6).copied()?;
+            let start = u16::try_from(lo).ok().filter(|&lo| lo <= SCALE as u16)?;
+            let end = u16::try_from(hi + SCALE * (len as i32 - 1)).ok()?;
+            let lanes = chroma(first, len, start, end);
+            let agrees = (0..6u8).zip(&t.sector_bounds).all(|(k, &(lo, hi))| {
+                let (s, bounds) = (lanes.number(k), lanes.bounds(lanes.number(k)));
+                if s >= lanes.len { lo > hi } else { (i32::from(bounds.0), i32::from(bounds.1)) == (lo, hi) }
+            });
+            agrees.then_some(lanes)
+        })
+    }
+
+    /// The number in the window of sector k (0..6), ≥ len outside it.
+    #[inline(always)]
+    fn number(&self, k: u8) -> u8 {
+        let s = k + self.turn;
+        if s >= 6 { s - 6 } else { s }
+    }
+
+    /// The (lo, hi) bounds of sector number s < len of the window.
+    #[inline(always)]
+    fn bounds(&self, s: u8) -> (u16, u16) {
+        let at = u16::from(s) << 12;
+        (self.start.saturating_sub(at), self.end.saturating_sub(at).min(SCALE as u16))
+    }
+
+    /// Bit i set for lane i of the chunk in the class.
+    #[inline(always)]
+    #[allow(clippy::needless_range_loop)]
+    fn bits(&self, c: &ChunkLanes) -> u32 {
+        // ⌊x·y / SCALE⌋ and ⌈x·y / SCALE⌉ of an 8x and a 2y.
+        let floor = |x8: u16, y2: u16| ((u32::from(x8) * u32::from(y2)) >> 16) as u16;
+        let ceil = |x8: u16, y2: u16| floor(x8, y2) + u16::from(x8.wrapping_mul(y2) != 0);
+        let mut ok = [0u8; CHUNK];
+        for i in 0..CHUNK {
+            let (d, max2, num, sum) = (c.d[i], c.max2[i], c.num[i], c.sum[i]);
+            let chroma = (d >= 1)
+                & (self.sum_min <= sum)
+                & (sum <= self.sum_max)
+                & (d >= ceil(self.s_min8, max2))
+                & (d <= floor(self.s_max8, max2));
+            let s = self.number(c.sector[i]);
+            let (lo, hi) = self.bounds(s);
+            let hue = (s < self.len) & (num >= ceil(8 * lo, 2 * d)) & (num <= floor(8 * hi, 2 * d));
+            ok[i] = u8::from(chroma & hue);
+        }
+        // One bit per byte, by multiplication: byte j's bit to bit 56 + j.
+        let bits = |w: u64| (w.wrapping_mul(0x0102_0408_1020_4080) >> 56) as u32;
+        let [low, high] = [&ok[..8], &ok[8..]].map(|h| u64::from_le_bytes(h.try_into().unwrap_or([0; 8])));
+        bits(low) | bits(high) << 8
     }
 }
 
@@ -614,6 +833,119 @@ mod tests {
                 let p = HlsPixel::new(r, g, b);
                 assert_eq!(bm[x / 64] >> (x % 64) & 1 == 1, tb.contains(&p), "ball ({r},{g},{b})");
                 assert_eq!(gm[x / 64] >> (x % 64) & 1 == 1, tg.contains(&p), "glove ({r},{g},{b})");
+            }
+        }
+    }
+
+    /// Pairs of (ball, glove) tests: nominal, windows across 0° and at sector edges, widened.
+    fn test_pairs() -> [(ColourTest, ColourTest); 7] {
+        let (ball, glove) = (ColourClass::ORANGE_BALL, ColourClass::BLUE_GLOVE);
+        let pale = ColourClass { saturation_min: 0.0, lightness_min: 0.0, lightness_max: 1.0, ..glove };
+        // Two runs of sectors (not from ColourTest::new) have no lane form: the scalar path.
+        let mut split = ColourTest::new(&ball, 22.0, 0.0);
+        split.sector_bounds[3] = (100, 2000);
+        [
+            (ColourTest::new(&ball, 22.0, 0.0), ColourTest::new(&glove, 220.0, 0.0)),
+            (ColourTest::new(&ball, 355.0, 0.0), ColourTest::new(&glove, 5.0, 30.0)),
+            (ColourTest::new(&ball, 60.0, 0.0), ColourTest::new(&glove, 180.0, 40.0)),
+            (ColourTest::new(&ball, 347.5, 12.5), ColourTest::new(&pale, 300.0, 0.0)),
+            (ColourTest::new(&pale, 120.0, 60.0), ColourTest::new(&ball, 240.0, 0.0)),
+            (ColourTest::new(&ball, 10.0, 170.0), ColourTest::new(&glove, 220.0, 0.0)),
+            (split, ColourTest::new(&glove, 220.0, 0.0)),
+        ]
+    }
+
+    /// What [`Classifier::classify`] must give: the scalar per-pixel tests.
+    fn reference(tests: [&ColourTest; 2], pixels: &[[u8; 3]], x_start: usize, masks: &mut [[u64; 4]; 2]) {
+        for (x, &[r, g, b]) in (x_start..).zip(pixels) {
+            let p = HlsPixel::new(r, g, b);
+            for (test, mask) in tests.iter().zip(masks.iter_mut()) {
+                if let Some(w) = mask.get_mut(x / 64) {
+                    *w |= u64::from(test.contains(&p)) << (x % 64);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_chunked_classifier_agrees_with_the_pixel_tests_on_every_colour() {
+        // Every (r, g, b) in release builds (a sparse grid of (r, g) in debug ones), as
+        // rows of all 256 blues read in place, RGB and BGR.
+        let stride = if cfg!(debug_assertions) { 15 } else { 1 };
+        for (n, (tb, tg)) in test_pairs().into_iter().enumerate() {
+            let classifier = Classifier::new(&tb, &tg);
+            assert_eq!(classifier.lanes.is_some(), n < 6, "pair {n}");
+            for r in (0..=255u8).step_by(stride) {
+                for g in (0..=255u8).step_by(stride) {
+                    let pixels: [[u8; 3]; 256] = core::array::from_fn(|b| [r, g, b as u8]);
+                    let mut want = [[0u64; 4]; 2];
+                    reference([&tb, &tg], &pixels, 0, &mut want);
+                    let rgb: [u8; 768] = core::array::from_fn(|i| pixels[i / 3][i % 3]);
+                    let bgr: [u8; 768] = core::array::from_fn(|i| pixels[i / 3][2 - i % 3]);
+                    let (mut b1, mut g1, mut b2, mut g2) = ([0u64; 4], [0u64; 4], [0u64; 4], [0u64; 4]);
+                    classifier.classify_interleaved::<0, 2>(&rgb, 0, 1, 256, 0, &mut b1, &mut g1);
+                    classifier.classify_interleaved::<2, 0>(&bgr, 0, 1, 256, 0, &mut b2, &mut g2);
+                    assert_eq!([b1, g1], want, "RGB ({r}, {g}, *), {tb:?}");
+                    assert_eq!([b2, g2], want, "BGR ({r}, {g}, *)");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_chunked_classifier_agrees_with_the_pixel_tests_on_any_span() {
+        // Random and grey pixels; spans of odd and even lengths, 0 to 200 px, from x_start
+        // on and off word and chunk boundaries, some running past the mask row; read in
+        // place, converted, and sampled.
+        let mut state = 17;
+        for (tb, tg) in test_pairs() {
+            let classifier = Classifier::new(&tb, &tg);
+            for round in 0..40 {
+                let pixels: [[u8; 3]; 200] = core::array::from_fn(|i| {
+                    let grey = lcg(&mut state);
+                    match (round + i) % 7 {
+                        0 => [grey; 3],
+                        // Near a class's saturated colours.
+                        1 => [235u8.wrapping_add(grey >> 4), 110 + (grey & 7), 20],
+                        2 => [40, 70 + (grey >> 3), 190u8.wrapping_sub(grey >> 5)],
+                        _ => [lcg(&mut state), lcg(&mut state), grey],
+                    }
+                });
+                let row: [u8; 600] = core::array::from_fn(|i| pixels[i / 3][i % 3]);
+                for (x0, count, x_start) in [
+                    (0, 0, 0),
+                    (round, 1, 3),
+                    (1, 15, 60),
+                    (2, 16, 0),
+                    (3, 17, 47),
+                    (round, 2 * round, 64 + round),
+                    (40 - round, 2 * round + 1, 7 * round),
+                    (0, 200, 0),
+                    (5, 100, 63),
+                    (7, 110, 150),
+                    (9, 48, 200),
+                ] {
+                    let mut want = [[0u64; 4]; 2];
+                    reference([&tb, &tg], &pixels[x0..x0 + count], x_start, &mut want);
+                    let (mut b, mut g) = ([0u64; 4], [0u64; 4]);
+                    classifier.classify_interleaved::<0, 2>(&row, x0, 1, count, x_start, &mut b, &mut g);
+                    assert_eq!([b, g], want, "{x0} + {count} at {x_start}");
+                    // Converted rows (gathered into chunks).
+                    let (mut b, mut g) = ([0u64; 4], [0u64; 4]);
+                    classifier.classify_any(pixels[x0..x0 + count].iter().copied(), x_start, &mut b, &mut g);
+                    assert_eq!([b, g], want, "{x0} + {count} at {x_start}, converted");
+                    // Every step-th pixel, as far as the row goes.
+                    for step in [2, 3] {
+                        let sampled: heapless::Vec<[u8; 3], 200> =
+                            pixels[x0..].iter().step_by(step).take(count).copied().collect();
+                        let mut want = [[0u64; 4]; 2];
+                        reference([&tb, &tg], &sampled, x_start, &mut want);
+                        let (mut b, mut g) = ([0u64; 4], [0u64; 4]);
+                        classifier
+                            .classify_interleaved::<0, 2>(&row, x0, step, count, x_start, &mut b, &mut g);
+                        assert_eq!([b, g], want, "{x0} + {count} at {x_start}, step {step}");
+                    }
+                }
             }
         }
     }
