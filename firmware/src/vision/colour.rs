@@ -234,54 +234,54 @@ impl<'t> Classifier<'t> {
         ball: &mut [u64],
         glove: &mut [u64],
     ) {
-        let rgb = |c: &[u8; 3]| [c[R], c[1], c[B]];
         let bytes = row.get(3 * x0..).unwrap_or(&[]);
-        if let (true, Some(lanes)) = (step <= 1, &self.lanes) {
-            let bytes = bytes.get(..3 * count).unwrap_or(bytes);
-            let mut chunks = bytes.chunks_exact(3 * CHUNK);
-            let mut x = x_start;
-            for c in &mut chunks {
-                if let Some(c) = c.first_chunk() {
-                    store_chunk(x, classify_chunk(lanes, deinterleave::<R, B>(c)), ball, glove);
-                }
-                x += CHUNK;
+        match (step, &self.lanes) {
+            (0 | 1, Some(lanes)) => {
+                self.classify_chunks::<R, B, 1>(lanes, bytes, count, x_start, ball, glove)
             }
-            let pixels = chunks.remainder().chunks_exact(3).filter_map(|c| c.first_chunk());
-            self.classify(pixels.map(rgb), x, ball, glove)
-        } else if step <= 1 {
-            let pixels = bytes.chunks_exact(3).take(count).filter_map(|c| c.first_chunk());
-            self.classify(pixels.map(rgb), x_start, ball, glove)
-        } else {
-            self.classify_any(interleaved(bytes, 0, step).take(count).map(rgb), x_start, ball, glove)
+            (2, Some(lanes)) => self.classify_chunks::<R, B, 2>(lanes, bytes, count, x_start, ball, glove),
+            _ => self.classify_pixels::<R, B>(bytes, step, count, x_start, ball, glove),
         }
     }
 
-    /// [`Self::classify`] of any pixels, gathered into chunks for [`classify_chunk`] if
-    /// the tests have its form; the last, partial chunk is classified pixel by pixel.
+    /// [`Self::classify_interleaved`] of every S-th pixel of `bytes`, [`CHUNK`] at a time in
+    /// lanes; the pixels after the last whole chunk one by one.
     #[inline]
-    fn classify_any(
+    fn classify_chunks<const R: usize, const B: usize, const S: usize>(
         &self,
-        mut pixels: impl Iterator<Item = [u8; 3]>,
+        lanes: &[LaneTest; 2],
+        bytes: &[u8],
+        count: usize,
         x_start: usize,
         ball: &mut [u64],
         glove: &mut [u64],
     ) {
-        let Some(lanes) = &self.lanes else { return self.classify(pixels, x_start, ball, glove) };
-        let mut x = x_start;
-        loop {
-            let [mut r, mut g, mut b] = [[0; CHUNK]; 3];
-            let mut n = 0;
-            // The planes first, so that no pixel is taken beyond a chunk.
-            for (((r, g), b), px) in r.iter_mut().zip(&mut g).zip(&mut b).zip(&mut pixels) {
-                [*r, *g, *b] = px;
-                n += 1;
-            }
-            if n < CHUNK {
-                let rest = r.into_iter().zip(g).zip(b).take(n).map(|((r, g), b)| [r, g, b]);
-                return self.classify(rest, x, ball, glove);
-            }
-            store_chunk(x, classify_chunk(lanes, [r, g, b]), ball, glove);
-            x += CHUNK;
+        let mut done = 0;
+        for c in bytes.chunks_exact(3 * S * CHUNK).take(count / CHUNK) {
+            store_chunk(x_start + done, classify_chunk(lanes, deinterleave::<R, B, S>(c)), ball, glove);
+            done += CHUNK;
+        }
+        let rest = bytes.get(3 * S * done..).unwrap_or(&[]);
+        self.classify_pixels::<R, B>(rest, S, count - done, x_start + done, ball, glove)
+    }
+
+    /// [`Self::classify_interleaved`] pixel by pixel.
+    #[inline]
+    fn classify_pixels<const R: usize, const B: usize>(
+        &self,
+        bytes: &[u8],
+        step: usize,
+        count: usize,
+        x_start: usize,
+        ball: &mut [u64],
+        glove: &mut [u64],
+    ) {
+        let rgb = |c: &[u8; 3]| [c[R], c[1], c[B]];
+        if step <= 1 {
+            let pixels = bytes.chunks_exact(3).take(count).filter_map(|c| c.first_chunk());
+            self.classify(pixels.map(rgb), x_start, ball, glove)
+        } else {
+            self.classify(interleaved(bytes, 0, step).take(count).map(rgb), x_start, ball, glove)
         }
     }
 
@@ -427,11 +427,12 @@ impl<'t> Classifier<'t> {
 /// Pixels classified together by [`classify_chunk`]: 16 bytes fill an SSE2 register.
 const CHUNK: usize = 16;
 
-/// The (r, g, b) planes of a chunk of interleaved pixels, red at byte R and blue at B.
+/// The (r, g, b) planes of a chunk of every S-th pixel of an interleaved row (3·S·CHUNK
+/// bytes), red at byte R and blue at B.
 #[inline(always)]
-fn deinterleave<const R: usize, const B: usize>(c: &[u8; 3 * CHUNK]) -> [[u8; CHUNK]; 3] {
+fn deinterleave<const R: usize, const B: usize, const S: usize>(c: &[u8]) -> [[u8; CHUNK]; 3] {
     let mut planes = [[0; CHUNK]; 3];
-    for (i, px) in c.chunks_exact(3).enumerate().take(CHUNK) {
+    for (i, px) in c.chunks_exact(3 * S).enumerate().take(CHUNK) {
         planes[0][i] = px[R];
         planes[1][i] = px[1];
         planes[2][i] = px[B];
@@ -895,8 +896,8 @@ mod tests {
     #[test]
     fn the_chunked_classifier_agrees_with_the_pixel_tests_on_any_span() {
         // Random and grey pixels; spans of odd and even lengths, 0 to 200 px, from x_start
-        // on and off word and chunk boundaries, some running past the mask row; read in
-        // place, converted, and sampled.
+        // on and off word and chunk boundaries, some running past the mask row; every
+        // pixel, and every second and third (sampled windows: lanes, and pixel by pixel).
         let mut state = 17;
         for (tb, tg) in test_pairs() {
             let classifier = Classifier::new(&tb, &tg);
@@ -930,10 +931,6 @@ mod tests {
                     let (mut b, mut g) = ([0u64; 4], [0u64; 4]);
                     classifier.classify_interleaved::<0, 2>(&row, x0, 1, count, x_start, &mut b, &mut g);
                     assert_eq!([b, g], want, "{x0} + {count} at {x_start}");
-                    // Converted rows (gathered into chunks).
-                    let (mut b, mut g) = ([0u64; 4], [0u64; 4]);
-                    classifier.classify_any(pixels[x0..x0 + count].iter().copied(), x_start, &mut b, &mut g);
-                    assert_eq!([b, g], want, "{x0} + {count} at {x_start}, converted");
                     // Every step-th pixel, as far as the row goes.
                     for step in [2, 3] {
                         let sampled: heapless::Vec<[u8; 3], 200> =
