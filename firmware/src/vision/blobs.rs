@@ -37,32 +37,6 @@ pub struct Blob {
 }
 
 impl Blob {
-    fn empty() -> Self {
-        Self { area: 0, bbox: [u16::MAX, u16::MAX, 0, 0], sums: [0.0; 5] }
-    }
-
-    fn add(&mut self, run: &Run) {
-        let (x0, x1, y) = (f64::from(run.x0), f64::from(run.x1), f64::from(run.y));
-        let n = x1 - x0 + 1.0;
-        // Σx and Σx² over x0..=x1 in closed form.
-        let sx = n * (x0 + x1) / 2.0;
-        let sq = |x: f64| x * (x + 1.0) * (2.0 * x + 1.0) / 6.0;
-        let sxx = sq(x1) - sq(x0 - 1.0);
-        self.area += u32::from(run.x1 - run.x0) + 1;
-        self.bbox = [
-            self.bbox[0].min(run.x0),
-            self.bbox[1].min(run.y),
-            self.bbox[2].max(run.x1),
-            self.bbox[3].max(run.y),
-        ];
-        let s = &mut self.sums;
-        s[0] += sx;
-        s[1] += n * y;
-        s[2] += sxx;
-        s[3] += n * y * y;
-        s[4] += sx * y;
-    }
-
     /// The blob of a mask that sampled every `step`-th pixel of every `step`-th row of
     /// `window`, in the window's pixels: sample (i, j) is pixel (step·i, step·j) and stands
     /// for step² pixels (their area, and step²/12 px² of extent in each second moment);
@@ -120,6 +94,44 @@ impl Blob {
     }
 }
 
+/// A component's area, box and moments summed over its runs in integers: each run's in
+/// closed form, exact, so their f64 values are exact too (all below 2⁵³).
+#[derive(Clone, Copy)]
+struct Moments {
+    area: u32,
+    bbox: [u16; 4],
+    /// Σx, Σy, Σx², Σy², Σxy.
+    sums: [u64; 5],
+}
+
+impl Moments {
+    const EMPTY: Self = Self { area: 0, bbox: [u16::MAX, u16::MAX, 0, 0], sums: [0; 5] };
+
+    fn add(&mut self, run: &Run) {
+        let (x0, x1, y) = (u64::from(run.x0), u64::from(run.x1), u64::from(run.y));
+        let n = x1 - x0 + 1;
+        let sx = n * (x0 + x1) / 2;
+        self.area += u32::from(run.x1 - run.x0) + 1;
+        self.bbox = [
+            self.bbox[0].min(run.x0),
+            self.bbox[1].min(run.y),
+            self.bbox[2].max(run.x1),
+            self.bbox[3].max(run.y),
+        ];
+        let s = &mut self.sums;
+        s[0] += sx;
+        s[1] += n * y;
+        // Σx² over x0..=x1 = n (2 x0² + 2 x0 x1 + 2 x1² + x1 − x0) / 6.
+        s[2] += n * (2 * (x0 * x0 + x0 * x1 + x1 * x1) + x1 - x0) / 6;
+        s[3] += n * y * y;
+        s[4] += sx * y;
+    }
+
+    fn blob(&self) -> Blob {
+        Blob { area: self.area, bbox: self.bbox, sums: self.sums.map(|v| v as f64) }
+    }
+}
+
 /// The components of one mask.
 #[derive(Clone, Debug)]
 pub struct Blobs {
@@ -154,14 +166,21 @@ const NO_SLOT: u8 = u8::MAX;
 /// Labelling scratch: the runs, their union–find forest, per-root areas and blob slots.
 #[derive(Clone, Debug)]
 pub(crate) struct Labeller {
-    runs: Vec<Run, MAX_RUNS>,
+    runs: [Run; MAX_RUNS],
+    /// Runs in use, at most `MAX_RUNS`.
+    len: usize,
     area: [u32; MAX_RUNS],
     slot: [u8; MAX_RUNS],
 }
 
 impl Labeller {
     pub(crate) const fn new() -> Self {
-        Self { runs: Vec::new(), area: [0; MAX_RUNS], slot: [NO_SLOT; MAX_RUNS] }
+        Self {
+            runs: [Run { y: 0, x0: 0, x1: 0, parent: 0 }; MAX_RUNS],
+            len: 0,
+            area: [0; MAX_RUNS],
+            slot: [NO_SLOT; MAX_RUNS],
+        }
     }
 
     fn find(&mut self, mut i: usize) -> usize {
@@ -174,38 +193,98 @@ impl Labeller {
         i
     }
 
-    fn union(&mut self, a: usize, b: usize) {
-        let (ra, rb) = (self.find(a), self.find(b));
-        // The smaller index becomes the root: deterministic, and parents precede children.
-        let (root, child) = if ra < rb { (ra, rb) } else { (rb, ra) };
-        self.runs[child].parent = root as u16;
+    /// Appends run [x0, x1] of row `y` and joins it to the overlapping runs of the row
+    /// above, `above` (advanced past the runs that cannot touch later runs of this row).
+    /// Every root is its component's smallest index: deterministic, and parents precede
+    /// children.
+    #[inline(always)]
+    fn push(
+        &mut self,
+        y: u16,
+        x0: usize,
+        x1: usize,
+        above: &mut core::ops::Range<usize>,
+    ) -> Result<(), LabelError> {
+        let k = self.len;
+        let Some(run) = self.runs.get_mut(k) else { return Err(LabelError::TooManyRuns) };
+        *run = Run { y, x0: x0 as u16, x1: x1 as u16, parent: k as u16 };
+        self.len = k + 1;
+        let mut root = k;
+        // 8-connected: above's [a0, a1] touches [x0, x1] iff a0 ≤ x1 + 1 and x0 ≤ a1 + 1.
+        while above.start < above.end {
+            let a = self.runs[above.start];
+            if usize::from(a.x1) + 1 < x0 {
+                above.start += 1;
+                continue;
+            }
+            if usize::from(a.x0) > x1 + 1 {
+                break;
+            }
+            let ra = self.find(above.start);
+            if ra != root {
+                let (r, child) = if ra < root { (ra, root) } else { (root, ra) };
+                self.runs[child].parent = r as u16;
+                root = r;
+            }
+            // A run of above reaching past this one may touch the next one too.
+            if usize::from(a.x1) > x1 {
+                break;
+            }
+            above.start += 1;
+        }
+        Ok(())
     }
 
-    /// The components of `mask`: three passes over the runs, O(runs).
+    /// The components of `mask`: runs joined row by row, then three passes over them,
+    /// O(runs).
     pub(crate) fn label(&mut self, mask: &Mask) -> Result<Blobs, LabelError> {
-        self.runs.clear();
+        self.len = 0;
+        let width = mask.width();
         let mut above = 0..0;
         for y in 0..mask.height() {
-            let start = self.runs.len();
-            push_runs(mask, y, &mut self.runs)?;
-            let here = start..self.runs.len();
-            // Two-pointer merge with the previous row: 8-connected overlap.
-            let (mut i, mut j) = (above.start, here.start);
-            while i < above.end && j < here.end {
-                let (a, b) = (self.runs[i], self.runs[j]);
-                if u32::from(a.x0) <= u32::from(b.x1) + 1 && u32::from(b.x0) <= u32::from(a.x1) + 1 {
-                    self.union(i, j);
+            let start = self.len;
+            let row = mask.row(y);
+            let mut open: Option<usize> = None;
+            for (j, &word) in row.iter().enumerate() {
+                let base = 64 * j;
+                // Bits past the width are not pixels.
+                let mut w = if base + 64 > width { word & !(!0u64 << (width - base)) } else { word };
+                // Each turn ends a run or leaves the word: at most 33 runs end in a word.
+                for _ in 0..=64 {
+                    let x0 = match open {
+                        Some(x0) => x0,
+                        None if w == 0 => break,
+                        None => {
+                            let x0 = base + w.trailing_zeros() as usize;
+                            // Set the bits below the run so that it ends at the first clear bit.
+                            w |= !(!0u64 << (x0 - base));
+                            x0
+                        }
+                    };
+                    let clear = !w;
+                    if clear == 0 {
+                        open = Some(x0);
+                        break;
+                    }
+                    let end = clear.trailing_zeros() as usize;
+                    open = None;
+                    self.push(y as u16, x0, base + end - 1, &mut above)?;
+                    w &= !0u64 << end;
                 }
-                if a.x1 < b.x1 { i += 1 } else { j += 1 }
             }
-            above = here;
+            if let Some(x0) = open {
+                self.push(y as u16, x0, width - 1, &mut above)?;
+            }
+            above = start..self.len;
         }
-        let n = self.runs.len();
-        // 1. Area of each root.
-        self.area[..n].fill(0);
+        let n = self.len;
+        // 1. Flatten the forest (a parent's parent is already a root) and sum each
+        //    root's area.
         for k in 0..n {
-            let root = self.find(k);
-            self.area[root] += u32::from(self.runs[k].x1 - self.runs[k].x0) + 1;
+            let root = usize::from(self.runs[usize::from(self.runs[k].parent)].parent);
+            self.runs[k].parent = root as u16;
+            let len = u32::from(self.runs[k].x1 - self.runs[k].x0) + 1;
+            if root == k { self.area[k] = len } else { self.area[root] += len }
         }
         // 2. The largest MAX_BLOBS roots get slots (ties: the earlier root).
         let mut roots: Vec<usize, MAX_BLOBS> = Vec::new();
@@ -215,16 +294,16 @@ impl Labeller {
         let smallest = |roots: &[usize], area: &[u32]| {
             (0..roots.len()).min_by_key(|&i| (area[roots[i]], usize::MAX - roots[i])).unwrap_or(0)
         };
-        let mut weakest = 0;
+        // Found when the first root finds all slots full (none changes before that).
+        let mut weakest = None;
         for k in (0..n).filter(|&k| usize::from(self.runs[k].parent) == k) {
             if roots.push(k).is_err() {
                 dropped += 1;
-                if self.area[roots[weakest]] < self.area[k] {
-                    roots[weakest] = k;
-                    weakest = smallest(&roots, &self.area);
+                let w = *weakest.get_or_insert_with(|| smallest(&roots, &self.area));
+                if self.area[roots[w]] < self.area[k] {
+                    roots[w] = k;
+                    weakest = Some(smallest(&roots, &self.area));
                 }
-            } else if roots.is_full() {
-                weakest = smallest(&roots, &self.area);
             }
         }
         self.slot[..n].fill(NO_SLOT);
@@ -232,16 +311,16 @@ impl Labeller {
             self.slot[root] = i as u8;
         }
         // 3. Moments, run by run, into the slotted blobs.
-        let mut blobs = Blobs { kept: Vec::new(), dropped, runs: n };
-        for _ in 0..roots.len() {
-            // Capacities are equal: these pushes cannot fail.
-            let _ = blobs.kept.push(Blob::empty());
-        }
-        for k in 0..n {
-            let slot = self.slot[self.find(k)];
-            if let Some(blob) = blobs.kept.get_mut(usize::from(slot)) {
-                blob.add(&self.runs[k]);
+        let mut moments = [Moments::EMPTY; MAX_BLOBS];
+        for run in &self.runs[..n] {
+            if let Some(m) = moments.get_mut(usize::from(self.slot[usize::from(run.parent)])) {
+                m.add(run);
             }
+        }
+        let mut blobs = Blobs { kept: Vec::new(), dropped, runs: n };
+        for m in &moments[..roots.len()] {
+            // Capacities are equal: these pushes cannot fail.
+            let _ = blobs.kept.push(m.blob());
         }
         Ok(blobs)
     }
@@ -251,9 +330,9 @@ impl Labeller {
     /// patch inside the ball then cannot pull the centroid. Exact for convex shapes.
     pub(crate) fn filled(&mut self, index: usize) -> Option<Blob> {
         let slot = u8::try_from(index).ok().filter(|&s| s != NO_SLOT)?;
-        let mut blob = Blob::empty();
+        let mut blob = Moments::EMPTY;
         let mut span: Option<Run> = None;
-        for k in 0..self.runs.len() {
+        for k in 0..self.len.min(MAX_RUNS) {
             if self.slot[self.find(k)] != slot {
                 continue;
             }
@@ -268,28 +347,8 @@ impl Labeller {
             };
         }
         blob.add(&span?);
-        Some(blob)
+        Some(blob.blob())
     }
-}
-
-/// Appends row `y`'s runs of set bits, left to right.
-fn push_runs(mask: &Mask, y: usize, runs: &mut Vec<Run, MAX_RUNS>) -> Result<(), LabelError> {
-    let row = mask.row(y);
-    let mut x = 0usize;
-    let width = mask.width();
-    while x < width {
-        // Skip to the next set bit, then to the next clear bit.
-        let next_set = scan(row, x, false);
-        if next_set >= width {
-            break;
-        }
-        let end = scan(row, next_set, true).min(width);
-        let index = runs.len() as u16;
-        runs.push(Run { y: y as u16, x0: next_set as u16, x1: (end - 1) as u16, parent: index })
-            .map_err(|_| LabelError::TooManyRuns)?;
-        x = end;
-    }
-    Ok(())
 }
 
 /// The first position ≥ `from` whose bit differs from `set` (i.e. the end of a run of
@@ -389,6 +448,188 @@ mod tests {
                 "blob of {} px at ({cx}, {cy}) not in the flood fill",
                 blob.area
             );
+        }
+    }
+
+    /// A reference component: area, box, integer moments.
+    #[derive(Clone, Copy, Debug)]
+    struct Component {
+        area: u32,
+        bbox: [u16; 4],
+        sums: [u64; 5],
+    }
+
+    const W: usize = 200;
+    const H: usize = 48;
+
+    /// Flood fill (8-connected) of the top-left `width × height` of `grid`, components in
+    /// order of their first pixel in raster order, and the number of runs.
+    fn reference(
+        grid: &[[bool; W]; H],
+        width: usize,
+        height: usize,
+    ) -> (heapless::Vec<Component, 4800>, usize) {
+        let mut seen = [[false; W]; H];
+        let mut out = heapless::Vec::new();
+        let mut runs = 0;
+        for y0 in 0..height {
+            for x0 in 0..width {
+                if grid[y0][x0] && (x0 == 0 || !grid[y0][x0 - 1]) {
+                    runs += 1;
+                }
+                if !grid[y0][x0] || seen[y0][x0] {
+                    continue;
+                }
+                let mut stack: heapless::Vec<(usize, usize), { W * H }> = heapless::Vec::new();
+                stack.push((x0, y0)).unwrap();
+                seen[y0][x0] = true;
+                let mut c = Component { area: 0, bbox: [u16::MAX, u16::MAX, 0, 0], sums: [0; 5] };
+                while let Some((x, y)) = stack.pop() {
+                    let (xu, yu) = (x as u64, y as u64);
+                    c.area += 1;
+                    c.bbox = [
+                        c.bbox[0].min(x as u16),
+                        c.bbox[1].min(y as u16),
+                        c.bbox[2].max(x as u16),
+                        c.bbox[3].max(y as u16),
+                    ];
+                    for (s, v) in c.sums.iter_mut().zip([xu, yu, xu * xu, yu * yu, xu * yu]) {
+                        *s += v;
+                    }
+                    for yy in y.saturating_sub(1)..=(y + 1).min(height - 1) {
+                        for xx in x.saturating_sub(1)..=(x + 1).min(width - 1) {
+                            if grid[yy][xx] && !seen[yy][xx] {
+                                seen[yy][xx] = true;
+                                stack.push((xx, yy)).unwrap();
+                            }
+                        }
+                    }
+                }
+                out.push(c).unwrap();
+            }
+        }
+        (out, runs)
+    }
+
+    #[test]
+    fn labelling_matches_a_reference_on_random_masks() {
+        let mut state = 7u64;
+        let mut next = move || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            state >> 33
+        };
+        let mut labeller = Labeller::new();
+        let (mut overflowed, mut ties) = (0, 0);
+        for case in 0..400 {
+            let width = match case % 4 {
+                0 => 64,
+                1 => 128,
+                _ => 1 + next() as usize % W,
+            };
+            let height = 1 + next() as usize % H;
+            // Densities from sparse specks to near-solid; sometimes 1–3 px squares.
+            let density = next() % 100;
+            let squares = case % 3 == 0;
+            let mut grid = [[false; W]; H];
+            if squares {
+                for _ in 0..(density as usize * width * height / 400) {
+                    let (x, y, side) =
+                        (next() as usize % width, next() as usize % height, 1 + next() as usize % 3);
+                    for row in grid.iter_mut().take((y + side).min(height)).skip(y) {
+                        for cell in row.iter_mut().take((x + side).min(width)).skip(x) {
+                            *cell = true;
+                        }
+                    }
+                }
+            } else {
+                for row in grid.iter_mut().take(height) {
+                    for cell in row.iter_mut().take(width) {
+                        *cell = next() % 100 < density;
+                    }
+                }
+            }
+            let mut m: Mask = Mask::new();
+            assert!(m.reset(width, height));
+            for (y, row) in grid.iter().enumerate().take(height) {
+                let words = m.row_mut(y);
+                for (x, &on) in row.iter().enumerate().take(width) {
+                    if on {
+                        words[x / 64] |= 1 << (x % 64);
+                    }
+                }
+                // Bits past the width are not pixels.
+                if width % 64 != 0 && case % 2 == 1 {
+                    words[width / 64] |= !0u64 << (width % 64);
+                }
+            }
+            let (components, runs) = reference(&grid, width, height);
+            let Ok(blobs) = labeller.label(&m) else {
+                assert!(runs > MAX_RUNS, "case {case}: {runs} runs");
+                continue;
+            };
+            assert_eq!(blobs.runs, runs, "case {case}");
+            // The kept, in slot order: the first MAX_BLOBS components, then each larger than
+            // the smallest kept (the latest of equals) takes its slot.
+            let mut kept: heapless::Vec<usize, MAX_BLOBS> = heapless::Vec::new();
+            for (i, c) in components.iter().enumerate() {
+                if kept.push(i).is_err() {
+                    let weakest = (0..MAX_BLOBS)
+                        .min_by_key(|&s| (components[kept[s]].area, core::cmp::Reverse(kept[s])))
+                        .unwrap();
+                    if components[kept[weakest]].area < c.area {
+                        kept[weakest] = i;
+                    }
+                }
+            }
+            // These are the largest, ties to the earlier.
+            let mut order: heapless::Vec<usize, 4800> = (0..components.len()).collect();
+            order.sort_unstable_by_key(|&i| (core::cmp::Reverse(components[i].area), i));
+            let mut sorted = kept.clone();
+            sorted.sort_unstable();
+            let mut largest: heapless::Vec<usize, MAX_BLOBS> =
+                order.iter().copied().take(MAX_BLOBS).collect();
+            largest.sort_unstable();
+            assert_eq!(sorted, largest, "case {case}");
+            assert_eq!(blobs.dropped as usize, components.len() - kept.len(), "case {case}");
+            assert_eq!(blobs.kept.len(), kept.len(), "case {case}");
+            if components.len() > MAX_BLOBS {
+                overflowed += 1;
+                let last = components[order[MAX_BLOBS - 1]].area;
+                ties += usize::from(components[order[MAX_BLOBS]].area == last);
+            }
+            for (blob, &i) in blobs.kept.iter().zip(&kept) {
+                let c = components[i];
+                assert_eq!(blob.area, c.area, "case {case}");
+                assert_eq!(blob.bbox, c.bbox, "case {case}");
+                assert_eq!(blob.sums, c.sums.map(|v| v as f64), "case {case}");
+                assert!(blob.sums.iter().all(|v| v.is_sign_positive()));
+            }
+            // Filling keeps the box and never loses area.
+            for i in 0..blobs.kept.len() {
+                let filled = labeller.filled(i).unwrap();
+                assert_eq!(filled.bbox, blobs.kept[i].bbox);
+                assert!(filled.area >= blobs.kept[i].area);
+            }
+        }
+        assert!(overflowed > 50 && ties > 10, "{overflowed} {ties}");
+    }
+
+    #[test]
+    fn exactly_max_runs_is_not_an_error() {
+        // 256 one-pixel runs per row of 512 px, rows apart: 16 rows are MAX_RUNS runs.
+        for (rows, ok) in [(16, true), (17, false)] {
+            let mut m: Mask = Mask::new();
+            assert!(m.reset(512, 2 * rows));
+            for y in 0..rows {
+                for w in m.row_mut(2 * y) {
+                    *w = 0x5555_5555_5555_5555;
+                }
+            }
+            let got = Labeller::new().label(&m);
+            assert_eq!(got.is_ok(), ok);
+            if let Ok(blobs) = got {
+                assert_eq!((blobs.runs, blobs.kept.len(), blobs.dropped), (MAX_RUNS, MAX_BLOBS, 4064));
+            }
         }
     }
 
