@@ -373,53 +373,26 @@ pub(crate) fn scan(row: &[u64], from: usize, set: bool) -> usize {
 mod tests {
     use super::*;
 
-    /// Reference: flood fill on a boolean grid (8-connected), areas and centroids.
-    fn flood(grid: &[[bool; 130]; 40]) -> heapless::Vec<(u32, f64, f64), 512> {
-        let mut seen = [[false; 130]; 40];
-        let mut out = heapless::Vec::new();
-        for y0 in 0..40 {
-            for x0 in 0..130 {
-                if !grid[y0][x0] || seen[y0][x0] {
-                    continue;
-                }
-                let mut stack: heapless::Vec<(usize, usize), 5200> = heapless::Vec::new();
-                stack.push((x0, y0)).unwrap();
-                seen[y0][x0] = true;
-                let (mut n, mut sx, mut sy) = (0u32, 0.0, 0.0);
-                while let Some((x, y)) = stack.pop() {
-                    n += 1;
-                    sx += x as f64;
-                    sy += y as f64;
-                    for dy in -1i32..=1 {
-                        for dx in -1i32..=1 {
-                            let (xx, yy) = (x as i32 + dx, y as i32 + dy);
-                            if (0..130).contains(&xx) && (0..40).contains(&yy) {
-                                let (xx, yy) = (xx as usize, yy as usize);
-                                if grid[yy][xx] && !seen[yy][xx] {
-                                    seen[yy][xx] = true;
-                                    stack.push((xx, yy)).unwrap();
-                                }
-                            }
-                        }
-                    }
-                }
-                out.push((n, sx / n as f64, sy / n as f64)).unwrap();
-            }
-        }
-        out
-    }
-
-    fn mask_of(grid: &[[bool; 130]; 40]) -> Mask {
+    /// The mask of the top-left `width × height` of `grid`.
+    fn mask_of_part<const W: usize, const H: usize>(
+        grid: &[[bool; W]; H],
+        width: usize,
+        height: usize,
+    ) -> Mask {
         let mut m: Mask = Mask::new();
-        assert!(m.reset(130, 40));
-        for (y, row) in grid.iter().enumerate() {
-            for (x, &on) in row.iter().enumerate() {
+        assert!(m.reset(width, height));
+        for (y, row) in grid.iter().enumerate().take(height) {
+            for (x, &on) in row.iter().enumerate().take(width) {
                 if on {
                     m.row_mut(y)[x / 64] |= 1 << (x % 64);
                 }
             }
         }
         m
+    }
+
+    fn mask_of(grid: &[[bool; 130]; 40]) -> Mask {
+        mask_of_part(grid, 130, 40)
     }
 
     #[test]
@@ -434,7 +407,12 @@ mod tests {
         }
         let mut labeller = Labeller::new();
         let blobs = labeller.label(&mask_of(&grid)).unwrap();
-        let mut want = flood(&grid);
+        let (components, _) = reference(&grid, 130, 40);
+        let centroid = |c: &Component| {
+            let n = f64::from(c.area);
+            (c.area, c.sums[0] as f64 / n, c.sums[1] as f64 / n)
+        };
+        let mut want: heapless::Vec<(u32, f64, f64), 4800> = components.iter().map(centroid).collect();
         want.sort_by_key(|w| core::cmp::Reverse(w.0));
         assert_eq!(blobs.kept.len() + blobs.dropped as usize, want.len());
         // The kept are the largest.
@@ -462,14 +440,16 @@ mod tests {
     const W: usize = 200;
     const H: usize = 48;
 
-    /// Flood fill (8-connected) of the top-left `width × height` of `grid`, components in
-    /// order of their first pixel in raster order, and the number of runs.
-    fn reference(
-        grid: &[[bool; W]; H],
+    /// Flood fill (8-connected) of the top-left `width × height` of `grid` (at most W × H
+    /// pixels), components in order of their first pixel in raster order, and the number
+    /// of runs.
+    fn reference<const GW: usize, const GH: usize>(
+        grid: &[[bool; GW]; GH],
         width: usize,
         height: usize,
     ) -> (heapless::Vec<Component, 4800>, usize) {
-        let mut seen = [[false; W]; H];
+        assert!(width * height <= W * H);
+        let mut seen = [[false; GW]; GH];
         let mut out = heapless::Vec::new();
         let mut runs = 0;
         for y0 in 0..height {
@@ -548,18 +528,11 @@ mod tests {
                     }
                 }
             }
-            let mut m: Mask = Mask::new();
-            assert!(m.reset(width, height));
-            for (y, row) in grid.iter().enumerate().take(height) {
-                let words = m.row_mut(y);
-                for (x, &on) in row.iter().enumerate().take(width) {
-                    if on {
-                        words[x / 64] |= 1 << (x % 64);
-                    }
-                }
-                // Bits past the width are not pixels.
-                if width % 64 != 0 && case % 2 == 1 {
-                    words[width / 64] |= !0u64 << (width % 64);
+            let mut m = mask_of_part(&grid, width, height);
+            // Bits past the width are not pixels.
+            if width % 64 != 0 && case % 2 == 1 {
+                for y in 0..height {
+                    m.row_mut(y)[width / 64] |= !0u64 << (width % 64);
                 }
             }
             let (components, runs) = reference(&grid, width, height);

@@ -220,8 +220,8 @@ impl<'t> Classifier<'t> {
     }
 
     /// [`Self::classify`] of `count` pixels of an interleaved row, every `step`-th from x0,
-    /// red at byte R and blue at byte B of each. Every pixel (the RoI, the hot path) is read
-    /// in exact 3-byte chunks.
+    /// red at byte R and blue at byte B of each: in lanes at steps 1 (the RoI, the hot path)
+    /// and 2 (sampled windows), else pixel by pixel.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     fn classify_interleaved<const R: usize, const B: usize>(
@@ -277,6 +277,7 @@ impl<'t> Classifier<'t> {
         glove: &mut [u64],
     ) {
         let rgb = |c: &[u8; 3]| [c[R], c[1], c[B]];
+        // Exact 3-byte chunks where every pixel is read: the lanes' tails.
         if step <= 1 {
             let pixels = bytes.chunks_exact(3).take(count).filter_map(|c| c.first_chunk());
             self.classify(pixels.map(rgb), x_start, ball, glove)
