@@ -31,16 +31,9 @@ fn config(roi: (u32, u32)) -> CameraConfig {
     }
 }
 
-/// Opens the fake camera; it may take a moment to answer after its start.
+/// Opens the fake camera (it answers already: [`FakeCamera::start`] waited for it).
 fn open(config: &CameraConfig, origin: Instant) -> GenicamCamera {
-    let mut last = None;
-    for _ in 0..3 {
-        match GenicamCamera::open(config, clock(origin)) {
-            Ok(c) => return c,
-            Err(e) => last = Some(e),
-        }
-    }
-    panic!("cannot open the fake camera: {}", last.unwrap());
+    GenicamCamera::open(config, clock(origin)).unwrap_or_else(|e| panic!("cannot open the fake camera: {e}"))
 }
 
 /// What a test keeps of a frame.

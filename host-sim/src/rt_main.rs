@@ -113,7 +113,15 @@ fn run(args: RunArgs) -> ExitCode {
         frames: !args.no_frames,
         no_rt: args.no_rt,
     };
-    match host_sim::rt_host::run(&request) {
+    // The operator's (and a test's) sign that the arm is enabled and the ticks run.
+    let ready = |fifo: Option<i32>| {
+        let process = fifo.map_or("an ordinary process".to_string(), |p| format!("SCHED_FIFO {p}"));
+        let _ = writeln!(
+            std::io::stderr(),
+            "eyecatch-rt: running, {process}; SIGINT or SIGTERM stops it once the arm is at rest"
+        );
+    };
+    match host_sim::rt_host::run(&request, ready) {
         Ok(report) => {
             let line = serde_json::to_string(&report).unwrap_or_default();
             let _ = writeln!(std::io::stdout(), "{line}");

@@ -371,16 +371,22 @@ fn a_log_without_frames_keeps_every_output_but_refuses_replay() {
 fn a_recorder_killed_mid_throw_leaves_a_log_that_verifies_up_to_its_last_chunk() {
     let dir = TempDir::new("killed");
     let logs = dir.path("logs");
-    // Paced in real time, the throw takes about 2 s: kill it halfway.
+    // Paced in real time, the throw takes about 2 s: kill it once its log holds more
+    // than 50 ticks (a chunk holds about 15), however slow the machine.
     let mut child = Command::new(env!("CARGO_BIN_EXE_eyecatch"))
         .args(["rt-sim", "--throws", "1", "--record-dir", s(&logs)])
         .stdout(std::process::Stdio::null())
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(1000));
+    let path = logs.join("throw_0000.mcap");
+    let started = std::time::Instant::now();
+    while read_log(&path).map_or(0, |l| l.inputs.len()) <= 50 {
+        assert!(child.try_wait().unwrap().is_none(), "rt-sim ended before it was killed");
+        assert!(started.elapsed().as_secs() < 60, "no 50 ticks logged in a minute");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
     child.kill().unwrap();
     child.wait().unwrap();
-    let path = logs.join("throw_0000.mcap");
     let log = read_log(&path).unwrap();
     assert!(log.inputs.len() > 50, "{} ticks before the kill", log.inputs.len());
     assert!(matches!(log.damage, Some(hal::recording::LogError::Truncated { .. })), "{:?}", log.damage);

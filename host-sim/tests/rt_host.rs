@@ -10,18 +10,21 @@ mod ax12_bus;
 mod common;
 mod robot_run;
 
-use std::process::{Command, Output, Stdio};
+use std::process::Output;
 
 use ax12_bus::Event;
 use common::TempDir;
 use firmware::hand::SERVOS;
 use firmware::robot::HOME;
-use robot_run::{assert_replays, device_errors, report, started};
+use robot_run::{Running, SIMULATED_ARM, assert_outcome, assert_replays, eyecatch_rt, report};
 
-const DRY_RUN: &str = "[camera]\nkind = \"absent\"\n[arm]\nkind = \"simulated\"\n[hand]\nkind = \"absent\"\n";
+/// An absent camera and hand, and the simulated drives.
+fn dry_run() -> String {
+    format!("[camera]\nkind = \"absent\"\n{SIMULATED_ARM}[hand]\nkind = \"absent\"\n")
+}
 
 fn rt(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_eyecatch-rt")).args(args).output().unwrap()
+    eyecatch_rt().args(args).output().unwrap()
 }
 
 fn stderr(out: &Output) -> String {
@@ -32,15 +35,11 @@ fn stderr(out: &Output) -> String {
 fn a_dry_run_on_simulated_drives_records_a_log_that_replays_bit_for_bit() {
     let dir = TempDir::new("dry-run");
     let robot = dir.path("robot.toml");
-    std::fs::write(&robot, DRY_RUN).unwrap();
+    std::fs::write(&robot, dry_run()).unwrap();
     let log = dir.path("run.mcap");
-    let args =
-        ["--config", robot.to_str().unwrap(), "--no-rt", "--ticks", "300", "--record", log.to_str().unwrap()];
-    let out = started(|| rt(&args), &[]);
-    // On a loaded machine without SCHED_FIFO a late tick is the firmware's safe stop (exit
-    // 1): still a complete run.
-    assert!(matches!(out.status.code(), Some(0 | 1)), "{out:?}");
+    let out = rt(&["--config", robot.to_str().unwrap(), "--ticks", "300", "--record", log.to_str().unwrap()]);
     let r = report(&out);
+    assert_outcome(&out, &r);
     let ticks = r["ticks"].as_u64().unwrap();
     // Idle and at rest: the run ends at the tick asked for.
     assert_eq!((ticks, r["ending"].as_str()), (300, Some("ticks")), "{r}");
@@ -63,17 +62,9 @@ fn a_dry_run_on_simulated_drives_records_a_log_that_replays_bit_for_bit() {
     for (q, home) in states[0].q.iter().zip(HOME) {
         assert!((q - home).abs() < 1e-4, "{q} vs home {home}");
     }
-    let errors = device_errors(&r);
-    if r["overruns"].as_u64() == Some(0) && errors.is_empty() {
-        // Every cycle answered: each tick reads the states of the SYNC the one before sent.
-        assert_eq!((out.status.code(), r["fault"].as_str()), (Some(0), None), "{r}");
-        assert!(states.len() as u64 >= ticks - 1, "{} arm states in {ticks} ticks", states.len());
-    } else {
-        // Without SCHED_FIFO on a loaded machine, a tick 6 ms late lapses the drives' RPDO
-        // deadline: they quick-stop and say so, and the firmware stops the arm.
-        assert!(errors.iter().all(|e| e.contains("EMCY 8250 (RPDO timeout)")), "{r}");
-        assert!(matches!(r["fault"].as_str(), Some("Overrun" | "Device")), "{r}");
-    }
+    // Every cycle answered, late or not: each tick reads the states of the SYNC the one
+    // before sent.
+    assert!(states.len() as u64 >= ticks - 1, "{} arm states in {ticks} ticks", states.len());
     assert_replays(&log, ticks);
 }
 
@@ -81,20 +72,14 @@ fn a_dry_run_on_simulated_drives_records_a_log_that_replays_bit_for_bit() {
 fn sigterm_ends_the_run_once_the_arm_is_at_rest() {
     let dir = TempDir::new("signal");
     let robot = dir.path("robot.toml");
-    std::fs::write(&robot, DRY_RUN).unwrap();
-    let child = Command::new(env!("CARGO_BIN_EXE_eyecatch-rt"))
-        .args(["--config", robot.to_str().unwrap(), "--no-rt"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(700));
-    let pid = i32::try_from(child.id()).unwrap();
-    // SAFETY: a signal to our own child.
-    assert_eq!(unsafe { libc::kill(pid, libc::SIGTERM) }, 0);
-    let out = child.wait_with_output().unwrap();
-    assert!(matches!(out.status.code(), Some(0 | 1)), "{out:?}");
+    std::fs::write(&robot, dry_run()).unwrap();
+    let mut command = eyecatch_rt();
+    command.args(["--config", robot.to_str().unwrap()]);
+    let run = Running::start(command);
+    run.signal(libc::SIGTERM);
+    let out = run.finish();
     let r = report(&out);
+    assert_outcome(&out, &r);
     assert_eq!(r["ending"].as_str(), Some("signal"), "{r}");
     assert!(r["ticks"].as_u64().unwrap() > 0);
 }
@@ -113,18 +98,13 @@ fn a_dynamixel_hand_with_fingers_stalled_on_a_ball_runs_and_reports_their_overlo
     let hand = format!(
         "[hand]\nkind = \"dynamixel\"\nport = \"{port}\"\nreply_timeout_ms = 1000\nmax_state_age_ms = 10000\n"
     );
-    std::fs::write(&robot, DRY_RUN.replace("[hand]\nkind = \"absent\"\n", &hand)).unwrap();
+    std::fs::write(&robot, dry_run().replace("[hand]\nkind = \"absent\"\n", &hand)).unwrap();
     // 1 s: each servo is polled every ≈12 ms.
-    let out = started(|| rt(&["--config", robot.to_str().unwrap(), "--no-rt", "--ticks", "500"]), &[]);
-    assert!(matches!(out.status.code(), Some(0 | 1)), "{out:?}");
+    let out = rt(&["--config", robot.to_str().unwrap(), "--ticks", "500"]);
     let r = report(&out);
+    // The stall is no hand failure.
+    assert_outcome(&out, &r);
     assert_eq!((r["ticks"].as_u64(), r["ending"].as_str()), (Some(500), Some("ticks")), "{r}");
-    // The stall is no hand failure (a late tick on a loaded machine may still stop the arm).
-    assert_ne!(r["first_failure"]["device"].as_str(), Some("hand"), "{r}");
-    assert!(device_errors(&r).iter().all(|e| !e.contains("Dynamixel")), "{r}");
-    if r["overruns"].as_u64() == Some(0) && device_errors(&r).is_empty() {
-        assert_eq!((out.status.code(), r["fault"].as_str()), (Some(0), None), "{r}");
-    }
     // Every servo was polled; only the stalled ones counted overloads.
     sim.with(|s| {
         for id in 1..=SERVOS as u8 {
@@ -147,19 +127,19 @@ fn devices_that_cannot_be_opened_are_named() {
     let robot = dir.path("robot.toml");
     let run = |text: &str| {
         std::fs::write(&robot, text).unwrap();
-        let out = rt(&["--config", robot.to_str().unwrap(), "--no-rt", "--ticks", "10"]);
+        let out = rt(&["--config", robot.to_str().unwrap(), "--ticks", "10"]);
         assert_eq!(out.status.code(), Some(2), "{out:?}");
         stderr(&out)
     };
-    let hand = DRY_RUN
+    let hand = dry_run()
         .replace("[hand]\nkind = \"absent\"", "[hand]\nkind = \"dynamixel\"\nport = \"/dev/ttyNOPE9\"");
     assert!(run(&hand).contains("Dynamixel hand on /dev/ttyNOPE9"), "{}", run(&hand));
-    let arm = DRY_RUN.replace(
-        "kind = \"simulated\"",
-        "kind = \"canopen\"\ninterfaces = [\"ecnope0\", \"ecnope1\"]\ncounts_per_unit = [1e6, 1e5, 1e5, 1e5, 1e5, 1e5, 1e5]",
+    let arm = dry_run().replace(
+        SIMULATED_ARM,
+        "[arm]\nkind = \"canopen\"\ninterfaces = [\"ecnope0\", \"ecnope1\"]\ncounts_per_unit = [1e6, 1e5, 1e5, 1e5, 1e5, 1e5, 1e5]\n",
     );
     assert!(run(&arm).contains("CAN interface ecnope0: open failed"), "{}", run(&arm));
-    let genicam = DRY_RUN
+    let genicam = dry_run()
         .replace("[camera]\nkind = \"absent\"", "[camera]\nkind = \"genicam\"\naddress = \"127.0.0.9\"");
     let said = run(&genicam);
     if cfg!(feature = "genicam") {
@@ -167,7 +147,7 @@ fn devices_that_cannot_be_opened_are_named() {
     } else {
         assert!(said.contains("--features genicam"), "{said}");
     }
-    let v4l2 = DRY_RUN.replace(
+    let v4l2 = dry_run().replace(
         "[camera]\nkind = \"absent\"",
         "[camera]\nkind = \"v4l2\"\ndevice = \"/dev/videoNOPE\"\nwidth = 1280\nheight = 1024\nfps = 60",
     );
@@ -177,10 +157,10 @@ fn devices_that_cannot_be_opened_are_named() {
     } else {
         assert!(said.contains("--features v4l2"), "{said}");
     }
-    let typo = DRY_RUN.replace("[hand]", "[hand]\nprot = 3");
+    let typo = dry_run().replace("[hand]", "[hand]\nprot = 3");
     let said = run(&typo);
     assert!(said.contains("robot.toml") && said.contains("unknown field `prot`"), "{said}");
     // A firmware config it names, missing: the file is named.
-    let said = run(&format!("firmware = \"nope.toml\"\n{DRY_RUN}"));
+    let said = run(&format!("firmware = \"nope.toml\"\n{}", dry_run()));
     assert!(said.contains("nope.toml"), "{said}");
 }

@@ -10,16 +10,14 @@ mod common;
 mod fake_camera;
 mod robot_run;
 
-use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use common::TempDir;
 use fake_camera::{ADDRESS, FakeCamera, SENSOR, WATCHDOG_PERIODS as WATCHDOG};
 use firmware::catcher::Phase;
 use firmware::vision::{BayerPattern, PixelFormat};
-use robot_run::{STARTS, assert_replays, device_errors, report, start_failed_for_the_machine, started};
+use robot_run::{Running, SIMULATED_ARM, assert_outcome, assert_replays, device_errors, eyecatch_rt, report};
 
 /// The frame rate asked of it (the robot file's default), Hz.
 const FRAME_RATE_HZ: u64 = 200;
@@ -47,16 +45,12 @@ fn robot_file(dir: &TempDir, watchdog_periods: u32) -> PathBuf {
             "firmware = \"catcher.toml\"\n\
              [camera]\nkind = \"genicam\"\naddress = \"{ADDRESS}\"\nroi = [{ROI}, {ROI}]\n\
              frame_rate_hz = {FRAME_RATE_HZ}.0\nwatchdog_periods = {watchdog_periods}\n\
-             [arm]\nkind = \"simulated\"\n\
-             [hand]\nkind = \"absent\"\n"
+             {SIMULATED_ARM}[hand]\nkind = \"absent\"\n"
         ),
     )
     .unwrap();
     robot
 }
-
-/// The fake camera may take a moment to answer after its start (hal's tests retry too).
-const CANNOT_OPEN: &str = "GenICam camera 127.0.0.1: cannot open";
 
 /// An error of the fake camera's: it names its address.
 fn is_camera_error(e: &str) -> bool {
@@ -69,27 +63,14 @@ fn a_run_on_the_fake_camera_records_its_frames_into_a_log_that_replays_bit_for_b
     let dir = TempDir::new("frames");
     let robot = robot_file(&dir, WATCHDOG_LONG);
     let log = dir.path("run.mcap");
-    let run = || {
-        Command::new(env!("CARGO_BIN_EXE_eyecatch-rt"))
-            .args(["--config", robot.to_str().unwrap(), "--no-rt", "--ticks", "400", "--record"])
-            .arg(&log)
-            .output()
-            .unwrap()
-    };
-    let out = started(run, &[CANNOT_OPEN]);
-    assert!(matches!(out.status.code(), Some(0 | 1)), "{out:?}");
+    let out = eyecatch_rt()
+        .args(["--config", robot.to_str().unwrap(), "--ticks", "400", "--record"])
+        .arg(&log)
+        .output()
+        .unwrap();
     let r = report(&out);
-    let errors = device_errors(&r);
-    // The camera never failed.
-    assert!(!errors.iter().any(|e| is_camera_error(e)), "{r}");
-    if r["overruns"].as_u64() == Some(0) {
-        assert_eq!((out.status.code(), r["fault"].as_str(), errors.len()), (Some(0), None, 0), "{r}");
-    } else {
-        // On a loaded machine without SCHED_FIFO a late tick is the firmware's safe stop
-        // (exit 1), and a tick 6 ms late lapses the simulated drives' RPDO deadline (an
-        // arm error): still a complete run.
-        assert!(errors.iter().all(|e| e.starts_with("simulated arm:")), "{r}");
-    }
+    // The camera never failed, nor anything else.
+    assert_outcome(&out, &r);
     let ticks = r["ticks"].as_u64().unwrap();
     assert_eq!((ticks, r["ending"].as_str()), (400, Some("ticks")), "{r}");
     let logged = r["log"]["ticks"].as_u64().unwrap() + r["log"]["dropped_ticks"].as_u64().unwrap();
@@ -125,50 +106,11 @@ fn a_run_on_the_fake_camera_records_its_frames_into_a_log_that_replays_bit_for_b
     assert_replays(&log, ticks);
 }
 
-/// Waits for `child` to exit, at most `limit`.
-fn wait(child: &mut Child, limit: Duration) -> Option<ExitStatus> {
-    let t = Instant::now();
-    while t.elapsed() < limit {
-        if let Some(status) = child.try_wait().unwrap() {
-            return Some(status);
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    None
-}
-
-/// Starts `eyecatch-rt` on `robot` recording into `log` (until a signal), and waits
-/// until it has opened the camera: the log is created after the camera is open, and the
-/// arm is brought up after it. `None` if it could not start for a reason of the machine
-/// ([`start_failed_for_the_machine`]).
-fn start_run(robot: &Path, log: &Path) -> Option<Child> {
-    let _ = std::fs::remove_file(log);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_eyecatch-rt"))
-        .args(["--config", robot.to_str().unwrap(), "--no-rt", "--record"])
-        .arg(log)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let t = Instant::now();
-    while !log.exists() {
-        if child.try_wait().unwrap().is_some() {
-            break;
-        }
-        assert!(t.elapsed() < Duration::from_secs(20), "eyecatch-rt did not open the camera in 20 s");
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    // The arm's bring-up (simulated drives: a few ticks) may still fail.
-    std::thread::sleep(Duration::from_millis(100));
-    if let Some(status) = child.try_wait().unwrap() {
-        let mut stderr = String::new();
-        child.stderr.take().unwrap().read_to_string(&mut stderr).unwrap();
-        if start_failed_for_the_machine(Some(status), &stderr, &[CANNOT_OPEN]) {
-            return None;
-        }
-        panic!("eyecatch-rt ended at its start ({status}): {stderr}");
-    }
-    Some(child)
+/// Starts `eyecatch-rt` on `robot` recording into `log`, until a signal.
+fn start_run(robot: &Path, log: &Path) -> Running {
+    let mut command = eyecatch_rt();
+    command.args(["--config", robot.to_str().unwrap(), "--record"]).arg(log);
+    Running::start(command)
 }
 
 #[test]
@@ -177,53 +119,32 @@ fn a_camera_killed_mid_run_is_a_safe_stop_and_the_report_names_it() {
     let dir = TempDir::new("killed");
     let robot = robot_file(&dir, WATCHDOG);
     let log = dir.path("run.mcap");
-    let mut child = None;
-    for _ in 0..STARTS {
-        child = start_run(&robot, &log);
-        if child.is_some() {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(300));
-    }
-    let mut child = child.unwrap_or_else(|| panic!("eyecatch-rt could not start, {STARTS} tries"));
+    let mut run = start_run(&robot, &log);
     // The ticks run on the fake camera's frames...
     std::thread::sleep(Duration::from_millis(400));
-    assert!(child.try_wait().unwrap().is_none(), "eyecatch-rt ended with the camera there");
+    assert!(!run.ended(), "eyecatch-rt ended with the camera there");
     fake.kill();
     // ...and keep running without it (the watchdog: 40 periods, 0.2 s), until a signal.
     std::thread::sleep(Duration::from_millis(500));
-    assert!(child.try_wait().unwrap().is_none(), "eyecatch-rt ended when the camera went");
-    let pid = i32::try_from(child.id()).unwrap();
-    // SAFETY: a signal to our own child.
-    assert_eq!(unsafe { libc::kill(pid, libc::SIGTERM) }, 0);
-    // At rest already (a safe stop from the idle arm): the run ends at once; the bound
-    // is the wind-down's 3 s with room for a slow machine.
-    let status = wait(&mut child, Duration::from_secs(30));
-    if status.is_none() {
-        let _ = child.kill();
-    }
-    let out = child.wait_with_output().unwrap();
-    assert!(status.is_some(), "eyecatch-rt did not end within 30 s of SIGTERM: {out:?}");
+    assert!(!run.ended(), "eyecatch-rt ended when the camera went");
+    // At rest already (a safe stop from the idle arm): the run ends at once.
+    run.signal(libc::SIGTERM);
+    let out = run.finish();
 
     assert_eq!(out.status.code(), Some(1), "{out:?}");
     let r = report(&out);
     assert_eq!((r["ending"].as_str(), r["phase"].as_str()), (Some("signal"), Some("SafeStop")), "{r}");
-    // The camera's error, named.
+    // The camera's error, named, and nothing else failed.
+    assert_eq!(r["first_failure"]["device"].as_str(), Some("camera"), "{r}");
     let errors = device_errors(&r);
-    let camera: Vec<_> = errors.iter().filter(|e| is_camera_error(e)).collect();
-    assert_eq!(camera.len(), 1, "{r}");
-    assert!(camera[0].contains(&format!("no frame for {WATCHDOG} frame periods")), "{r}");
+    assert_eq!(errors.len(), 1, "{r}");
+    assert!(is_camera_error(errors[0]), "{r}");
+    assert!(errors[0].contains(&format!("no frame for {WATCHDOG} frame periods")), "{r}");
+    // The camera's loss stopped the arm, or a tick a whole period late before it did (the
+    // fault latches the first cause).
     let overruns = r["overruns"].as_u64().unwrap();
-    if overruns == 0 {
-        // The camera's loss stopped the arm, and nothing else failed.
-        assert_eq!((r["fault"].as_str(), errors.len()), (Some("Device"), 1), "{r}");
-        assert_eq!(r["first_failure"]["device"].as_str(), Some("camera"), "{r}");
-    } else {
-        // On a loaded machine a late tick may have stopped the arm first (the fault
-        // latches the first cause), and lapsed the simulated drives' RPDO deadline.
-        assert!(r["fault"].is_string(), "{r}");
-        assert!(errors.iter().all(|e| is_camera_error(e) || e.starts_with("simulated arm:")), "{r}");
-    }
+    let faults: &[&str] = if overruns == 0 { &["Device"] } else { &["Device", "Overrun"] };
+    assert!(r["fault"].as_str().is_some_and(|f| faults.contains(&f)), "{r}");
 
     // The log: frames until the kill, then the failure, latched, and ticks on in the safe
     // stop until the signal.
@@ -240,14 +161,8 @@ fn a_camera_killed_mid_run_is_a_safe_stop_and_the_report_names_it() {
     );
     assert!(recorded.inputs[failed..].iter().all(|i| i.device_fault));
     assert!(ticks_after > 10, "only {ticks_after} ticks after the last frame");
-    if overruns == 0 {
-        // The camera's loss was the first failure: no frame after it.
-        assert!(
-            failed > last_frame,
-            "a frame at tick {}, after the failure",
-            recorded.inputs[last_frame].tick
-        );
-    }
+    // The camera's loss was the first failure: no frame after it.
+    assert!(failed > last_frame, "a frame at tick {}, after the failure", recorded.inputs[last_frame].tick);
     let first = recorded.outputs.iter().position(|o| o.tick == recorded.inputs[failed].tick).unwrap();
     for o in &recorded.outputs[first..] {
         assert_eq!(o.outputs.phase, Phase::SafeStop, "tick {}", o.tick);

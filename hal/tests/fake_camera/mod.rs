@@ -3,11 +3,14 @@
 //! `tests/rt_host_genicam.rs`, which includes this file by path.
 
 use std::fs::File;
+use std::net::UdpSocket;
 use std::process::{Child, Command, Stdio};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 pub const FAKE: &str = "arv-fake-gv-camera-0.8";
 pub const ADDRESS: &str = "127.0.0.1";
+/// GigE Vision's control port.
+const GVCP_PORT: u16 = 3956;
 /// The fake camera's sensor.
 pub const SENSOR: (u32, u32) = (2048, 2048);
 /// The camera watchdog, frame periods, of the tests where losing the fake camera is the
@@ -48,12 +51,36 @@ impl FakeCamera {
             Err(e) => panic!("cannot start {FAKE}: {e}"),
         };
         let mut fake = Self { child, _turn: turn };
-        // It binds its sockets at once; give it a moment, and make sure it did not quit.
-        std::thread::sleep(Duration::from_millis(300));
-        if let Ok(Some(status)) = fake.child.try_wait() {
-            panic!("{FAKE} -i {ADDRESS} exited at once ({status})");
-        }
+        fake.wait_until_it_answers();
         fake
+    }
+
+    /// Reads its GigE Vision version register (GVCP READREG of address 0) until it
+    /// answers: then a controller can open it. The minute's limit only stops a broken test.
+    fn wait_until_it_answers(&mut self) {
+        let socket = UdpSocket::bind((ADDRESS, 0)).unwrap();
+        socket.set_read_timeout(Some(Duration::from_millis(50))).unwrap();
+        // Header: command packet 0x4201, READREG_CMD 0x0080, 4 bytes of data, request 1;
+        // then the register's address.
+        let request = [0x42, 0x01, 0x00, 0x80, 0x00, 0x04, 0x00, 0x01, 0, 0, 0, 0];
+        let t = Instant::now();
+        while t.elapsed() < Duration::from_secs(60) {
+            if let Ok(Some(status)) = self.child.try_wait() {
+                panic!("{FAKE} -i {ADDRESS} exited at once ({status})");
+            }
+            // The port is closed until it binds it (ECONNREFUSED): try again.
+            let _ = socket.send_to(&request, (ADDRESS, GVCP_PORT));
+            let mut answer = [0u8; 64];
+            // An answer packet 0x0000, READREG_ACK 0x0081, to request 1.
+            if let Ok(n) = socket.recv(&mut answer)
+                && n >= 12
+                && answer[..4] == [0x00, 0x00, 0x00, 0x81]
+                && answer[6..8] == [0x00, 0x01]
+            {
+                return;
+            }
+        }
+        panic!("{FAKE} -i {ADDRESS} did not answer GVCP in a minute");
     }
 
     /// Kills it (a camera gone mid-stream).

@@ -168,13 +168,33 @@ pub struct CanopenArm {
     pub enable_ticks: u32,
 }
 
-/// The simulated drives.
+/// The simulated drives. Their deadlines are a real drive's by default; a dry run on a
+/// machine that cannot promise the tick's timing (`--no-rt`, a loaded laptop) may state
+/// longer ones, so that a late tick is the firmware's overrun alone and the drives hold on.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SimulatedArm {
     /// Counts per joint unit of the simulated encoders.
     #[serde(default = "sim_counts")]
     pub counts_per_unit: [f64; 7],
+    /// How long a drive waits for an RPDO before it quick-stops (0x1400 sub 5), ms.
+    #[serde(default = "rpdo_deadline_ms")]
+    pub rpdo_deadline_ms: u16,
+    /// How long a drive waits for the controller's heartbeat before it quick-stops
+    /// (0x1016), ms.
+    #[serde(default = "consumer_timeout_ms")]
+    pub consumer_timeout_ms: u16,
+}
+
+impl SimulatedArm {
+    /// The drives' bus configuration.
+    pub fn drives(&self) -> hal::canopen::ArmConfig {
+        hal::canopen::ArmConfig {
+            rpdo_deadline_ms: self.rpdo_deadline_ms,
+            consumer_timeout_ms: self.consumer_timeout_ms,
+            ..hal::canopen::ArmConfig::new(self.counts_per_unit)
+        }
+    }
 }
 
 /// The hand.
@@ -248,6 +268,12 @@ fn enable_ticks() -> u32 {
 }
 fn sim_counts() -> [f64; 7] {
     [1e6, 1e5, 1e5, 1e5, 1e5, 1e5, 1e5]
+}
+fn rpdo_deadline_ms() -> u16 {
+    hal::canopen::ArmConfig::new(sim_counts()).rpdo_deadline_ms
+}
+fn consumer_timeout_ms() -> u16 {
+    hal::canopen::ArmConfig::new(sim_counts()).consumer_timeout_ms
 }
 fn reply_timeout_ms() -> u64 {
     20
@@ -334,6 +360,12 @@ impl RobotConfig {
                 return invalid("arm.enable_ticks", "at least 1");
             }
         }
+        // The deadlines' rules are the drives' own (`arm.rpdo_deadline_ms: …`).
+        if let ArmConfig::Simulated(a) = &self.arm
+            && let Err(rule) = a.drives().validate()
+        {
+            return invalid("arm", rule);
+        }
         if let HandConfig::Dynamixel(h) = &self.hand {
             if !(1..=1000).contains(&h.reply_timeout_ms) {
                 return invalid("hand.reply_timeout_ms", "1 to 1000");
@@ -360,7 +392,11 @@ mod tests {
     fn a_dry_run_file_takes_the_defaults() {
         let c = RobotConfig::parse(DRY_RUN).unwrap();
         assert_eq!((c.rt, c.firmware), (RtConfig::default(), None));
-        assert_eq!(c.arm, ArmConfig::Simulated(SimulatedArm { counts_per_unit: sim_counts() }));
+        // The simulated drives keep a real drive's deadlines: 6 ms without an RPDO, 25 ms
+        // without the controller's heartbeat.
+        let drives =
+            SimulatedArm { counts_per_unit: sim_counts(), rpdo_deadline_ms: 6, consumer_timeout_ms: 25 };
+        assert_eq!(c.arm, ArmConfig::Simulated(drives));
     }
 
     #[test]
@@ -405,5 +441,9 @@ mod tests {
         );
         assert!(message(&one_bus).starts_with("arm.interfaces:"));
         assert!(message(&format!("{DRY_RUN}[rt]\npriority = 0\n")).starts_with("rt.priority:"));
+        let one_cycle = DRY_RUN.replace("\"simulated\"", "\"simulated\"\nrpdo_deadline_ms = 2");
+        assert_eq!(message(&one_cycle), "arm: rpdo_deadline_ms: more than one 2 ms cycle");
+        let under_heartbeat = DRY_RUN.replace("\"simulated\"", "\"simulated\"\nconsumer_timeout_ms = 10");
+        assert!(message(&under_heartbeat).starts_with("arm: consumer_timeout_ms:"));
     }
 }

@@ -315,7 +315,7 @@ impl RobotArm {
                 Ok(Self::Canopen(Box::new(arm)))
             }
             ArmConfig::Simulated(c) => {
-                let config = hal::canopen::ArmConfig::new(c.counts_per_unit);
+                let mut config = c.drives();
                 let drives = config
                     .drives
                     .iter()
@@ -323,7 +323,6 @@ impl RobotArm {
                     .map(|(d, q)| SimDrive::new(d.node, q * d.counts_per_unit))
                     .collect();
                 // One in-process bus carries them all: no bus load to respect.
-                let mut config = config;
                 for d in &mut config.drives {
                     d.bus = 0;
                 }

@@ -196,8 +196,9 @@ fn at_rest(out: &Outputs) -> bool {
     idle && out.arm.is_none_or(|c| c.qdot.iter().all(|v| v.abs() < AT_REST))
 }
 
-/// Opens the robot's devices and runs the catcher on them.
-pub fn run(request: &RunRequest) -> Result<RunReport, RunError> {
+/// Opens the robot's devices and runs the catcher on them; `ready` is told, with the
+/// SCHED_FIFO priority in force, once the arm is enabled and the first tick is due.
+pub fn run(request: &RunRequest, ready: impl FnOnce(Option<i32>)) -> Result<RunReport, RunError> {
     let robot = RobotConfig::load(&request.robot).map_err(RunError::Robot)?;
     let firmware = load_or_default(robot.firmware.as_deref()).map_err(RunError::Firmware)?;
     let catcher = Catcher::new(&firmware).map_err(RunError::Catcher)?;
@@ -226,6 +227,7 @@ pub fn run(request: &RunRequest) -> Result<RunReport, RunError> {
     }
     let home: [f64; 7] = firmware.robot.home().into();
     let arm = RobotArm::open(&robot.arm, &home).map_err(RunError::Open)?;
+    ready(fifo);
     let mut runner = Runner::new(camera, arm, hand, MonotonicClock, catcher);
     let mut timing = RunTiming::default();
     let mut stop_requested: Option<(u64, Ending)> = None;
