@@ -218,15 +218,18 @@ fn a_killed_camera_is_an_error_naming_it_within_bounded_ticks_and_the_firmware_s
     let catcher = Catcher::new(&CatcherConfig::default()).unwrap();
     let rest = || Rest { origin };
     let mut runner = Runner::new(camera, rest(), rest(), rest(), catcher);
-    // 200 ticks of 2 ms: 0.4 s, about 80 frames at 200 Hz.
+    // Ticks until 40 frames came: 200 ticks (0.4 s at 200 Hz) on an idle machine, more
+    // where a loaded one slows the fake camera. The limit, 10 s, only stops a broken test.
     let mut frames = Frames::default();
-    for _ in 0..200 {
+    let mut ticks = 0;
+    while frames.0 < 40 && ticks < 5_000 && runner.failure().is_none() {
         runner.step_into(&mut frames);
+        ticks += 1;
     }
     if let Some(f) = runner.failure() {
         panic!("{f:?} before the kill: {:?}", runner.camera.poll().err());
     }
-    assert!(frames.0 >= 40, "{} frames in 200 ticks", frames.0);
+    assert_eq!(frames.0, 40, "{} frames in {ticks} ticks", frames.0);
     // A tick a whole period late (a loaded machine) stops the arm too; otherwise it runs.
     if runner.overruns() == 0 {
         assert_ne!(runner.catcher().phase(), Phase::SafeStop, "stopped before the camera went");

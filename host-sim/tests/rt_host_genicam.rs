@@ -11,7 +11,7 @@ mod fake_camera;
 mod robot_run;
 
 use std::path::{Path, PathBuf};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use common::TempDir;
 use fake_camera::{ADDRESS, FakeCamera, SENSOR, WATCHDOG_PERIODS as WATCHDOG};
@@ -57,22 +57,44 @@ fn is_camera_error(e: &str) -> bool {
     e.contains(&format!("GenICam camera {ADDRESS}"))
 }
 
+/// Starts `eyecatch-rt` on `robot` recording into `log`, until a signal.
+fn start_run(robot: &Path, log: &Path) -> Running {
+    let mut command = eyecatch_rt();
+    command.args(["--config", robot.to_str().unwrap(), "--record"]).arg(log);
+    Running::start(command)
+}
+
+/// Waits until `log` holds `n` frames: the fake camera's pace, not a guessed time (a
+/// loaded machine slows it, and its frame loop stalls for 100 ms more often). The minute's
+/// limit only stops a broken test.
+fn wait_for_frames(run: &mut Running, log: &Path, n: usize) {
+    let frames =
+        || hal::recording::read_log(log).map_or(0, |l| l.inputs.iter().filter(|i| i.frame.is_some()).count());
+    let t = Instant::now();
+    while frames() < n {
+        assert!(!run.ended(), "eyecatch-rt ended with the camera there");
+        assert!(t.elapsed() < Duration::from_secs(60), "no {n} frames logged in a minute");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
 #[test]
 fn a_run_on_the_fake_camera_records_its_frames_into_a_log_that_replays_bit_for_bit() {
     let _fake = FakeCamera::start();
     let dir = TempDir::new("frames");
     let robot = robot_file(&dir, WATCHDOG_LONG);
     let log = dir.path("run.mcap");
-    let out = eyecatch_rt()
-        .args(["--config", robot.to_str().unwrap(), "--ticks", "400", "--record"])
-        .arg(&log)
-        .output()
-        .unwrap();
+    let mut run = start_run(&robot, &log);
+    // 160 frames at 200 Hz: 0.8 s on an idle machine.
+    const FRAMES: usize = 160;
+    wait_for_frames(&mut run, &log, FRAMES);
+    run.signal(libc::SIGTERM);
+    let out = run.finish();
     let r = report(&out);
     // The camera never failed, nor anything else.
     assert_outcome(&out, &r);
     let ticks = r["ticks"].as_u64().unwrap();
-    assert_eq!((ticks, r["ending"].as_str()), (400, Some("ticks")), "{r}");
+    assert_eq!(r["ending"].as_str(), Some("signal"), "{r}");
     let logged = r["log"]["ticks"].as_u64().unwrap() + r["log"]["dropped_ticks"].as_u64().unwrap();
     assert_eq!(logged, ticks, "{r}");
 
@@ -80,18 +102,16 @@ fn a_run_on_the_fake_camera_records_its_frames_into_a_log_that_replays_bit_for_b
     assert!(recorded.damage.is_none(), "{:?}", recorded.damage);
     assert_eq!((recorded.config.camera.width_px, recorded.config.camera.height_px), SENSOR);
     let frames: Vec<_> = recorded.inputs.iter().filter_map(|i| i.frame.as_ref()).collect();
-    // 400 ticks of 2 ms: 0.8 s, 160 frames at 200 Hz (from about the first tick: the
-    // camera is opened before the arm is brought up). At least half, for a loaded machine.
-    let nominal = 400 * 2 * FRAME_RATE_HZ / 1000;
     let gap_ms =
         |p: &[&hal::recording::FrameRecord]| (p[1].t_mid_exposure_ns - p[0].t_mid_exposure_ns) / 1_000_000;
     let longest_gap_ms = frames.windows(2).map(gap_ms).max().unwrap_or(0);
     eprintln!(
-        "{} frames in {ticks} ticks ({nominal} at {FRAME_RATE_HZ} Hz), {} overruns, longest gap between frames {longest_gap_ms} ms",
+        "{} frames in {ticks} ticks ({} at {FRAME_RATE_HZ} Hz), {} overruns, longest gap between frames {longest_gap_ms} ms",
         frames.len(),
+        ticks * 2 * FRAME_RATE_HZ / 1000,
         r["overruns"]
     );
-    assert!(frames.len() as u64 >= nominal / 2, "{} frames in {ticks} ticks", frames.len());
+    assert!(frames.len() >= FRAMES, "{} frames in {ticks} ticks", frames.len());
     for f in &frames {
         // The part of a 150 px RoI the detector read, Bayer as asked, on the sensor.
         assert_eq!(f.format, PixelFormat::Bayer8(BayerPattern::Rggb));
@@ -106,13 +126,6 @@ fn a_run_on_the_fake_camera_records_its_frames_into_a_log_that_replays_bit_for_b
     assert_replays(&log, ticks);
 }
 
-/// Starts `eyecatch-rt` on `robot` recording into `log`, until a signal.
-fn start_run(robot: &Path, log: &Path) -> Running {
-    let mut command = eyecatch_rt();
-    command.args(["--config", robot.to_str().unwrap(), "--record"]).arg(log);
-    Running::start(command)
-}
-
 #[test]
 fn a_camera_killed_mid_run_is_a_safe_stop_and_the_report_names_it() {
     let mut fake = FakeCamera::start();
@@ -121,8 +134,7 @@ fn a_camera_killed_mid_run_is_a_safe_stop_and_the_report_names_it() {
     let log = dir.path("run.mcap");
     let mut run = start_run(&robot, &log);
     // The ticks run on the fake camera's frames...
-    std::thread::sleep(Duration::from_millis(400));
-    assert!(!run.ended(), "eyecatch-rt ended with the camera there");
+    wait_for_frames(&mut run, &log, 40);
     fake.kill();
     // ...and keep running without it (the watchdog: 40 periods, 0.2 s), until a signal.
     std::thread::sleep(Duration::from_millis(500));
