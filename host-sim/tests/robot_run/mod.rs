@@ -16,7 +16,7 @@ use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 use std::sync::OnceLock;
-use std::sync::mpsc::channel;
+use std::sync::mpsc::{RecvTimeoutError, channel};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -90,7 +90,8 @@ pub struct Running {
 
 impl Running {
     /// Starts `command` and waits for its word that it runs; panics with what it said if it
-    /// ended first.
+    /// ended first, or had not said it in a minute (then it is killed: a broken start must
+    /// fail its test, not hang it).
     pub fn start(mut command: Command) -> Self {
         let mut child = command.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
         let mut out = child.stdout.take().unwrap();
@@ -110,12 +111,17 @@ impl Running {
             }
             text
         });
-        let run = Self { child, stdout, stderr };
-        if running.recv().is_err() {
-            let out = run.finish();
-            panic!("eyecatch-rt ended before it ran: {out:?}");
+        let mut run = Self { child, stdout, stderr };
+        match running.recv_timeout(Duration::from_secs(60)) {
+            Ok(()) => run,
+            Err(RecvTimeoutError::Disconnected) => {
+                panic!("eyecatch-rt ended before it ran: {:?}", run.finish())
+            }
+            Err(RecvTimeoutError::Timeout) => {
+                let _ = run.child.kill();
+                panic!("eyecatch-rt did not run within a minute: {:?}", run.finish());
+            }
         }
-        run
     }
 
     /// Whether it has ended.
