@@ -129,14 +129,40 @@ fn write_ticks(w: &mut impl Write, trace: &Trace) -> io::Result<()> {
 }
 
 fn write_truth(w: &mut impl Write, report: &ThrowReport) -> io::Result<()> {
-    writeln!(w, "t_s,ball_x,ball_y,ball_z,palm_x,palm_y,palm_z,normal_x,normal_y,normal_z,closure")?;
+    writeln!(
+        w,
+        "t_s,ball_x,ball_y,ball_z,palm_x,palm_y,palm_z,normal_x,normal_y,normal_z,closure,\
+         ball_in_palm_x,ball_in_palm_y,ball_in_palm_z,touches,in_cage,near_bodies,impulse_n_s,\
+         finger_load,contact_phase,check_move"
+    )?;
     for s in &report.truth {
         let (b, p) = (s.ball_p, s.palm.translation.vector);
         let n = s.palm.rotation * nalgebra::Vector3::z();
+        let q = s.ball_in_palm();
         writeln!(
             w,
-            "{},{},{},{},{},{},{},{},{},{},{}",
-            s.t_s, b.x, b.y, b.z, p.x, p.y, p.z, n.x, n.y, n.z, s.closure
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            s.t_s,
+            b.x,
+            b.y,
+            b.z,
+            p.x,
+            p.y,
+            p.z,
+            n.x,
+            n.y,
+            n.z,
+            s.closure,
+            q.x,
+            q.y,
+            q.z,
+            s.touches,
+            u8::from(s.in_cage),
+            s.near_bodies,
+            s.impulse_n_s,
+            s.finger_load,
+            u8::from(s.contact_phase),
+            u8::from(s.check_move)
         )?;
     }
     Ok(())

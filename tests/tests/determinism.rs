@@ -101,6 +101,6 @@ fn a_simulated_catch_gives_the_same_bits_on_any_thread_and_the_golden_ones() {
 }
 
 /// Pinned like [`GOLDEN`]: a deliberate change to the firmware or the world moves it.
-/// Re-pinned for the contact physics: the hand's AX-12 speed and closed goals, the close
-/// sent 40 ms before contact, and the contact phase's truth now in the digest.
-const CATCH_GOLDEN: u64 = 0x4263_7e99_8e0b_83b0;
+/// Re-pinned when the firmware began carrying a caught ball home closed, and the housing
+/// counted as touched only when it pushes the ball.
+const CATCH_GOLDEN: u64 = 0x07eb_b10f_c8fe_db89;

@@ -819,9 +819,13 @@ impl Catcher {
         Some((s, BallInCamera { position, velocity: pose.rotation.inverse() * ball.velocity }))
     }
 
-    /// The hand: open while waiting, closed at the committed time; a command only when it
-    /// changes.
+    /// The hand: open while waiting, closed at the committed time, and as it was on the
+    /// way home (a caught ball is carried home, and let go there when the next wait
+    /// begins); a command only when it changes.
     fn hand(&mut self, now: u64) -> Option<HandCommand> {
+        if self.phase == Phase::ReturnHome {
+            return None;
+        }
         let wanted = match (self.phase, self.commit) {
             (Phase::Committed | Phase::Catching | Phase::Done(_), Some(k)) if now >= k.close_ns => {
                 if let Some(c) = self.commit.as_mut() {

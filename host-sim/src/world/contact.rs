@@ -494,14 +494,16 @@ impl ContactWorld {
             // A touch: the solver pushed (a speculative contact that stops the ball before it
             // would pass into the body is a touch too), or a point within a millimetre.
             // rapier also keeps speculative points centimetres apart that push nothing.
+            // The housing and forearm only when they push: the plate shields the housing's
+            // face, and a ball the fingers press into the plate (soft contacts: a few mm) comes
+            // within a millimetre of it through the plate.
             let pushed = pair.total_impulse_magnitude() > 0.0;
             let near = pair.manifolds().iter().any(|m| m.points.iter().any(|p| p.dist <= TOUCH_M));
-            let touching = pushed || near;
-            if !touching {
-                continue;
-            }
             let other = if pair.collider1 == self.ball_collider { pair.collider2 } else { pair.collider1 };
             let Some(tag) = self.tag(other) else { continue };
+            if !(pushed || near && tag != Tag::Arm) {
+                continue;
+            }
             let body = match tag {
                 // On the front face: the ball's centre over the plate, in front of it.
                 Tag::Plexiglass

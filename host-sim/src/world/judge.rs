@@ -129,7 +129,8 @@ impl TruthSample {
         self.in_cage && self.near_bodies >= config.min_enclosing_bodies
     }
 
-    fn ball_in_palm(&self) -> Vector3<f64> {
+    /// The ball's centre in palm coordinates, m.
+    pub fn ball_in_palm(&self) -> Vector3<f64> {
         self.palm.inverse_transform_point(&Point3::from(self.ball_p)).coords
     }
 }
