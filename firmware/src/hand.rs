@@ -76,22 +76,29 @@ pub struct HandConfig {
 
 impl Default for HandConfig {
     /// Each finger a spread joint and three flexions (servo 4f + j: finger f, joint j);
-    /// fingers 0–1 face fingers 2–3, so their flexions turn the other way. Open is every
-    /// servo at its centre (512); closed curls the flexions by 15°, 70° and 88° (51, 239,
-    /// 300 units) into a cage over a ball on the palm, spreads straight. Speed 528
-    /// (≈58.6 rpm, ≈1200 units/s) closes in 0.25 s at best (DESIGN.md §5).
+    /// fingers 0–1 face fingers 2–3, so their flexions turn the other way. Closed curls the
+    /// flexions by 15°, 70° and 88° from straight (51, 239, 300 units) into a cage over a
+    /// ball on the palm, spreads straight. Speed 528 (≈58.6 rpm, ≈1200 units/s) closes in
+    /// 0.25 s at best (DESIGN.md §5).
     ///
-    /// The close is sent 40 ms before the predicted contact: a hand closing earlier meets
-    /// the ball with its fingers (in the contact physics, every throw of seed 1, 0–5 with
-    /// 0.1 s and 0.2 s was `blocked`). This timing is provisional; see DESIGN.md §4. A real
-    /// hand's tables come from its own calibration.
+    /// The catch strategy, measured in the contact physics (seed 1, 60 throws; README,
+    /// "The catch strategy"):
+    /// - Open is pre-shaped as a funnel: the proximal flexions splayed 10° outward (34
+    ///   units), so a ball a centimetre off centre meets the palm, not a fingertip (straight
+    ///   fingers leave 1.2 cm each side of the 7 cm ball). Its extra travel costs nothing:
+    ///   the distal's 300 units set the closing time.
+    /// - The close is sent 50 ms before the predicted contact: the ball passes the
+    ///   fingertips in the last ~36 ms, and the cage must close over it as it bounces back
+    ///   off the plate. 40 ms and 80 ms caught 78 % and 48 %, against 83 %.
+    /// - One speed for every servo: pacing each to arrive with the distal closed the cage
+    ///   too late (45 % caught).
     fn default() -> Self {
         Self {
-            open: [512; SERVOS],
+            open: [512, 478, 512, 512, 512, 478, 512, 512, 512, 546, 512, 512, 512, 546, 512, 512],
             closed: [512, 563, 751, 812, 512, 563, 751, 812, 512, 461, 273, 212, 512, 461, 273, 212],
             close_speed: 528,
             open_speed: 200,
-            closing_time_s: 0.04,
+            closing_time_s: 0.05,
         }
     }
 }

@@ -68,14 +68,14 @@ impl fmt::Display for PlotErrorKind {
 /// A plot that could not be written: `FILE: problem`.
 pub type PlotError = crate::error::FileError<PlotErrorKind>;
 
-/// Writes the three plots into `dir` (created if needed); returns the files, PNG then SVG
+/// Writes the four plots into `dir` (created if needed); returns the files, PNG then SVG
 /// for each.
 pub fn write_throw_plots(dir: &Path, report: &ThrowReport, trace: &Trace) -> Result<Vec<PathBuf>, PlotError> {
     std::fs::create_dir_all(dir)
         .map_err(|e| PlotError { path: dir.to_path_buf(), kind: PlotErrorKind::Write(e) })?;
     let data = ThrowData::new(report, trace);
     let mut files = Vec::new();
-    for figure in [Figure::Throw3d, Figure::Interceptions, Figure::InterceptionError] {
+    for figure in [Figure::Throw3d, Figure::Interceptions, Figure::InterceptionError, Figure::Contact] {
         files.extend(write_figure(dir, figure, &data)?);
     }
     Ok(files)
@@ -92,6 +92,7 @@ enum Figure {
     Throw3d,
     Interceptions,
     InterceptionError,
+    Contact,
 }
 
 impl Figure {
@@ -100,6 +101,7 @@ impl Figure {
             Self::Throw3d => "throw_3d",
             Self::Interceptions => "throw_interceptions",
             Self::InterceptionError => "throw_interception_error",
+            Self::Contact => "throw_contact",
         }
     }
 
@@ -109,6 +111,7 @@ impl Figure {
             Self::Throw3d => draw_3d(root, d)?,
             Self::Interceptions => draw_interceptions(root, d)?,
             Self::InterceptionError => draw_error(root, d)?,
+            Self::Contact => draw_contact(root, d)?,
         }
         root.present().map_err(fail)
     }
@@ -249,6 +252,21 @@ struct ThrowData {
     /// Contact: when, the ball and the palm there.
     contact: Option<(f64, Vector3<f64>, Vector3<f64>)>,
     commit_s: Option<f64>,
+    /// The contact phase, sample by sample.
+    in_hand: Vec<InHand>,
+}
+
+/// One step of the contact phase, for the contact plot.
+#[derive(Clone, Copy)]
+struct InHand {
+    t_s: f64,
+    /// The ball's centre in the palm frame, cm: over the palm (z) and off its centre.
+    height_cm: f64,
+    off_centre_cm: f64,
+    closure: f64,
+    finger_load: f64,
+    touches: crate::world::contact::Touches,
+    check_move: bool,
 }
 
 fn finite(p: &Vector3<f64>) -> bool {
@@ -293,6 +311,25 @@ impl ThrowData {
             (_, false, true) => "intercepted, not caught",
             _ => "missed",
         };
+        let in_hand = truth
+            .iter()
+            .filter(|s| s.contact_phase)
+            .map(|s| {
+                let q = s.ball_in_palm() * 100.0;
+                InHand {
+                    t_s: s.t_s,
+                    height_cm: q.z,
+                    off_centre_cm: q.xy().norm(),
+                    closure: s.closure,
+                    finger_load: s.finger_load,
+                    touches: s.touches,
+                    check_move: s.check_move,
+                }
+            })
+            .filter(|h| {
+                [h.t_s, h.height_cm, h.off_centre_cm, h.closure, h.finger_load].iter().all(|v| v.is_finite())
+            })
+            .collect();
         Self {
             title: format!("throw {}: {verdict}", report.index),
             flight,
@@ -303,6 +340,7 @@ impl ThrowData {
             replans,
             contact,
             commit_s,
+            in_hand,
         }
     }
 
@@ -792,6 +830,131 @@ fn draw_error<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &ThrowData) 
     Ok(())
 }
 
+/// The contact phase against time: where the ball is in the hand (top), the fingers'
+/// closure and load (bottom), each step's contacts marked by the body touched, and the
+/// judge's check move shaded.
+fn draw_contact<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &ThrowData) -> Result<(), String> {
+    use crate::world::contact::Body;
+    let title = format!("{} — the contact phase", d.title);
+    let root = root.titled(&title, text_style(22)).map_err(fail)?;
+    let (top, bottom) = root.split_vertically(SIZE.1 as i32 * 11 / 20);
+    let h = &d.in_hand;
+    let rx = Extent::of(h.iter().map(|s| s.t_s)).range(0.02, 0.05);
+    let height = Extent::of(h.iter().flat_map(|s| [s.height_cm, s.off_centre_cm]).chain([0.0]));
+    let ry = height.range(0.1, 1.0);
+    let check_move = Extent::of(h.iter().filter(|s| s.check_move).map(|s| s.t_s));
+    let mut upper = ChartBuilder::on(&top)
+        .margin(15)
+        .x_label_area_size(30)
+        .y_label_area_size(70)
+        .build_cartesian_2d(rx.clone(), ry.clone())
+        .map_err(fail)?;
+    upper
+        .configure_mesh()
+        .y_desc("ball centre in the palm frame (cm)")
+        .label_style(text_style(14))
+        .axis_desc_style(text_style(16))
+        .light_line_style(BLACK.mix(0.05))
+        .draw()
+        .map_err(fail)?;
+    if check_move.lo <= check_move.hi {
+        let shade = GREY.mix(0.2).filled();
+        let band = Rectangle::new([(check_move.lo, ry.start), (check_move.hi, ry.end)], shade);
+        upper
+            .draw_series([band])
+            .map_err(fail)?
+            .label("check move")
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], GREY.mix(0.2).filled()));
+    }
+    let series = [
+        (
+            BALL,
+            "over the palm face's centre plane",
+            h.iter().map(|s| (s.t_s, s.height_cm)).collect::<Vec<_>>(),
+        ),
+        (TRACK_PATH, "off the palm's centre", h.iter().map(|s| (s.t_s, s.off_centre_cm)).collect()),
+    ];
+    for (colour, label, points) in series {
+        let style = colour.stroke_width(2);
+        upper
+            .draw_series(LineSeries::new(points, style))
+            .map_err(fail)?
+            .label(label)
+            .legend(legend_line(style));
+    }
+    let marks = [
+        (Body::PalmFace, GREEN_PATH, "touch: palm"),
+        (Body::Finger, BROWN, "touch: finger"),
+        (Body::Arm, BLACK, "touch: housing or forearm"),
+        (Body::PalmEdge, GREY, "touch: palm edge"),
+        (Body::Floor, RGBColor(120, 0, 160), "touch: floor"),
+    ];
+    for (k, (body, colour, label)) in marks.into_iter().enumerate() {
+        // One row of ticks per body along the top of the chart.
+        let y = ry.end - (k as f64 + 1.0) * 0.04 * (ry.end - ry.start);
+        let touched: Vec<(f64, f64)> =
+            h.iter().filter(|s| s.touches & body.bit() != 0).map(|s| (s.t_s, y)).collect();
+        if touched.is_empty() {
+            continue;
+        }
+        let style = colour.filled();
+        upper
+            .draw_series(touched.into_iter().map(move |p| Circle::new(p, 2, style)))
+            .map_err(fail)?
+            .label(label)
+            .legend(move |(x, y)| Circle::new((x + 10, y), 3, style));
+    }
+    upper
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.3))
+        .label_font(text_style(13))
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(fail)?;
+    let x0 = rx.start;
+    let mut lower = ChartBuilder::on(&bottom)
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(rx, 0.0..1.05)
+        .map_err(fail)?;
+    lower
+        .configure_mesh()
+        .x_desc("time (s)")
+        .y_desc("share of closed / of stall")
+        .label_style(text_style(14))
+        .axis_desc_style(text_style(16))
+        .light_line_style(BLACK.mix(0.05))
+        .draw()
+        .map_err(fail)?;
+    let series = [
+        (BLACK, "closure (least-closed finger)", h.iter().map(|s| (s.t_s, s.closure)).collect::<Vec<_>>()),
+        (BROWN, "largest finger load", h.iter().map(|s| (s.t_s, s.finger_load)).collect()),
+    ];
+    for (colour, label, points) in series {
+        let style = colour.stroke_width(2);
+        lower
+            .draw_series(LineSeries::new(points, style))
+            .map_err(fail)?
+            .label(label)
+            .legend(legend_line(style));
+    }
+    lower
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.3))
+        .label_font(text_style(13))
+        .position(SeriesLabelPosition::LowerRight)
+        .draw()
+        .map_err(fail)?;
+    if h.is_empty() {
+        let at = (x0, 0.5);
+        lower.draw_series([Text::new("no contact phase", at, text_style(16))]).map_err(fail)?;
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use firmware::catcher::{CatcherConfig, Phase};
@@ -901,7 +1064,7 @@ mod tests {
     }
 
     fn check_files(files: &[PathBuf]) {
-        assert_eq!(files.len(), 6);
+        assert_eq!(files.len(), 8);
         for f in files {
             let bytes = std::fs::read(f).unwrap();
             assert!(bytes.len() > 1000, "{} is {} bytes", f.display(), bytes.len());
@@ -931,6 +1094,10 @@ mod tests {
         let release = data.flight.first().copied().unwrap();
         let thrown = crate::rig::draw_throw(&WorldConfig::default(), 1, 0).release.p;
         assert!((release - thrown).norm() < 0.05, "{release} vs {thrown}");
+        // The ball met the palm, and the contact plot marks it.
+        assert!(!data.in_hand.is_empty());
+        let svg = std::fs::read_to_string(dir.join("throw_contact.svg")).unwrap();
+        assert!(svg.contains("touch: palm") && svg.contains("check move"));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -882,7 +882,7 @@ pub struct ThrowReport {
     /// Times the true arm hit a joint's position limit (its hard stop), per joint.
     pub joint_limit_hits: [u32; 7],
     /// The intercept error: distance between the catch point committed to and the
-    /// ball's true position at the committed contact time, m (`None`: never committed).
+    /// ball's true free flight at the committed contact time, m (`None`: never committed).
     pub intercept_error_m: Option<f64>,
 }
 
@@ -1084,10 +1084,11 @@ impl Tally {
                 .map(|s| (flight.advance_to(s.t_s - release_s).p - p).norm())
                 .reduce(f64::min)
         });
-        let intercept_error_m = self.committed.and_then(|(t_ns, p)| {
-            let t_s = t_ns as f64 * 1e-9;
-            let k = world.truth().partition_point(|s| s.t_s < t_s);
-            world.truth().get(k).map(|s| (s.ball_p - p).norm())
+        // Against the free flight too: by the committed time the hand may have stopped it.
+        let intercept_error_m = self.committed.map(|(t_ns, p)| {
+            let release_s = world.release_ns as f64 * 1e-9;
+            let t_s = (t_ns as f64 * 1e-9 - release_s).max(0.0);
+            (world.throw.flight().advance_to(t_s).p - p).norm()
         });
         Ok(ThrowReport {
             index,

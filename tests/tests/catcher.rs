@@ -43,15 +43,16 @@ fn a_campaign_stays_within_the_work_bounds_and_ignores_the_thread_count() {
 #[test]
 fn a_seeded_campaign_intercepts_its_throws_within_the_joint_limits() {
     // 60 paper-like throws with the default noise, judged by the contact physics: the
-    // ball's first contact must be the palm's face. Issue 14's targets are ≥ 98 %
-    // intercepted and ≥ 90 % caught; today this campaign intercepts 44 (73 %: the other 16
-    // meet a finger first, `blocked`) and catches none (all 44 `slipped`: enclosed, then
-    // lost), because the catch strategy is not yet tuned to the physics (README,
-    // limitations). The assertion guards what is reached, with a margin of three throws.
+    // ball's first contact must be the palm's face, and it must be held through the check
+    // move. Issue 14's targets are ≥ 98 % intercepted and ≥ 90 % caught; today this
+    // campaign intercepts and catches 50 (83 %: the other 10 meet a fingertip first,
+    // `blocked`; README, "The catch strategy"). The assertions guard what is reached,
+    // with a margin of three throws, and that an intercepted ball is not lost.
     let reports = run_campaign(&WorldConfig::default(), &CatcherConfig::default(), 11, 60, 2).expect("runs");
     let summary = host_sim::campaign::Summary::of(&reports);
     println!("{}", summary.line());
-    assert!(summary.intercepted >= 41, "{}", summary.line());
+    assert!(summary.intercepted >= 47, "{}", summary.line());
+    assert!(summary.caught + 3 >= summary.intercepted, "{}", summary.line());
     for r in &reports {
         // Seen, tracked, estimated and executed: no firmware-side miss in this world.
         assert!(matches!(r.miss, None | Some(Miss::Judge(_))), "throw {}: {:?}", r.index, r.miss);

@@ -101,6 +101,7 @@ fn a_simulated_catch_gives_the_same_bits_on_any_thread_and_the_golden_ones() {
 }
 
 /// Pinned like [`GOLDEN`]: a deliberate change to the firmware or the world moves it.
-/// Re-pinned when the firmware began carrying a caught ball home closed, and the housing
-/// counted as touched only when it pushes the ball.
-const CATCH_GOLDEN: u64 = 0x07eb_b10f_c8fe_db89;
+/// Re-pinned for the catch strategy: the open hand splayed into a funnel, the close 50 ms
+/// before contact, a caught ball carried home closed (and the housing touched only when it
+/// pushes).
+const CATCH_GOLDEN: u64 = 0x0943_b10b_37dc_ca5f;

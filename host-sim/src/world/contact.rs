@@ -631,8 +631,17 @@ mod tests {
     /// A world with the hand at `palm`, its joints at `goals`, the ball at `p_in_palm`
     /// (palm frame) and at rest relative to the world; no air.
     fn world(palm: &Isometry3<f64>, goals: &[u16; SERVOS], p_in_palm: Vector3<f64>) -> ContactWorld {
-        let ball = BallState { p: palm * Point3::from(p_in_palm).coords, v: Vector3::zeros() };
-        let ball = BallState { p: (palm * Point3::from(p_in_palm)).coords, ..ball };
+        thrown(palm, goals, p_in_palm, Vector3::zeros())
+    }
+
+    /// [`world`] with the ball moving at `v_in_palm` (palm frame).
+    fn thrown(
+        palm: &Isometry3<f64>,
+        goals: &[u16; SERVOS],
+        p_in_palm: Vector3<f64>,
+        v_in_palm: Vector3<f64>,
+    ) -> ContactWorld {
+        let ball = BallState { p: (palm * Point3::from(p_in_palm)).coords, v: palm.rotation * v_in_palm };
         let angles = goals.map(|g| joint_angle_rad(f64::from(g)));
         let flight = Flight::new(GRAVITY_M_S2, 0.0, ball);
         let paper = Ball::paper(0.45);
@@ -747,5 +756,57 @@ mod tests {
         }
         let ball = palm.inverse_transform_point(&Point3::from(w.ball_state().p)).coords;
         assert!(ball.z > 0.005 && ball.norm() < 0.1, "ball at {ball:?} in the palm frame");
+    }
+
+    /// A ball thrown at 6 m/s straight at the palm's centre from 25 cm, the fingers held at
+    /// `goals` for 0.4 s, as the judge reads it (the hand at rest: no check move is due
+    /// unless it is enclosed).
+    fn judged_throw_at(goals: &[u16; SERVOS]) -> crate::world::judge::Verdict {
+        use crate::world::judge::{JudgeConfig, TruthSample, judge};
+        let palm = palm_up();
+        let mut w = thrown(&palm, goals, Vector3::new(0.0, 0.0, 0.25), Vector3::new(0.0, 0.0, -6.0));
+        let targets = targets(goals);
+        let samples: Vec<TruthSample> = (0..800)
+            .map(|k| {
+                let r = w.step(DT, &palm, &targets);
+                let ball = w.ball_state();
+                TruthSample {
+                    t_s: (k + 1) as f64 * DT,
+                    ball_p: ball.p,
+                    ball_v: ball.v,
+                    palm,
+                    palm_v: Vector3::zeros(),
+                    closure: 0.0,
+                    touches: r.touches,
+                    in_cage: r.in_cage,
+                    near_bodies: r.near_bodies,
+                    impulse_n_s: r.impulse_n_s,
+                    finger_load: 0.0,
+                    check_move: false,
+                    contact_phase: true,
+                }
+            })
+            .collect();
+        judge(&JudgeConfig::default(), &samples).unwrap()
+    }
+
+    #[test]
+    fn a_6_m_s_throw_into_a_hand_closed_too_early_is_blocked() {
+        let v = judged_throw_at(&CLOSED_GOALS);
+        assert_eq!(v.miss, Some(crate::world::judge::MissCause::Blocked), "{v:?}");
+        assert_eq!(v.contact.map(|c| c.body), Some(Body::Finger));
+    }
+
+    #[test]
+    fn a_throw_into_a_hand_that_never_closes_bounces_out() {
+        let v = judged_throw_at(&OPEN_GOALS);
+        assert!(v.intercepted, "{v:?}");
+        let contact = v.contact.expect("a contact");
+        // Met square on, at 6 m/s plus what gravity adds over the fall to the plate.
+        let fall = 0.25 - 0.005 - R;
+        let expected = (36.0 + 2.0 * GRAVITY_M_S2.norm() * fall).sqrt();
+        assert!((contact.normal_speed_m_s - expected).abs() < 0.01 * expected, "{contact:?}");
+        assert!(contact.tangential_speed_m_s < 1e-6, "{contact:?}");
+        assert_eq!(v.miss, Some(crate::world::judge::MissCause::BouncedOut), "{v:?}");
     }
 }
