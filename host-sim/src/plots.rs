@@ -849,14 +849,7 @@ fn draw_contact<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &ThrowData
         .y_label_area_size(70)
         .build_cartesian_2d(rx.clone(), ry.clone())
         .map_err(fail)?;
-    upper
-        .configure_mesh()
-        .y_desc("ball centre in the palm frame (cm)")
-        .label_style(text_style(14))
-        .axis_desc_style(text_style(16))
-        .light_line_style(BLACK.mix(0.05))
-        .draw()
-        .map_err(fail)?;
+    draw_mesh(&mut upper, "", "ball centre in the palm frame (cm)")?;
     if check_move.lo <= check_move.hi {
         let shade = GREY.mix(0.2).filled();
         let band = Rectangle::new([(check_move.lo, ry.start), (check_move.hi, ry.end)], shade);
@@ -867,21 +860,10 @@ fn draw_contact<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &ThrowData
             .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], GREY.mix(0.2).filled()));
     }
     let series = [
-        (
-            BALL,
-            "over the palm face's centre plane",
-            h.iter().map(|s| (s.t_s, s.height_cm)).collect::<Vec<_>>(),
-        ),
+        (BALL, "over the palm face's centre plane", h.iter().map(|s| (s.t_s, s.height_cm)).collect()),
         (TRACK_PATH, "off the palm's centre", h.iter().map(|s| (s.t_s, s.off_centre_cm)).collect()),
     ];
-    for (colour, label, points) in series {
-        let style = colour.stroke_width(2);
-        upper
-            .draw_series(LineSeries::new(points, style))
-            .map_err(fail)?
-            .label(label)
-            .legend(legend_line(style));
-    }
+    draw_lines(&mut upper, series)?;
     let marks = [
         (Body::PalmFace, GREEN_PATH, "touch: palm"),
         (Body::Finger, BROWN, "touch: finger"),
@@ -904,14 +886,7 @@ fn draw_contact<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &ThrowData
             .label(label)
             .legend(move |(x, y)| Circle::new((x + 10, y), 3, style));
     }
-    upper
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.3))
-        .label_font(text_style(13))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(fail)?;
+    draw_legend(&mut upper, SeriesLabelPosition::MiddleRight)?;
     let x0 = rx.start;
     let mut lower = ChartBuilder::on(&bottom)
         .margin(15)
@@ -919,40 +894,75 @@ fn draw_contact<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &ThrowData
         .y_label_area_size(70)
         .build_cartesian_2d(rx, 0.0..1.05)
         .map_err(fail)?;
-    lower
-        .configure_mesh()
-        .x_desc("time (s)")
-        .y_desc("share of closed / of stall")
-        .label_style(text_style(14))
-        .axis_desc_style(text_style(16))
-        .light_line_style(BLACK.mix(0.05))
-        .draw()
-        .map_err(fail)?;
+    draw_mesh(&mut lower, "time (s)", "share of closed / of stall")?;
     let series = [
-        (BLACK, "closure (least-closed finger)", h.iter().map(|s| (s.t_s, s.closure)).collect::<Vec<_>>()),
+        (BLACK, "closure (least-closed finger)", h.iter().map(|s| (s.t_s, s.closure)).collect()),
         (BROWN, "largest finger load", h.iter().map(|s| (s.t_s, s.finger_load)).collect()),
     ];
-    for (colour, label, points) in series {
-        let style = colour.stroke_width(2);
-        lower
-            .draw_series(LineSeries::new(points, style))
-            .map_err(fail)?
-            .label(label)
-            .legend(legend_line(style));
-    }
-    lower
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.3))
-        .label_font(text_style(13))
-        .position(SeriesLabelPosition::LowerRight)
-        .draw()
-        .map_err(fail)?;
+    draw_lines(&mut lower, series)?;
+    draw_legend(&mut lower, SeriesLabelPosition::LowerRight)?;
     if h.is_empty() {
         let at = (x0, 0.5);
         lower.draw_series([Text::new("no contact phase", at, text_style(16))]).map_err(fail)?;
     }
     Ok(())
+}
+
+/// A chart of values against time.
+type TimeChart<'a, DB> = ChartContext<
+    'a,
+    DB,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// The grid and the axes' descriptions.
+fn draw_mesh<'a, DB: DrawingBackend + 'a>(
+    chart: &mut TimeChart<'a, DB>,
+    x: &str,
+    y: &str,
+) -> Result<(), String> {
+    chart
+        .configure_mesh()
+        .x_desc(x)
+        .y_desc(y)
+        .label_style(text_style(14))
+        .axis_desc_style(text_style(16))
+        .light_line_style(BLACK.mix(0.05))
+        .draw()
+        .map_err(fail)
+}
+
+/// A line's colour, label and (t, value) points.
+type Line = (RGBColor, &'static str, Vec<(f64, f64)>);
+
+/// Labelled lines, 2 px wide.
+fn draw_lines<'a, DB: DrawingBackend + 'a, const N: usize>(
+    chart: &mut TimeChart<'a, DB>,
+    series: [Line; N],
+) -> Result<(), String> {
+    for (colour, label, points) in series {
+        let style = colour.stroke_width(2);
+        chart
+            .draw_series(LineSeries::new(points, style))
+            .map_err(fail)?
+            .label(label)
+            .legend(legend_line(style));
+    }
+    Ok(())
+}
+
+fn draw_legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut TimeChart<'a, DB>,
+    at: SeriesLabelPosition,
+) -> Result<(), String> {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.3))
+        .label_font(text_style(13))
+        .position(at)
+        .draw()
+        .map_err(fail)
 }
 
 #[cfg(test)]
