@@ -22,6 +22,8 @@ pub enum Fault {
     ArmStampInvalid,
     /// A computation broke down (an SVD did not converge); the arm is stopped, not guessed at.
     Numerical,
+    /// The oracle analysis's true ball (simulation only) is not finite, or its drag < 0.
+    OracleInvalid,
 }
 
 /// The safe stop: from the last commanded velocity to rest, the whole vector scaled down

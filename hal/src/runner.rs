@@ -4,7 +4,7 @@
 //! its safe stop, and the first failure is kept, naming the device, with each device's
 //! first error itself.
 
-use firmware::catcher::{Catcher, Inputs, Outputs, TICK_NS, TaskProbe};
+use firmware::catcher::{Catcher, Inputs, OracleBall, Outputs, TICK_NS, TaskProbe};
 
 use crate::{Arm, Camera, Clock, ErrorType, Hand};
 
@@ -113,6 +113,8 @@ pub struct Runner<C: ErrorType, A: ErrorType, H: ErrorType, K: ErrorType> {
     failure: Option<DeviceFailure>,
     errors: DeviceErrors<C, A, H, K>,
     timing: TickTiming,
+    /// The oracle analysis's true ball for the next tick (a simulated world only).
+    oracle: Option<OracleBall>,
 }
 
 impl<C: Camera, A: Arm, H: Hand, K: Clock> Runner<C, A, H, K> {
@@ -131,7 +133,14 @@ impl<C: Camera, A: Arm, H: Hand, K: Clock> Runner<C, A, H, K> {
             failure: None,
             errors: DeviceErrors { camera: None, arm: None, hand: None, clock: None },
             timing: TickTiming::default(),
+            oracle: None,
         }
+    }
+
+    /// Gives the next tick the world's true ball (the oracle analysis of a simulated world;
+    /// never on a robot). It is the tick's input, recorded with the rest.
+    pub fn set_oracle(&mut self, ball: OracleBall) {
+        self.oracle = Some(ball);
     }
 
     /// The catcher (its phase, counters).
@@ -222,7 +231,9 @@ impl<C: Camera, A: Arm, H: Hand, K: Clock> Runner<C, A, H, K> {
                 Err(e) => (None, Some(e)),
             };
             let device_fault = device_fault_before || camera_error.is_some();
-            let inputs = Inputs { tick, now_ns, arm, hand, frame, frames_dropped, device_fault, overrun };
+            let oracle = self.oracle.take();
+            let inputs =
+                Inputs { tick, now_ns, arm, hand, frame, frames_dropped, device_fault, overrun, oracle };
             let outputs = self.catcher.tick_probed(&inputs, probe);
             sink.record(&inputs, &outputs);
             (outputs, camera_error)

@@ -435,10 +435,13 @@ fn campaign(args: &CampaignArgs, stdout: &mut impl Write) -> Result<(), CliError
         .map_err(CliError::Rig)?;
         let summary = crate::campaign::Summary::of(&reports);
         summaries.push(summary.clone());
-        let label = match (&args.sweep, value) {
+        let mut label = match (&args.sweep, value) {
             (Some(s), Some(v)) => format!("{} = {v}: ", s.name),
             _ => String::new(),
         };
+        if w.oracle {
+            label.insert_str(0, "oracle (the estimator publishes the true ball; analysis only): ");
+        }
         writeln!(stdout, "{label}{}", summary.line()).map_err(CliError::Stdout)?;
     }
     if let Some(path) = &args.json {

@@ -79,6 +79,11 @@ pub struct WorldConfig {
     pub timing: TimingConfig,
     /// `[world.faults]`: devices that fail on purpose.
     pub faults: FaultConfig,
+    /// The oracle analysis (top-level `oracle = true`; for analysis only): from the release
+    /// on, the firmware's estimator publishes the world's true ball state with the throw's
+    /// true drag in place of its own fit; the rest of the catcher is unchanged. A campaign
+    /// with it gives the best this arm, hand and strategy can do.
+    pub oracle: bool,
     /// Throws to run instead of drawing them (a scenario file's), by index.
     #[serde(skip)]
     pub scripted: Vec<crate::scenario_file::Scripted>,
@@ -465,6 +470,21 @@ impl World {
             previous = pose;
             self.record_truth(pose, palm_v, true);
         }
+    }
+
+    /// The true ball now, for the oracle analysis: in its flight after the release (after
+    /// the handover the contact physics has it, and the firmware no longer estimates).
+    pub fn oracle_ball(&mut self) -> Option<firmware::catcher::OracleBall> {
+        if self.now_ns < self.release_ns || self.contact.is_some() {
+            return None;
+        }
+        let ball = self.ball_truth.at(self.thrower_time_s(self.now_ns));
+        Some(firmware::catcher::OracleBall {
+            t_ns: self.now_ns,
+            p: ball.p,
+            v: ball.v,
+            drag_per_m: self.throw.ball.drag_factor_per_m(),
+        })
     }
 
     /// Runs everything to `t_ns` in world steps.
@@ -967,6 +987,11 @@ pub fn run_throw_recorded(
     let end_ns = release_ns + (timing.max_after_release_s * 1e9) as u64;
     let mut tally = Tally::default();
     loop {
+        if world_config.oracle
+            && let Some(ball) = shared.borrow_mut().oracle_ball()
+        {
+            runner.set_oracle(ball);
+        }
         let out = runner.step_into(&mut recorder);
         if let (Some(times), Some(pace)) = (real_time.as_deref_mut(), &runner.clock.pace) {
             let deadline = pace.origin + std::time::Duration::from_nanos(runner.timing().due_ns);

@@ -146,3 +146,28 @@ fn a_ball_lost_from_view_mid_flight_ends_the_throw_and_the_arm_goes_home() {
     assert!(phases.contains(&"Done(LostTrack)") && phases.contains(&"ReturnHome"), "{phases:?}");
     assert_eq!(report.joint_limit_hits, [0; 7]);
 }
+
+#[test]
+fn the_oracle_publishes_the_true_flight_and_only_when_asked() {
+    use firmware::estimate::Termination;
+    use host_sim::rig::{Recorders, Trace, run_throw_recorded};
+    let terminations = |world: &WorldConfig| {
+        let mut trace = Trace::new();
+        let recorders = Recorders { trace: Some(&mut trace), ..Default::default() };
+        let report = run_throw_recorded(world, &CatcherConfig::default(), 1, 0, recorders).expect("runs");
+        let published: Vec<Termination> =
+            trace.iter().filter_map(|o| o.telemetry.estimate.map(|e| e.termination)).collect();
+        (report, published)
+    };
+    // Without spin, the world's flight is the firmware's model (gravity and quadratic drag,
+    // integrated finer): every point chosen from the oracle lies on the true path.
+    let mut world = WorldConfig { oracle: true, ..WorldConfig::default() };
+    world.throw.spin_max_rev_s = 0.0;
+    let (report, published) = terminations(&world);
+    assert!(!published.is_empty() && published.iter().all(|t| *t == Termination::Oracle), "{published:?}");
+    let error = report.final_interception_error_m.expect("an interception point");
+    assert!(error < 2e-3, "the oracle's point is {error} m off the true path");
+    // The default world never sees it.
+    let (_, published) = terminations(&WorldConfig::default());
+    assert!(!published.is_empty() && published.iter().all(|t| *t != Termination::Oracle));
+}

@@ -36,6 +36,30 @@ pub struct ArmCommand {
     pub qdot: Joints,
 }
 
+/// The world's true ball, for the oracle analysis only (a simulated world's `oracle =
+/// true`; never on a robot): given it, the estimator publishes the truth in place of its
+/// own fit, so a campaign shows what the rest of the catcher does with a perfect estimate.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OracleBall {
+    /// When the state holds, ns (the tick's clock).
+    pub t_ns: u64,
+    /// Position, m.
+    pub p: Vector3<f64>,
+    /// Velocity, m/s.
+    pub v: Vector3<f64>,
+    /// The throw's true drag factor k_d (‖a_drag‖ = k_d ‖v‖²), 1/m.
+    pub drag_per_m: f64,
+}
+
+impl OracleBall {
+    /// Every value finite, the drag ≥ 0.
+    pub fn is_valid(&self) -> bool {
+        self.p.iter().chain(self.v.iter()).all(|x| x.is_finite())
+            && self.drag_per_m.is_finite()
+            && self.drag_per_m >= 0.0
+    }
+}
+
 /// Everything one tick reads. A device with nothing new gives `None`.
 #[derive(Clone, Copy, Debug)]
 pub struct Inputs<'a> {
@@ -56,6 +80,8 @@ pub struct Inputs<'a> {
     /// Set by the runner when this tick started a whole period late (a missed deadline):
     /// the arm goes to a safe stop; the runner does not catch up.
     pub overrun: bool,
+    /// The oracle analysis's true ball ([`OracleBall`]); `None` on a robot.
+    pub oracle: Option<OracleBall>,
 }
 
 /// What the tick measured and decided, for the log and the plots.

@@ -25,7 +25,7 @@ mod schedule;
 
 pub use config::{CatchConfig, CatcherConfig, MAX_REACH_STEPS_PER_TICK};
 pub use history::{HISTORY, KinematicHistory, StampedPose};
-pub use io::{ArmCommand, ArmState, Inputs, JOINTS, Joints, Outputs, Telemetry};
+pub use io::{ArmCommand, ArmState, Inputs, JOINTS, Joints, OracleBall, Outputs, Telemetry};
 pub use schedule::{
     TASK_BUDGETS_NS, TICK_BUDGET_NS, TICK_NS, TICK_S, Task, TaskProbe, TickWork, WORK_BOUNDS,
 };
@@ -37,8 +37,8 @@ use serde::{Deserialize, Serialize};
 use crate::config::ConfigError;
 use crate::control::{BallInCamera, PositionFeedback, rotational_velocity, translational_velocity};
 use crate::estimate::{
-    BallEstimate, BallModel, LevenbergMarquardt, Observation, ObservationBuffer, SliceOutcome, Trajectory,
-    linear_initialization,
+    BallEstimate, BallModel, LevenbergMarquardt, Matrix7, Observation, ObservationBuffer, SliceOutcome,
+    Termination, Trajectory, linear_initialization, params_through,
 };
 use crate::hand::HandCommand;
 use crate::plan::{InterceptionSearch, Quintic, QuinticPath, SearchStatus, State, baseline, catch_path};
@@ -313,7 +313,10 @@ impl Catcher {
         // 4. Estimator slice; 5. planner slice (the estimator leaves the phase alone).
         let estimating = matches!(self.phase, Phase::Baseline | Phase::Tracking);
         if estimating {
-            self.estimator_slice(inputs.tick, &mut work, &mut telemetry);
+            match inputs.oracle {
+                Some(o) => self.oracle_slice(inputs.tick, &o, &mut telemetry),
+                None => self.estimator_slice(inputs.tick, &mut work, &mut telemetry),
+            }
         }
         probe.begin(Task::Planner);
         if estimating {
@@ -359,6 +362,9 @@ impl Catcher {
         }
         if inputs.overrun {
             return Some(Fault::Overrun);
+        }
+        if inputs.oracle.is_some_and(|o| !o.is_valid()) {
+            return Some(Fault::OracleInvalid);
         }
         if let Some(a) = inputs.arm {
             let Some(stamp) = a.stamp_ns.checked_add_signed(self.config.catch.arm_time_offset_ns) else {
@@ -513,6 +519,30 @@ impl Catcher {
             // A running search finishes first; the newest estimate is searched next.
             self.search_due = true;
         }
+    }
+
+    /// The oracle analysis in place of the estimator: on the estimator's own publication
+    /// ticks, the world's true state, carried back to the throw's time origin with the
+    /// firmware's flight model and the true drag, with a negligible covariance.
+    fn oracle_slice(&mut self, tick: u64, o: &OracleBall, telemetry: &mut Telemetry) {
+        let period = u64::from(self.config.catch.publish_period_ticks);
+        if tick % period != period - 1 {
+            return;
+        }
+        let t_s = self.trajectory_time(o.t_ns);
+        let Ok(params) = params_through(&self.model, t_s, &o.p, &o.v, o.drag_per_m) else { return };
+        let e = BallEstimate {
+            params,
+            covariance: Matrix7::identity() * 1e-12,
+            residual_rms: 0.0,
+            sigma: 0.0,
+            iterations: 0,
+            termination: Termination::Oracle,
+            observations: self.observations.len(),
+        };
+        self.estimate = Some(e);
+        telemetry.estimate = Some(e);
+        self.search_due = true;
     }
 
     /// Starts the interception search on a newly published estimate.

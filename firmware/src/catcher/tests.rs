@@ -17,7 +17,25 @@ fn inputs(tick: u64, arm: Option<ArmState>) -> Inputs<'static> {
         frames_dropped: 0,
         device_fault: false,
         overrun: false,
+        oracle: None,
     }
+}
+
+#[test]
+fn an_oracle_state_that_is_not_finite_stops_the_arm() {
+    let config = CatcherConfig::default();
+    let mut c = Catcher::new(&config).unwrap();
+    let home = config.robot.home();
+    let bad = crate::catcher::OracleBall {
+        t_ns: 0,
+        p: nalgebra::Vector3::new(f64::NAN, 1.0, 2.0),
+        v: nalgebra::Vector3::zeros(),
+        drag_per_m: 0.01,
+    };
+    let out = c.tick(&Inputs { oracle: Some(bad), ..inputs(0, Some(arm_at(home, 0))) });
+    assert_eq!((out.phase, out.fault), (Phase::SafeStop, Some(Fault::OracleInvalid)));
+    let negative_drag = crate::catcher::OracleBall { p: nalgebra::Vector3::zeros(), drag_per_m: -1.0, ..bad };
+    assert!(!negative_drag.is_valid());
 }
 
 #[test]

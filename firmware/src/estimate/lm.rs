@@ -22,7 +22,8 @@ use super::{BallModel, EstimateError, Observation, Params};
 use crate::camera::project;
 use crate::config::EstimatorConfig;
 
-type Matrix7 = SMatrix<f64, 7, 7>;
+/// A 7 × 7 matrix over θ = (p0, v0, k_d).
+pub type Matrix7 = SMatrix<f64, 7, 7>;
 type Vector7 = SVector<f64, 7>;
 
 /// Past this damping no step can make progress: the problem is broken, not converging.
@@ -39,6 +40,8 @@ pub enum Termination {
     CostReductionSmall,
     /// The iteration bound was reached (the solution is the best so far).
     MaxIterations,
+    /// Not a fit: the simulated world's true state (the oracle analysis).
+    Oracle,
 }
 
 /// A refined trajectory estimate.

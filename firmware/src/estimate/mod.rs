@@ -19,9 +19,9 @@ mod robust;
 pub use ballistics::{BallModel, FlightState, Params};
 pub use error::{EstimateError, ObservationField};
 pub use linear::{LinearSolution, linear_initialization};
-pub use lm::{BallEstimate, LevenbergMarquardt, SliceOutcome, Termination};
+pub use lm::{BallEstimate, LevenbergMarquardt, Matrix7, SliceOutcome, Termination};
 pub use observation::{Observation, ObservationBuffer};
-pub use predict::{Prediction, SpherePassage, Trajectory, Walk};
+pub use predict::{Prediction, SpherePassage, Trajectory, Walk, params_through};
 pub use prior::{PriorBall, ThrowPrior};
 
 use crate::config::EstimatorConfig;

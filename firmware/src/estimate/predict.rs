@@ -214,6 +214,28 @@ fn root(
     Ok(0.5 * (lo + hi))
 }
 
+/// θ = (p0, v0, k_d) of the flight that passes through (`p`, `v`) at `t_s`: the flight
+/// run back from there when `t_s` > 0. Run backward, a flight under gravity and drag k_d is
+/// a forward flight from the reversed velocity with drag −k_d (w = −v(−t) obeys
+/// ẇ = g + k_d ‖w‖ w), so the model's own integrator carries it.
+pub fn params_through(
+    model: &BallModel,
+    t_s: f64,
+    p: &Vector3<f64>,
+    v: &Vector3<f64>,
+    kd: f64,
+) -> Result<Params, EstimateError> {
+    let theta = |p: &Vector3<f64>, v: &Vector3<f64>, kd: f64| {
+        Params::from_iterator(p.iter().chain(v.iter()).copied().chain([kd]))
+    };
+    if t_s <= 0.0 {
+        let x = model.state_at(&theta(p, v, kd), -t_s)?;
+        return Ok(theta(&x.p, &x.v, kd));
+    }
+    let x = model.state_at(&theta(p, &-v, -kd), t_s)?;
+    Ok(theta(&x.p, &-x.v, kd))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -226,6 +248,34 @@ mod tests {
         let mut cov = SMatrix::<f64, 7, 7>::identity() * 1e-4;
         cov[(6, 6)] = 0.0;
         Trajectory::new(BallModel::new(&config).unwrap(), params, cov)
+    }
+
+    #[test]
+    fn the_flight_through_a_state_passes_through_it_with_drag_and_matches_the_parabola_without() {
+        let model = BallModel::new(&EstimatorConfig::default()).unwrap();
+        let (p, v) = (Vector3::new(0.1, 1.2, 0.9), Vector3::new(-0.3, -2.0, -6.0));
+        for (t_s, kd) in [(0.8, 0.0), (0.8, 0.015), (-0.2, 0.015), (0.0, 0.015)] {
+            let theta = params_through(&model, t_s, &p, &v, kd).unwrap();
+            assert_eq!(theta[6], kd);
+            let x = model.state_at(&theta, t_s.max(0.0)).unwrap();
+            if t_s >= 0.0 {
+                // Forward again with the model's own integrator: back where it started.
+                assert!((x.p - p).norm() < 1e-9 && (x.v - v).norm() < 1e-9, "{t_s}, {kd}: {x:?}");
+            }
+            if kd == 0.0 {
+                // Drag-free, the closed form: p0 = p − v t + ½ g t², v0 = v − g t.
+                let g = EstimatorConfig::default().gravity_m_s2;
+                let p0 = p - v * t_s + g * (0.5 * t_s * t_s);
+                let v0 = v - g * t_s;
+                assert!((theta.fixed_rows::<3>(0) - p0).norm() < 1e-9, "{theta}");
+                assert!((theta.fixed_rows::<3>(3) - v0).norm() < 1e-9, "{theta}");
+            }
+        }
+        // A state given before the origin is carried forward to it.
+        let theta = params_through(&model, -0.2, &p, &v, 0.015).unwrap();
+        let ahead =
+            model.state_at(&Params::from_iterator(p.iter().chain(v.iter()).copied().chain([0.015])), 0.2);
+        assert!((theta.fixed_rows::<3>(0) - ahead.unwrap().p).norm() < 1e-12);
     }
 
     #[test]

@@ -203,6 +203,7 @@ mod tests {
             frames_dropped: 0,
             device_fault: false,
             overrun: false,
+            oracle: None,
         };
         let config = CatcherConfig::default();
         let sensor = (config.camera.width_px, config.camera.height_px);

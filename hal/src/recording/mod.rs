@@ -20,7 +20,7 @@ mod writer;
 use std::string::String;
 use std::vec::Vec;
 
-use firmware::catcher::{ArmState, Inputs, Outputs};
+use firmware::catcher::{ArmState, Inputs, OracleBall, Outputs};
 use firmware::hand::HandState;
 use firmware::vision::{Frame, FrameError, PixelFormat, Window};
 use serde::{Deserialize, Serialize};
@@ -157,6 +157,10 @@ pub struct TickInput {
     pub device_fault: bool,
     /// The tick missed its deadline.
     pub overrun: bool,
+    /// The oracle analysis's true ball, in a simulated world with `oracle = true` (absent
+    /// in a robot's log, and in logs older than it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub oracle: Option<OracleBall>,
 }
 
 impl TickInput {
@@ -175,6 +179,7 @@ impl TickInput {
             frames_dropped: inputs.frames_dropped,
             device_fault: inputs.device_fault,
             overrun: inputs.overrun,
+            oracle: inputs.oracle,
         }
     }
 
@@ -189,6 +194,7 @@ impl TickInput {
             frames_dropped: self.frames_dropped,
             device_fault: self.device_fault,
             overrun: self.overrun,
+            oracle: self.oracle,
         })
     }
 }

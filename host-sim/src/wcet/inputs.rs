@@ -157,6 +157,7 @@ impl<'a> Replay<'a> {
             frames_dropped: input.frames_dropped,
             device_fault: input.device_fault,
             overrun: input.overrun,
+            oracle: input.oracle,
         }))
     }
 
