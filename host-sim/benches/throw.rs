@@ -2,7 +2,9 @@
 //! (world, firmware on its ticks, judge), and the simulated camera's pictures: one full
 //! 500×375 frame and one 150×150 RoI frame of a blurred ball at 1 m over the indoor
 //! background, with distractors, the glove, lighting and sensor noise, and one full frame
-//! of the ball 5 cm from the lens (a throw's last frames: the whole image, 16 sub-frames).
+//! of the ball 5 cm from the lens (a throw's last frames: the whole image, 16 sub-frames);
+//! and the contact phase alone: 1 s of rapier steps (0.5 ms) of a ball thrown at 5 m/s into
+//! the closing hand.
 
 use std::hint::black_box;
 
@@ -91,5 +93,63 @@ fn throw(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, frames, throw);
+/// The contact physics alone: a ball thrown at 5 m/s onto the palm (facing up) while the
+/// fingers close, stepped 0.5 ms at a time for 1 s of simulated time, as the rig steps it.
+fn contact(c: &mut Criterion) {
+    use host_sim::world::ball::{Ball, BallState, Flight};
+    use host_sim::world::contact::{ContactConfig, ContactWorld, Materials};
+    use host_sim::world::hand::{CLOSED_GOALS, OPEN_GOALS, SERVOS, ServoTarget, joint_angle_rad};
+    use host_sim::world::throw::GRAVITY_M_S2;
+    use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+    let config = ContactConfig::default();
+    let materials = Materials {
+        restitution_palm: config.restitution_palm,
+        restitution_pads: config.restitution_pads,
+        friction: config.friction,
+    };
+    let palm = Isometry3::from_parts(
+        Translation3::new(0.0, 1.0, 0.0),
+        UnitQuaternion::from_axis_angle(&Vector3::x_axis(), -core::f64::consts::FRAC_PI_2),
+    );
+    let ball = BallState { p: Vector3::new(0.0, 1.25, 0.0), v: Vector3::new(0.0, -5.0, 0.0) };
+    let full_speed = 6.18;
+    let close = CLOSED_GOALS.map(|g| ServoTarget {
+        goal_rad: joint_angle_rad(f64::from(g)),
+        speed_rad_s: full_speed,
+        no_load_rad_s: full_speed,
+    });
+    let paper = Ball::paper(0.45);
+    let world = || {
+        ContactWorld::new(
+            &config,
+            &materials,
+            &palm,
+            &Vector3::zeros(),
+            &Vector3::zeros(),
+            &OPEN_GOALS.map(|g| joint_angle_rad(f64::from(g))),
+            &[0.0; SERVOS],
+            &ball,
+            &Vector3::zeros(),
+            Flight::new(GRAVITY_M_S2, paper.drag_factor_per_m(), ball),
+            paper.radius_m,
+            paper.mass_kg,
+            0.01,
+        )
+        .unwrap()
+    };
+    let mut group = c.benchmark_group("contact");
+    group.sample_size(10);
+    group.bench_function("1 s of the contact phase (2000 steps of 0.5 ms)", |b| {
+        b.iter(|| {
+            let mut w = world();
+            for _ in 0..2000 {
+                black_box(w.step(0.0005, &palm, &close));
+            }
+            black_box(w.ball_state())
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, frames, throw, contact);
 criterion_main!(benches);
