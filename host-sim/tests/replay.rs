@@ -267,12 +267,12 @@ fn wrong_or_missing_schemas_other_versions_and_other_files_are_refused_by_name()
     let current = LOG_FORMAT_VERSION.to_string();
     type Make<'a> = Box<dyn Fn(&Path) + 'a>;
     let cases: [(&str, Make<'_>, &str); 6] = [
-        // Format 1: before the hand state had loads.
-        ("format1.mcap", Box::new(|p| handmade(p, "1", None)), "log format 1, but this build reads format 2"),
+        // Format 2: before the tick's inputs had the oracle.
+        ("format2.mcap", Box::new(|p| handmade(p, "2", None)), "log format 2, but this build reads format 3"),
         (
             "version.mcap",
             Box::new(|p| handmade(p, "999", None)),
-            "log format 999, but this build reads format 2",
+            "log format 999, but this build reads format 3",
         ),
         (
             "schema.mcap",

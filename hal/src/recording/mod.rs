@@ -32,9 +32,9 @@ pub use replay::{
 };
 pub use writer::{ExtraChannel, RecordError, RecordSummary, Recorder, RecorderOptions};
 
-/// The log format; a reader refuses any other. 2: the hand state has `loads` (postcard
-/// has no field names, so a format-1 input would not decode).
-pub const LOG_FORMAT_VERSION: u32 = 2;
+/// The log format; a reader refuses any other. 2: the hand state has `loads`; 3: the tick's
+/// inputs have `oracle` (postcard has no field names, so an older input would not decode).
+pub const LOG_FORMAT_VERSION: u32 = 3;
 /// The firmware config, postcard, once at the start.
 pub const CONFIG_TOPIC: &str = "/eyecatch/config";
 /// Every tick's [`TickInput`], postcard.
@@ -157,9 +157,8 @@ pub struct TickInput {
     pub device_fault: bool,
     /// The tick missed its deadline.
     pub overrun: bool,
-    /// The oracle analysis's true ball, in a simulated world with `oracle = true` (absent
-    /// in a robot's log, and in logs older than it).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// The oracle analysis's true ball, in a simulated world with `oracle = true` (`None`
+    /// in a robot's log; new in log format 3).
     pub oracle: Option<OracleBall>,
 }
 
