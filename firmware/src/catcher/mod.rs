@@ -514,11 +514,16 @@ impl Catcher {
         if tick % period == period - 1
             && let Some(e) = self.pending.take()
         {
-            self.estimate = Some(e);
-            telemetry.estimate = Some(e);
-            // A running search finishes first; the newest estimate is searched next.
-            self.search_due = true;
+            self.publish(e, telemetry);
         }
+    }
+
+    /// Publishes `e`: the estimate the planner and the servo use from now on.
+    fn publish(&mut self, e: BallEstimate, telemetry: &mut Telemetry) {
+        self.estimate = Some(e);
+        telemetry.estimate = Some(e);
+        // A running search finishes first; the newest estimate is searched next.
+        self.search_due = true;
     }
 
     /// The oracle analysis in place of the estimator: on the estimator's own publication
@@ -540,9 +545,7 @@ impl Catcher {
             termination: Termination::Oracle,
             observations: self.observations.len(),
         };
-        self.estimate = Some(e);
-        telemetry.estimate = Some(e);
-        self.search_due = true;
+        self.publish(e, telemetry);
     }
 
     /// Starts the interception search on a newly published estimate.
