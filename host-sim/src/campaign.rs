@@ -146,22 +146,48 @@ pub fn run_campaign_recorded(
     reports
 }
 
-/// The statistical prior (paper Sec. IV-D) of `throws` releases drawn from the
-/// thrower's distribution of `world` (campaign `seed`'s streams): what the firmware's
-/// default `[prior]` is, and how to refit it for another distribution.
+/// The statistical prior (paper Sec. IV-D) of throws `0..throws` of `world` (campaign
+/// `seed`'s streams; a scenario file's throws first): each throw's true ball state at the
+/// firmware's own origin, its first sighting less `catch.release_lead_s`, found by running
+/// the throw that far. What the firmware's default `[prior]` is, and how to refit it for
+/// another thrower. Returns the prior and how many throws it was fitted to (a throw the
+/// firmware never declares thrown has no such state).
 pub fn fit_simulated_prior(
     world: &WorldConfig,
+    firmware: &CatcherConfig,
     seed: u64,
     throws: u64,
-) -> Result<firmware::estimate::ThrowPrior, firmware::config::ConfigError> {
-    let releases: Vec<_> = (0..throws)
-        .map(|i| {
-            let throw = crate::rig::draw_throw(world, seed, i);
-            (throw.release.p, throw.release.v)
-        })
-        .collect();
-    firmware::estimate::ThrowPrior::fit(&releases)
+) -> Result<(firmware::estimate::ThrowPrior, usize), PriorFitError> {
+    use rayon::prelude::*;
+    let states: Vec<_> = (0..throws)
+        .into_par_iter()
+        .map(|index| crate::rig::state_at_firmware_release(world, firmware, seed, index))
+        .collect::<Result<_, _>>()
+        .map_err(PriorFitError::Rig)?;
+    let seen: Vec<_> = states.into_iter().flatten().map(|s| (s.p, s.v)).collect();
+    let prior = firmware::estimate::ThrowPrior::fit(&seen).map_err(PriorFitError::Fit)?;
+    Ok((prior, seen.len()))
 }
+
+/// Why [`fit_simulated_prior`] failed.
+#[derive(Debug)]
+pub enum PriorFitError {
+    /// A throw's world could not run.
+    Rig(RigError),
+    /// Too few throws were seen, or their states are degenerate.
+    Fit(firmware::config::ConfigError),
+}
+
+impl std::fmt::Display for PriorFitError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Rig(e) => write!(f, "simulating the throws for the prior: {e}"),
+            Self::Fit(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for PriorFitError {}
 
 /// `NAME=a,b,c` of `--sweep`.
 #[derive(Clone, Debug, PartialEq)]

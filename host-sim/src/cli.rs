@@ -108,7 +108,7 @@ pub enum Command {
         #[arg(value_name = "FILE.mcap")]
         logs: Vec<PathBuf>,
         /// Simulated throws to fit it to (without `--scenarios`).
-        #[arg(long, value_name = "N", default_value_t = 2000)]
+        #[arg(long, value_name = "N", default_value_t = 1000)]
         simulated: u64,
         /// Seed and files: `--world` (its thrower) or `--scenarios` (every throw of it).
         #[command(flatten)]
@@ -326,18 +326,18 @@ pub fn run(cli: Cli, stdout: &mut impl Write) -> Result<(), CliError> {
             if !logs.is_empty() {
                 return print_prior(crate::replay::fit_prior(&logs)?, stdout);
             }
-            let (world, _) = sim_configs(&sim)?;
-            let prior = match &sim.scenarios {
-                None => crate::campaign::fit_simulated_prior(&world, sim.seed, simulated),
-                Some(_) => firmware::estimate::ThrowPrior::fit(
-                    &world
-                        .scripted
-                        .iter()
-                        .map(|s| (s.throw.release.p, s.throw.release.v))
-                        .collect::<Vec<_>>(),
-                ),
+            let (world, firmware) = sim_configs(&sim)?;
+            let throws = if sim.scenarios.is_some() { world.scripted.len() as u64 } else { simulated };
+            let (prior, seen) = crate::campaign::fit_simulated_prior(&world, &firmware, sim.seed, throws)
+                .map_err(CliError::Prior)?;
+            if seen < throws as usize {
+                writeln!(
+                    stdout,
+                    "# {} of the {throws} throws were never seen; fitted to the rest",
+                    throws as usize - seen
+                )
+                .map_err(CliError::Stdout)?;
             }
-            .map_err(CliError::Vision)?;
             print_prior(prior, stdout)
         }
         Some(Command::Config { print_default: _, world }) => {

@@ -99,6 +99,8 @@ pub enum CliError {
     Sweep(String),
     /// A simulated throw could not run (a bad world parameter, a failed device model).
     Rig(crate::rig::RigError),
+    /// The simulated throws for `eyecatch prior` could not run or fit.
+    Prior(crate::campaign::PriorFitError),
     /// A bad scenario file.
     Scenarios(crate::scenario_file::ScenarioError),
     /// `--index` beyond the throws of the scenario file.
@@ -175,7 +177,8 @@ impl CliError {
             | Self::Replay { .. }
             | Self::NoTruth { .. }
             | Self::NoEstimateInLog { .. }
-            | Self::Rig(_) => ExitCode::from(2),
+            | Self::Rig(_)
+            | Self::Prior(_) => ExitCode::from(2),
             // A replay that does not reproduce the recording.
             Self::Diverged { .. } | Self::Unverified { .. } => ExitCode::from(3),
             Self::Estimate { .. }
@@ -218,6 +221,7 @@ impl fmt::Display for CliError {
             Self::Robot(e) => write!(f, "{e}"),
             Self::World(e) => write!(f, "{e}"),
             Self::Rig(e) => write!(f, "{e}"),
+            Self::Prior(e) => write!(f, "{e}"),
             Self::Sweep(e) => write!(f, "--sweep {e}"),
             Self::Scenarios(e) => write!(f, "{e}"),
             Self::ScenarioIndex { path, index, throws } => {

@@ -948,11 +948,7 @@ pub fn run_throw_recorded(
     recorders: Recorders<'_>,
 ) -> Result<ThrowReport, RigError> {
     let Recorders { mut trace, mut real_time, log } = recorders;
-    let q0 = firmware_config.robot.home();
-    let world = World::new(world_config, seed, index, &q0)?;
-    // The firmware is told the calibrated (slightly wrong) intrinsics.
-    let config = CatcherConfig { camera: world.given_intrinsics(), ..*firmware_config };
-    let catcher = Catcher::new(&config).map_err(RigError::Firmware)?;
+    let (shared, config, mut runner) = rig(world_config, firmware_config, seed, index, real_time.is_some())?;
     let mut recorder = log
         // Paced in real time, the recorder drops rather than waits, as on the robot.
         .map(|l| {
@@ -967,24 +963,8 @@ pub fn run_throw_recorded(
         })
         .transpose()
         .map_err(RigError::Record)?;
-    let release_ns = world.release_ns();
-    let shared: Shared = Rc::new(RefCell::new(world));
-    let (camera, arm, hand) = sim_devices(&shared, world_config, 1);
-    let mut runner = Runner::new(
-        camera,
-        arm,
-        hand,
-        SimClock {
-            world: shared.clone(),
-            pace: real_time.is_some().then(|| {
-                let now = std::time::Instant::now();
-                Pace { origin: now, woke: now, overran: false }
-            }),
-        },
-        catcher,
-    );
     let timing = &world_config.timing;
-    let end_ns = release_ns + (timing.max_after_release_s * 1e9) as u64;
+    let end_ns = shared.borrow().release_ns + (timing.max_after_release_s * 1e9) as u64;
     let mut tally = Tally::default();
     loop {
         if world_config.oracle
@@ -1018,6 +998,58 @@ pub fn run_throw_recorded(
         crate::sim_log::finish(recorder, world.truth()).map_err(RigError::Record)?;
     }
     tally.report(&world, world_config, index, ticks)
+}
+
+type SimRunner = Runner<SimCameraDevice, SimArmDevice, SimHandDevice, SimClock>;
+
+/// Throw `index`'s world and the firmware run against it (paced in real time if asked),
+/// with the configuration the firmware was given.
+fn rig(
+    world_config: &WorldConfig,
+    firmware_config: &CatcherConfig,
+    seed: u64,
+    index: u64,
+    paced: bool,
+) -> Result<(Shared, CatcherConfig, SimRunner), RigError> {
+    let world = World::new(world_config, seed, index, &firmware_config.robot.home())?;
+    // The firmware is told the calibrated (slightly wrong) intrinsics.
+    let config = CatcherConfig { camera: world.given_intrinsics(), ..*firmware_config };
+    let catcher = Catcher::new(&config).map_err(RigError::Firmware)?;
+    let shared: Shared = Rc::new(RefCell::new(world));
+    let (camera, arm, hand) = sim_devices(&shared, world_config, 1);
+    let pace = paced.then(|| {
+        let now = std::time::Instant::now();
+        Pace { origin: now, woke: now, overran: false }
+    });
+    let runner = Runner::new(camera, arm, hand, SimClock { world: shared.clone(), pace }, catcher);
+    Ok((shared, config, runner))
+}
+
+/// The true ball state (p, v) of throw `index` at the instant the firmware applies its
+/// prior at: its first sighting of the thrown ball less `catch.release_lead_s`. Runs the
+/// throw only that far; none if the firmware never declared it thrown.
+pub fn state_at_firmware_release(
+    world_config: &WorldConfig,
+    firmware_config: &CatcherConfig,
+    seed: u64,
+    index: u64,
+) -> Result<Option<BallState>, RigError> {
+    let (shared, config, mut runner) = rig(world_config, firmware_config, seed, index, false)?;
+    let end_ns = shared.borrow().release_ns + (world_config.timing.max_after_release_s * 1e9) as u64;
+    while shared.borrow().now_ns < end_ns {
+        let out = runner.step();
+        if out.phase == Phase::Baseline
+            && let Some(d) = out.telemetry.detection
+        {
+            let c = &config.catch;
+            let seen_s = d.t_mid_exposure_ns.saturating_add_signed(c.camera_time_offset_ns) as f64 * 1e-9;
+            let world = shared.borrow();
+            return Ok(Some(
+                world.throw.ball_state(seen_s - c.release_lead_s - world.release_ns as f64 * 1e-9),
+            ));
+        }
+    }
+    Ok(None)
 }
 
 /// What a run's outputs said, tick by tick, for its report.

@@ -67,9 +67,32 @@ fn a_seeded_campaign_intercepts_its_throws_within_the_joint_limits() {
     assert!(near[near.len() / 2] < 0.02, "median {:.3} m", near[near.len() / 2]);
 }
 
+/// Throws the default prior is fitted to (`eyecatch prior`'s default).
+const PRIOR_THROWS: u64 = 1000;
+
 #[test]
 fn the_default_prior_is_the_simulated_throwers() {
-    let fitted = fit_simulated_prior(&WorldConfig::default(), 1, 2000).expect("fits");
+    let (fitted, seen) =
+        fit_simulated_prior(&WorldConfig::default(), &CatcherConfig::default(), 1, PRIOR_THROWS)
+            .expect("fits");
+    assert_eq!(seen, PRIOR_THROWS as usize, "every throw seen");
+    // The origin is the firmware's: the whole throw's first sighting, less the lead.
+    let (world, firmware) = (WorldConfig::default(), CatcherConfig::default());
+    for index in 0..3 {
+        let mut trace = Vec::new();
+        let recorders = host_sim::rig::Recorders { trace: Some(&mut trace), ..Default::default() };
+        let report = host_sim::rig::run_throw_recorded(&world, &firmware, 1, index, recorders).expect("runs");
+        let first = trace.iter().find(|o| o.phase == firmware::catcher::Phase::Baseline).expect("seen");
+        let d = first.telemetry.detection.expect("a sighting");
+        let c = &firmware.catch;
+        let origin_s =
+            d.t_mid_exposure_ns as f64 * 1e-9 + c.camera_time_offset_ns as f64 * 1e-9 - c.release_lead_s;
+        let truth =
+            report.truth.iter().min_by(|a, b| (a.t_s - origin_s).abs().total_cmp(&(b.t_s - origin_s).abs()));
+        let state = host_sim::rig::state_at_firmware_release(&world, &firmware, 1, index).unwrap().unwrap();
+        // Truth is sampled every 0.5 ms: within a quarter step at ≤ 8 m/s.
+        assert!((truth.unwrap().ball_p - state.p).norm() < 2e-3, "throw {index}");
+    }
     let default = firmware::estimate::ThrowPrior::default();
     for i in 0..6 {
         assert!((fitted.mean[i] - default.mean[i]).abs() <= 1e-4 * fitted.mean[i].abs().max(1e-2));

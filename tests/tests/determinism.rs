@@ -101,7 +101,6 @@ fn a_simulated_catch_gives_the_same_bits_on_any_thread_and_the_golden_ones() {
 }
 
 /// Pinned like [`GOLDEN`]: a deliberate change to the firmware or the world moves it.
-/// Re-pinned for the catch strategy: the open hand splayed into a funnel, the close 50 ms
-/// before contact, a caught ball carried home closed (and the housing touched only when it
-/// pushes).
-const CATCH_GOLDEN: u64 = 0x0943_b10b_37dc_ca5f;
+/// Re-pinned for the default prior refitted at the firmware's origin (the first sighting
+/// less the release lead).
+const CATCH_GOLDEN: u64 = 0x28f0_2028_d0e3_186c;

@@ -30,8 +30,9 @@ pub struct ThrowPrior {
 }
 
 impl Default for ThrowPrior {
-    /// Fitted by `eyecatch prior --simulated 2000` from the simulator's default
-    /// ("paper-like") throw distribution; refit it for a real thrower (README).
+    /// Fitted by `eyecatch prior` (1000 throws of the simulator's default, "paper-like"
+    /// world) at the firmware's own origin: the true ball state at the first sighting less
+    /// `catch.release_lead_s`. Refit it for a real thrower (README).
     fn default() -> Self {
         DEFAULT_PRIOR
     }
@@ -136,14 +137,14 @@ impl ThrowPrior {
 
 /// See [`ThrowPrior::default`].
 const DEFAULT_PRIOR: ThrowPrior = ThrowPrior {
-    mean: [-2.648360e-3, 1.748891, 4.241499, 4.450714e-3, 4.868335, -3.391846],
+    mean: [-4.191312e-3, 2.252652, 3.837242, 1.489535e-2, 3.565743, -3.293558],
     covariance: [
-        [8.302573e-2, 4.714297e-5, -3.110141e-3, -8.361868e-2, -3.051262e-3, 1.236351e-3],
-        [4.714297e-5, 2.074553e-2, -1.351915e-4, 1.114854e-3, -2.631610e-2, -1.119776e-3],
-        [-3.110141e-3, -1.351915e-4, 1.857684e-1, 3.606519e-3, 1.645420e-2, -1.934536e-1],
-        [-8.361868e-2, 1.114854e-3, 3.606519e-3, 1.400038e-1, 2.268506e-3, -2.351815e-3],
-        [-3.051262e-3, -2.631610e-2, 1.645420e-2, 2.268506e-3, 5.253308e-1, 2.070344e-1],
-        [1.236351e-3, -1.119776e-3, -1.934536e-1, -2.351815e-3, 2.070344e-1, 3.267379e-1],
+        [6.581837e-2, -2.517047e-4, -2.848959e-3, -6.432181e-2, -7.801854e-3, -5.637690e-4],
+        [-2.517047e-4, 1.914512e-2, 9.703819e-3, 3.430666e-3, 1.254830e-2, 5.774503e-3],
+        [-2.848959e-3, 9.703819e-3, 1.328785e-1, 4.353259e-3, 4.437675e-2, -1.283939e-1],
+        [-6.432181e-2, 3.430666e-3, 4.353259e-3, 1.276828e-1, 9.617766e-3, 2.940560e-3],
+        [-7.801854e-3, 1.254830e-2, 4.437675e-2, 9.617766e-3, 6.423693e-1, 2.554614e-1],
+        [-5.637690e-4, 5.774503e-3, -1.283939e-1, 2.940560e-3, 2.554614e-1, 3.024163e-1],
     ],
 };
 
