@@ -22,7 +22,8 @@ pub enum Fault {
     ArmStampInvalid,
     /// A computation broke down (an SVD did not converge); the arm is stopped, not guessed at.
     Numerical,
-    /// The oracle analysis's true ball (simulation only) is not finite, or its drag < 0.
+    /// The oracle analysis's true ball (simulation only) is not finite, its drag is < 0, or
+    /// no model flight passes through it.
     OracleInvalid,
 }
 

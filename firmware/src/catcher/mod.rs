@@ -323,6 +323,10 @@ impl Catcher {
             self.planner_slice(now, &mut work, &mut telemetry);
         }
 
+        if self.fault.is_some() {
+            return self.stopped(work, telemetry);
+        }
+
         // 6. Decisions.
         probe.begin(Task::Servo);
         self.decide(now);
@@ -535,7 +539,11 @@ impl Catcher {
             return;
         }
         let t_s = self.trajectory_time(o.t_ns);
-        let Ok(params) = params_through(&self.model, t_s, &o.p, &o.v, o.drag_per_m) else { return };
+        // No model flight through it (beyond the integrator's horizon): stop, not skip.
+        let Ok(params) = params_through(&self.model, t_s, &o.p, &o.v, o.drag_per_m) else {
+            self.fault = Some(Fault::OracleInvalid);
+            return;
+        };
         let e = BallEstimate {
             params,
             covariance: Matrix7::identity() * 1e-12,

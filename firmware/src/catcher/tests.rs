@@ -39,6 +39,26 @@ fn an_oracle_state_that_is_not_finite_stops_the_arm() {
 }
 
 #[test]
+fn an_oracle_state_no_model_flight_reaches_stops_the_arm_rather_than_being_skipped() {
+    let config = CatcherConfig::default();
+    let mut c = Catcher::new(&config).unwrap();
+    let home = config.robot.home();
+    c.phase = Phase::Baseline; // as after the first sighting at t0 = 0
+    // Finite and drag ≥ 0, but 1000 s after t0: beyond the flight model's horizon.
+    let far = crate::catcher::OracleBall {
+        t_ns: 1_000_000_000_000,
+        p: nalgebra::Vector3::new(0.0, 1.5, 3.0),
+        v: nalgebra::Vector3::new(0.0, 2.0, -4.0),
+        drag_per_m: 0.01,
+    };
+    assert!(far.is_valid());
+    let tick = u64::from(config.catch.publish_period_ticks) - 1; // a publication tick
+    let out = c.tick(&Inputs { oracle: Some(far), ..inputs(tick, Some(arm_at(home, tick * TICK_NS))) });
+    assert_eq!((out.phase, out.fault), (Phase::SafeStop, Some(Fault::OracleInvalid)));
+    assert!(out.telemetry.estimate.is_none(), "nothing published");
+}
+
+#[test]
 fn before_the_first_arm_state_it_commands_nothing_until_the_arm_timeout() {
     let config = CatcherConfig::default();
     let mut c = Catcher::new(&config).unwrap();
