@@ -38,6 +38,10 @@ pub struct Summary {
     pub intercept_rate: f64,
     /// caught / throws.
     pub catch_rate: f64,
+    /// 95 % interval of the intercept rate (Wilson score), [low, high].
+    pub intercept_rate_ci95: [f64; 2],
+    /// 95 % interval of the catch rate (Wilson score), [low, high].
+    pub catch_rate_ci95: [f64; 2],
     /// Distance between the committed catch point and the ball's true position at the
     /// committed time, over the throws that committed.
     pub intercept_error_m: Option<ErrorSpread>,
@@ -74,6 +78,8 @@ impl Summary {
             caught,
             intercept_rate: rate(intercepted),
             catch_rate: rate(caught),
+            intercept_rate_ci95: wilson_95(intercepted, throws),
+            catch_rate_ci95: wilson_95(caught, throws),
             intercept_error_m,
             misses,
             within_bounds: reports.iter().all(|r| r.within_bounds),
@@ -86,16 +92,29 @@ impl Summary {
         let error = self.intercept_error_m.map_or(String::new(), |e| {
             format!("; intercept error rms {:.1} cm, p95 {:.1} cm", e.rms * 100.0, e.p95 * 100.0)
         });
+        let rate = |n: u64, r: f64, [lo, hi]: [f64; 2]| {
+            format!("{n} ({:.1} %, 95 % CI {:.1}–{:.1} %)", 100.0 * r, 100.0 * lo, 100.0 * hi)
+        };
         format!(
-            "{} throws: intercepted {} ({:.0} %), caught {} ({:.0} %){error}; misses: {}",
+            "{} throws: intercepted {}, caught {}{error}; misses: {}",
             self.throws,
-            self.intercepted,
-            100.0 * self.intercept_rate,
-            self.caught,
-            100.0 * self.catch_rate,
+            rate(self.intercepted, self.intercept_rate, self.intercept_rate_ci95),
+            rate(self.caught, self.catch_rate, self.catch_rate_ci95),
             if misses.is_empty() { "none".to_string() } else { misses.join(", ") }
         )
     }
+}
+
+/// The Wilson score interval of `k` successes in `n` trials at 95 % (z = 1.96): unlike
+/// the normal approximation it stays inside [0, 1] and is honest near 0 % and 100 %.
+pub fn wilson_95(k: u64, n: u64) -> [f64; 2] {
+    if n == 0 {
+        return [0.0, 1.0];
+    }
+    let (z, n, p) = (1.959_964, n as f64, k as f64 / n as f64);
+    let centre = (p + z * z / (2.0 * n)) / (1.0 + z * z / n);
+    let half = z / (1.0 + z * z / n) * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt();
+    [(centre - half).max(0.0), (centre + half).min(1.0)]
 }
 
 /// Runs throws `0..throws` of campaign `seed` on `threads` workers (rayon), with a
@@ -220,4 +239,24 @@ pub fn load_world(path: Option<&Path>) -> Result<WorldConfig, WorldFileError> {
     let error = |kind| FileError { path: path.to_path_buf(), kind };
     let text = std::fs::read_to_string(path).map_err(|e| error(ConfigFileErrorKind::Read(e)))?;
     toml::from_str(&text).map_err(|e| error(ConfigFileErrorKind::Parse(e)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_wilson_interval_matches_newcombes_published_examples() {
+        // Newcombe (1998), Statistics in Medicine 17:857, Table I, method 3 (Wilson score).
+        for (k, n, lo, hi) in [
+            (81, 263, 0.2553, 0.3662),
+            (15, 148, 0.0624, 0.1605),
+            (0, 20, 0.0, 0.1611),
+            (1, 29, 0.0061, 0.1718),
+        ] {
+            let [l, h] = wilson_95(k, n);
+            assert!((l - lo).abs() < 6e-5 && (h - hi).abs() < 6e-5, "{k}/{n}: [{l:.4}, {h:.4}]");
+        }
+        assert_eq!(wilson_95(0, 0), [0.0, 1.0]);
+    }
 }
