@@ -72,7 +72,17 @@ pub struct HandConfig {
     pub open_speed: u16,
     /// Time from the close command to closed, s: how early the close is sent.
     pub closing_time_s: f64,
+    /// The hold, once the closed fingers stop: each flexion's goal this many units past
+    /// where it stopped, toward its closed goal ([`Self::hold`]).
+    pub hold_margin: u16,
 }
+
+/// The AX-12's factory compliance slope, units: its torque ramps from 0 to the stall
+/// torque over this much position error (e-Manual, CW/CCW Compliance Slope 32).
+pub const COMPLIANCE_SLOPE_UNITS: u16 = 32;
+
+/// Fingers whose readings moved at most this much between two polls have stopped, units.
+pub const SETTLED_UNITS: u16 = 2;
 
 impl Default for HandConfig {
     /// Each finger a spread joint and three flexions (servo 4f + j: finger f, joint j);
@@ -92,6 +102,10 @@ impl Default for HandConfig {
     ///   off the plate. 40 ms and 80 ms caught 78 % and 48 %, against 83 %.
     /// - One speed for every servo: pacing each to arrive with the distal closed the cage
     ///   too late (45 % caught).
+    /// - The hold gives way: once the fingers stop on the ball, each presses 6 units past
+    ///   where it stopped, 6/32 of the 1.5 N·m stall torque (0.28 N·m), within the
+    ///   e-Manual's advice to run an AX-12 at under a fifth of its stall torque. Pressing
+    ///   on to the closed goals held at about 70 % of it, which the servo overheats at.
     fn default() -> Self {
         Self {
             open: [512, 478, 512, 512, 512, 478, 512, 512, 512, 546, 512, 512, 512, 546, 512, 512],
@@ -99,6 +113,7 @@ impl Default for HandConfig {
             close_speed: 528,
             open_speed: 200,
             closing_time_s: 0.05,
+            hold_margin: 6,
         }
     }
 }
@@ -120,6 +135,11 @@ impl HandConfig {
             self.closing_time_s.is_finite() && self.closing_time_s > 0.0 && self.closing_time_s < 2.0,
             "hand.closing_time_s",
             "must be in (0, 2) s",
+        )?;
+        require(
+            (1..=COMPLIANCE_SLOPE_UNITS).contains(&self.hold_margin),
+            "hand.hold_margin",
+            "must be in 1..=32 units (32: the stall torque)",
         )
     }
 
@@ -131,6 +151,30 @@ impl HandConfig {
     /// The command that opens it.
     pub fn open(&self) -> HandCommand {
         HandCommand { goals: self.open, speeds: [self.open_speed; SERVOS] }
+    }
+
+    /// The hold after a close (give way after contact): each flexion's goal
+    /// `hold_margin` units past its position in `stopped`, toward (and not beyond) its
+    /// closed goal, so it presses with `hold_margin` / 32 of the stall torque by the
+    /// servo's compliance slope; joints that do not move in a close keep their goals.
+    pub fn hold(&self, stopped: &HandState) -> HandCommand {
+        let goals = core::array::from_fn(|i| {
+            let (open, closed, at) = (self.open[i], self.closed[i], stopped.positions[i]);
+            if closed > open {
+                at.saturating_add(self.hold_margin).clamp(open, closed)
+            } else if closed < open {
+                at.saturating_sub(self.hold_margin).clamp(closed, open)
+            } else {
+                closed
+            }
+        });
+        HandCommand { goals, speeds: [self.close_speed; SERVOS] }
+    }
+
+    /// Whether the fingers stopped between two readings: no servo moved more than
+    /// [`SETTLED_UNITS`].
+    pub fn settled(before: &HandState, after: &HandState) -> bool {
+        before.positions.iter().zip(&after.positions).all(|(a, b)| a.abs_diff(*b) <= SETTLED_UNITS)
     }
 
     /// How closed the hand is, 0 (open) … 1 (closed): the least-closed servo's progress
@@ -166,6 +210,37 @@ mod tests {
         assert_eq!(c.close().goals, c.closed);
         let bad = HandConfig { close_speed: 0, ..c };
         assert_eq!(bad.validate().unwrap_err().field, "hand.close_speed");
+    }
+
+    #[test]
+    fn the_hold_presses_a_margin_past_where_each_finger_stopped() {
+        let c = HandConfig::default();
+        // Stopped on a ball two thirds of the way closed; servo 3 (a distal) got home.
+        let mut stopped = HandState { stamp_ns: 0, positions: [0; SERVOS], loads: [0; SERVOS] };
+        for i in 0..SERVOS {
+            let (o, k) = (i32::from(c.open[i]), i32::from(c.closed[i]));
+            stopped.positions[i] = (o + 2 * (k - o) / 3) as u16;
+        }
+        stopped.positions[3] = c.closed[3] - 2;
+        let hold = c.hold(&stopped);
+        for i in 0..SERVOS {
+            let (at, goal) = (i32::from(stopped.positions[i]), i32::from(hold.goals[i]));
+            let expected = match c.closed[i].cmp(&c.open[i]) {
+                core::cmp::Ordering::Greater => (at + 6).min(i32::from(c.closed[i])),
+                core::cmp::Ordering::Less => at - 6,
+                core::cmp::Ordering::Equal => i32::from(c.closed[i]),
+            };
+            assert_eq!(goal, expected, "servo {i}");
+        }
+        assert_eq!(hold.goals[3], c.closed[3], "not beyond the closed goal");
+        assert_eq!(hold.speeds, [c.close_speed; SERVOS]);
+        // Pressing 6 of the compliance slope's 32 units: under a fifth of the stall torque.
+        assert!(f64::from(c.hold_margin) / f64::from(COMPLIANCE_SLOPE_UNITS) < 0.2);
+        let mut moving = stopped;
+        moving.positions[9] -= SETTLED_UNITS + 1;
+        assert!(HandConfig::settled(&stopped, &stopped) && !HandConfig::settled(&stopped, &moving));
+        let bad = HandConfig { hold_margin: 0, ..c };
+        assert_eq!(bad.validate().unwrap_err().field, "hand.hold_margin");
     }
 
     // The e-Manual's Present Load: 0..=1023 counter-clockwise, 1024..=2047 clockwise

@@ -25,6 +25,9 @@ pub enum Fault {
     /// The oracle analysis's true ball (simulation only) is not finite, its drag is < 0, or
     /// no model flight passes through it.
     OracleInvalid,
+    /// A hand reading outside the AX-12's registers (a position > 1023, a load > 2047), or
+    /// stamped in the future.
+    HandStateInvalid,
 }
 
 /// The safe stop: from the last commanded velocity to rest, the whole vector scaled down

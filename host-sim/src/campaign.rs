@@ -14,15 +14,28 @@ use crate::config_file::ConfigFileErrorKind;
 use crate::error::FileError;
 use crate::rig::{LogRequest, Recorders, RigError, ThrowReport, WorldConfig, run_throw_recorded};
 
-/// Spread of the intercept errors, m.
+/// Spread of a quantity over the throws that have it.
 #[derive(Clone, Copy, Debug, Serialize)]
-pub struct ErrorSpread {
+pub struct Spread {
     /// Root mean square.
     pub rms: f64,
     /// Median.
     pub p50: f64,
     /// 95th percentile.
     pub p95: f64,
+}
+
+impl Spread {
+    /// The spread of `values`; none if there are none.
+    pub fn of(mut values: Vec<f64>) -> Option<Self> {
+        values.sort_by(f64::total_cmp);
+        let quantile = |q: f64| values[((values.len() - 1) as f64 * q).round() as usize];
+        (!values.is_empty()).then(|| Self {
+            rms: (values.iter().map(|e| e * e).sum::<f64>() / values.len() as f64).sqrt(),
+            p50: quantile(0.5),
+            p95: quantile(0.95),
+        })
+    }
 }
 
 /// A campaign's totals (the JSON of `--json`).
@@ -44,7 +57,13 @@ pub struct Summary {
     pub catch_rate_ci95: [f64; 2],
     /// Distance between the committed catch point and the ball's true position at the
     /// committed time, over the throws that committed.
-    pub intercept_error_m: Option<ErrorSpread>,
+    pub intercept_error_m: Option<Spread>,
+    /// Angle between the palm normal and the ball's velocity relative to the hand at the
+    /// first contact with the palm's face, °.
+    pub facing_angle_deg: Option<Spread>,
+    /// The largest finger load at the end, as a fraction of the stall torque, over the
+    /// caught throws.
+    pub hold_load: Option<Spread>,
     /// Misses by cause (`BTreeMap`: a fixed order).
     pub misses: BTreeMap<String, u64>,
     /// Every tick of every throw within the declared work bounds.
@@ -60,14 +79,16 @@ impl Summary {
                 *misses.entry(m.name().to_string()).or_insert(0) += 1;
             }
         }
-        let mut errors: Vec<f64> = reports.iter().filter_map(|r| r.intercept_error_m).collect();
-        errors.sort_by(f64::total_cmp);
-        let quantile = |q: f64| errors[((errors.len() - 1) as f64 * q).round() as usize];
-        let intercept_error_m = (!errors.is_empty()).then(|| ErrorSpread {
-            rms: (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt(),
-            p50: quantile(0.5),
-            p95: quantile(0.95),
-        });
+        let intercept_error_m = Spread::of(reports.iter().filter_map(|r| r.intercept_error_m).collect());
+        let verdicts = || reports.iter().filter_map(|r| r.verdict);
+        let facing_angle_deg = Spread::of(
+            verdicts()
+                .filter_map(|v| v.contact)
+                .filter(|c| c.body == crate::world::contact::Body::PalmFace)
+                .map(|c| c.facing_angle_deg)
+                .collect(),
+        );
+        let hold_load = Spread::of(verdicts().filter(|v| v.caught).map(|v| v.finger_load_at_end).collect());
         let throws = reports.len() as u64;
         let intercepted = reports.iter().filter(|r| r.intercepted).count() as u64;
         let caught = reports.iter().filter(|r| r.caught).count() as u64;
@@ -81,6 +102,8 @@ impl Summary {
             intercept_rate_ci95: wilson_95(intercepted, throws),
             catch_rate_ci95: wilson_95(caught, throws),
             intercept_error_m,
+            facing_angle_deg,
+            hold_load,
             misses,
             within_bounds: reports.iter().all(|r| r.within_bounds),
         }
@@ -89,9 +112,15 @@ impl Summary {
     /// One line for people.
     pub fn line(&self) -> String {
         let misses: Vec<String> = self.misses.iter().map(|(k, v)| format!("{k} {v}")).collect();
-        let error = self.intercept_error_m.map_or(String::new(), |e| {
+        let mut error = self.intercept_error_m.map_or(String::new(), |e| {
             format!("; intercept error rms {:.1} cm, p95 {:.1} cm", e.rms * 100.0, e.p95 * 100.0)
         });
+        if let Some(a) = self.facing_angle_deg {
+            error += &format!("; palm facing p50 {:.0}°, p95 {:.0}°", a.p50, a.p95);
+        }
+        if let Some(l) = self.hold_load {
+            error += &format!("; hold load p50 {:.0} %, p95 {:.0} % of stall", 100.0 * l.p50, 100.0 * l.p95);
+        }
         let rate = |n: u64, r: f64, [lo, hi]: [f64; 2]| {
             format!("{n} ({:.1} %, 95 % CI {:.1}–{:.1} %)", 100.0 * r, 100.0 * lo, 100.0 * hi)
         };

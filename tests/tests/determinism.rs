@@ -102,5 +102,5 @@ fn a_simulated_catch_gives_the_same_bits_on_any_thread_and_the_golden_ones() {
 
 /// Pinned like [`GOLDEN`]: a deliberate change to the firmware or the world moves it.
 /// Re-pinned for the default prior refitted at the firmware's origin (the first sighting
-/// less the release lead).
-const CATCH_GOLDEN: u64 = 0x28f0_2028_d0e3_186c;
+/// less the release lead), and the hold that gives way once the fingers stop.
+const CATCH_GOLDEN: u64 = 0xdcf7_8840_a44e_3e71;

@@ -40,7 +40,7 @@ use crate::estimate::{
     BallEstimate, BallModel, LevenbergMarquardt, Matrix7, Observation, ObservationBuffer, SliceOutcome,
     Termination, Trajectory, linear_initialization, params_through,
 };
-use crate::hand::HandCommand;
+use crate::hand::{HandCommand, HandConfig, HandState, load_fraction};
 use crate::plan::{InterceptionSearch, Quintic, QuinticPath, SearchStatus, State, baseline, catch_path};
 use crate::robot::{Chain, JointLimits, NullSpaceCost, joint_velocities_within};
 use crate::supervisor::{Fault, safe_stop};
@@ -131,6 +131,8 @@ struct Commit {
     close_ns: u64,
     follow: QuinticPath,
     closed: bool,
+    /// The hold was sent: the fingers stopped on the ball and now give way.
+    held: bool,
 }
 
 /// Published interception points, for the stable rule's motion test.
@@ -171,6 +173,8 @@ pub struct Catcher {
     last_detection: Option<Detection>,
     previous_detection: Option<Detection>,
     hand_sent: Option<HandCommand>,
+    /// The last two hand readings of different stamps, newest last.
+    hand_readings: [Option<HandState>; 2],
     /// The last commanded camera twist (camera frame), for its acceleration bound.
     twist: Vector6<f64>,
     frame_errors: u32,
@@ -220,6 +224,7 @@ impl Catcher {
             last_detection: None,
             previous_detection: None,
             hand_sent: None,
+            hand_readings: [None; 2],
             twist: Vector6::zeros(),
             frame_errors: 0,
             observation_errors: 0,
@@ -369,6 +374,16 @@ impl Catcher {
         }
         if inputs.oracle.is_some_and(|o| !o.is_valid()) {
             return Some(Fault::OracleInvalid);
+        }
+        if let Some(h) = inputs.hand {
+            let valid =
+                h.positions.iter().all(|&p| p <= 1023) && h.loads.iter().all(|&l| load_fraction(l).is_ok());
+            if !valid || h.stamp_ns > inputs.now_ns.saturating_add(TICK_NS) {
+                return Some(Fault::HandStateInvalid);
+            }
+            if self.hand_readings[1].is_none_or(|last| last.stamp_ns < h.stamp_ns) {
+                self.hand_readings = [self.hand_readings[1], Some(h)];
+            }
         }
         if let Some(a) = inputs.arm {
             let Some(stamp) = a.stamp_ns.checked_add_signed(self.config.catch.arm_time_offset_ns) else {
@@ -660,6 +675,7 @@ impl Catcher {
             close_ns: to_ns(catch.close_at_s),
             follow: catch.follow,
             closed: false,
+            held: false,
         });
         self.phase = Phase::Committed;
         self.lm_running = false;
@@ -860,21 +876,38 @@ impl Catcher {
         Some((s, BallInCamera { position, velocity: pose.rotation.inverse() * ball.velocity }))
     }
 
-    /// The hand: open while waiting, closed at the committed time, and as it was on the
-    /// way home (a caught ball is carried home, and let go there when the next wait
-    /// begins); a command only when it changes.
+    /// The hand: open while waiting, closed at the committed time, then, once the fingers
+    /// stop on the ball, holding it lighter; as it was on the way home (a caught ball is
+    /// carried home, and let go there when the next wait begins). A command only when it
+    /// changes.
     fn hand(&mut self, now: u64) -> Option<HandCommand> {
-        if self.phase == Phase::ReturnHome {
-            return None;
-        }
-        let wanted = match (self.phase, self.commit) {
-            (Phase::Committed | Phase::Catching | Phase::Done(_), Some(k)) if now >= k.close_ns => {
+        let catching = matches!(self.phase, Phase::Committed | Phase::Catching | Phase::Done(_));
+        let holding = catching || self.phase == Phase::ReturnHome;
+        let wanted = match self.commit {
+            Some(k) if holding && k.closed && !k.held => {
+                // Two readings taken `closing_time_s` after the close (the fingers were
+                // moving by then), no servo moving between them.
+                let after = k.close_ns.saturating_add((self.config.hand.closing_time_s * 1e9) as u64);
+                match self.hand_readings {
+                    [Some(a), Some(b)] if a.stamp_ns >= after && HandConfig::settled(&a, &b) => {
+                        if let Some(c) = self.commit.as_mut() {
+                            c.held = true;
+                        }
+                        self.config.hand.hold(&b)
+                    }
+                    _ => return None,
+                }
+            }
+            // Held, or on the way home: as it was.
+            Some(k) if holding && k.held => return None,
+            _ if self.phase == Phase::ReturnHome => return None,
+            Some(k) if catching && now >= k.close_ns => {
                 if let Some(c) = self.commit.as_mut() {
                     c.closed = true;
                 }
                 self.config.hand.close()
             }
-            (Phase::Catching | Phase::Done(_), _) => self.config.hand.close(),
+            _ if matches!(self.phase, Phase::Catching | Phase::Done(_)) => self.config.hand.close(),
             _ => self.config.hand.open(),
         };
         if self.hand_sent == Some(wanted) {

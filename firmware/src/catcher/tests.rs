@@ -59,6 +59,46 @@ fn an_oracle_state_no_model_flight_reaches_stops_the_arm_rather_than_being_skipp
 }
 
 #[test]
+fn once_the_closed_fingers_stop_the_hand_holds_lighter_and_not_before() {
+    let config = CatcherConfig::default();
+    let h = config.hand;
+    let mut c = Catcher::new(&config).unwrap();
+    let rest = crate::plan::State { p: Vector3::zeros(), v: Vector3::zeros(), a: Vector3::zeros() };
+    let follow = crate::plan::QuinticPath::new(&rest, &rest, 0.1).unwrap();
+    c.phase = Phase::Catching;
+    c.commit = Some(Commit { contact_ns: 0, close_ns: 0, follow, closed: true, held: false });
+    let after = (h.closing_time_s * 1e9) as u64;
+    let reading = |stamp_ns: u64, progress: i32| {
+        let positions = core::array::from_fn(|i| {
+            let (o, k) = (i32::from(h.open[i]), i32::from(h.closed[i]));
+            (o + (k - o) * progress / 100) as u16
+        });
+        HandState { stamp_ns, positions, loads: [0; crate::hand::SERVOS] }
+    };
+    let tick = |c: &mut Catcher, r: HandState| {
+        c.check_inputs(&Inputs {
+            hand: Some(r),
+            ..inputs(500, Some(arm_at(config.robot.home(), 500 * TICK_NS)))
+        });
+        c.hand(500 * TICK_NS)
+    };
+    // Still closing, and stopped too soon after the close to be trusted: no new command.
+    assert_eq!(tick(&mut c, reading(after - 20_000_000, 60)), None);
+    assert_eq!(tick(&mut c, reading(after - 10_000_000, 60)), None);
+    assert_eq!(tick(&mut c, reading(after, 70)), None);
+    assert_eq!(tick(&mut c, reading(after + 10_000_000, 80)), None, "moving");
+    // Stopped on the ball: the hold, once.
+    let stopped = reading(after + 20_000_000, 80);
+    assert_eq!(tick(&mut c, stopped), Some(h.hold(&stopped)));
+    assert_eq!(tick(&mut c, reading(after + 30_000_000, 80)), None);
+    // A reading no AX-12 gives is a fault.
+    let mut bad = reading(after + 40_000_000, 80);
+    bad.positions[0] = 1024;
+    let fault = c.check_inputs(&Inputs { hand: Some(bad), ..inputs(500, None) });
+    assert_eq!(fault, Some(Fault::HandStateInvalid));
+}
+
+#[test]
 fn before_the_first_arm_state_it_commands_nothing_until_the_arm_timeout() {
     let config = CatcherConfig::default();
     let mut c = Catcher::new(&config).unwrap();

@@ -236,6 +236,8 @@ impl<const N: usize> InterceptionSearch<N> {
             {
                 continue;
             }
+            // The palm faces the ball's velocity relative to the hand: the hand arrives
+            // moving along the ball's velocity, so that is −v (or v's, if it matches it).
             let approach = Unit::new_normalize(-ball.v);
             let effort = path.effort();
             // Capacity is the loop bound: this push cannot fail.
@@ -481,6 +483,8 @@ mod tests {
             "not at the bound"
         );
         assert!(v.normalize().dot(&c.ball_velocity.normalize()) > 1.0 - 1e-12, "direction kept");
+        let relative = c.ball_velocity - v;
+        assert!(c.approach.dot(&-relative.normalize()) > 1.0 - 1e-12, "palm faces the relative velocity");
         let end = c.path.at(c.t_s - 0.5);
         assert!((end.v - v).norm() < 1e-9 && (end.p - c.position).norm() < 1e-9);
     }
