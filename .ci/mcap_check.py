@@ -1,6 +1,7 @@
 """An independent reader of an eyecatch log: the official Python `mcap` package lists its
 channels and message counts, and checks what every log must have."""
 
+import json
 import sys
 from collections import Counter
 
@@ -14,6 +15,10 @@ def main(path):
         counts = Counter()
         for schema, channel, message in reader.iter_messages():
             counts[channel.topic] += 1
+            if channel.topic == "/sim/scene":
+                # A foxglove.SceneUpdate: the hand's and the ball's entities.
+                ids = [e["id"] for e in json.loads(message.data)["entities"]]
+                assert ids == ["hand", "ball"], ids
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
     for channel in sorted(summary.channels.values(), key=lambda c: c.topic):
         schema = summary.schemas.get(channel.schema_id)
@@ -27,6 +32,9 @@ def main(path):
     assert meta.get("log_format") == "3", meta
     assert ticks > 0 and ticks == counts["/eyecatch/tick/outputs"] == counts["/eyecatch/tick"], counts
     assert counts["/eyecatch/config"] == 1, counts
+    scene = [c for c in summary.channels.values() if c.topic == "/sim/scene"]
+    assert len(scene) == 1 and summary.schemas[scene[0].schema_id].name == "foxglove.SceneUpdate", scene
+    assert scene[0].message_encoding == "json", scene
     assert stats.message_count == sum(counts.values()), (stats.message_count, counts)
     print(f"ok: {ticks} ticks, {stats.message_count} messages in {stats.chunk_count} chunks")
 

@@ -244,7 +244,10 @@ pub fn run_throw(
     ticks: &mut Vec<RealTick>,
 ) -> Result<ThrowReport, RigError> {
     let q0 = firmware_config.robot.home();
-    let world = World::new(world_config, seed, index, &q0)?;
+    let mut world = World::new(world_config, seed, index, &q0)?;
+    if log.is_some() {
+        world.record_scene();
+    }
     let config = CatcherConfig { camera: world.given_intrinsics(), ..*firmware_config };
     let catcher = Catcher::new(&config).map_err(RigError::Firmware)?;
     // On the robot's terms: a recorder that cannot keep up drops ticks.
@@ -281,7 +284,7 @@ pub fn run_throw(
     let mut world = world.join().map_err(|_| RigError::WorldThread("the world thread panicked".into()))??;
     tally.check_move(&mut world);
     if let Some(recorder) = recorder {
-        crate::sim_log::finish(recorder, world.truth()).map_err(RigError::Record)?;
+        crate::sim_log::finish(recorder, world.truth(), world.scene()).map_err(RigError::Record)?;
     }
     tally.report(&world, world_config, index, ticks_run)
 }

@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::world::arm::{ArmError, ArmWorldConfig, SimArm};
 use crate::world::ball::BallState;
-use crate::world::contact::{ContactConfig, ContactError, ContactWorld, Materials, StepReport};
+use crate::world::contact::{ContactConfig, ContactError, ContactWorld, DrawnShape, Materials, StepReport};
 use crate::world::hand::{HandError, HandWorldConfig, SimHand};
 use crate::world::judge::{JudgeConfig, JudgeError, MissCause, TruthSample, Verdict, judge};
 use crate::world::sensor::{
@@ -246,7 +246,13 @@ pub struct World {
     /// The ball at every world step from the handover on (the exposures read it).
     ball_after_handover: Vec<(u64, BallState)>,
     last_contact: StepReport,
+    /// The contact phase's bodies every [`SCENE_PERIOD_NS`], when a log will draw them.
+    scene: Option<Vec<(u64, Vec<DrawnShape>)>>,
 }
+
+/// How often a log draws the hand's and the ball's bodies in the contact phase, ns: 500
+/// scenes per simulated second, to watch in slow motion.
+pub const SCENE_PERIOD_NS: u64 = 2_000_000;
 
 impl World {
     /// A world for throw `index` of campaign `seed`, the arm at rest at `q0`.
@@ -292,6 +298,7 @@ impl World {
             contact: None,
             ball_after_handover: Vec::new(),
             last_contact: StepReport::default(),
+            scene: None,
         };
         world.record();
         Ok(world)
@@ -315,6 +322,16 @@ impl World {
     /// Ground truth sampled every world step.
     pub fn truth(&self) -> &[TruthSample] {
         &self.truth
+    }
+
+    /// Keep the contact phase's bodies, to draw ([`Self::scene`]).
+    pub fn record_scene(&mut self) {
+        self.scene.get_or_insert_with(Vec::new);
+    }
+
+    /// The contact phase's bodies every [`SCENE_PERIOD_NS`], if asked for.
+    pub fn scene(&self) -> &[(u64, Vec<DrawnShape>)] {
+        self.scene.as_deref().unwrap_or_default()
     }
 
     fn thrower_time_s(&self, t_ns: u64) -> f64 {
@@ -378,6 +395,11 @@ impl World {
                 self.hand.act_until(next);
                 self.last_contact = contact.step(dt_s, &palm, &self.hand.servo_targets());
                 self.hand.set_from_physics(&contact.joint_angles_rad(), &contact.joint_torques_n_m());
+                if let Some(scene) = &mut self.scene
+                    && next.is_multiple_of(SCENE_PERIOD_NS)
+                {
+                    scene.push((next, contact.drawn()));
+                }
             }
             None => self.hand.advance_to(next),
         }
@@ -949,6 +971,9 @@ pub fn run_throw_recorded(
 ) -> Result<ThrowReport, RigError> {
     let Recorders { mut trace, mut real_time, log } = recorders;
     let (shared, config, mut runner) = rig(world_config, firmware_config, seed, index, real_time.is_some())?;
+    if log.is_some() {
+        shared.borrow_mut().record_scene();
+    }
     let mut recorder = log
         // Paced in real time, the recorder drops rather than waits, as on the robot.
         .map(|l| {
@@ -995,7 +1020,7 @@ pub fn run_throw_recorded(
     let mut world = Rc::try_unwrap(shared).map_err(|_| RigError::Judge(JudgeError::Empty))?.into_inner();
     tally.check_move(&mut world);
     if let Some(recorder) = recorder {
-        crate::sim_log::finish(recorder, world.truth()).map_err(RigError::Record)?;
+        crate::sim_log::finish(recorder, world.truth(), world.scene()).map_err(RigError::Record)?;
     }
     tally.report(&world, world_config, index, ticks)
 }

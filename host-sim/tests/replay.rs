@@ -441,3 +441,40 @@ fn a_free_running_throw_is_checked_by_replaying_its_log() {
     let out = text(&verify.stdout);
     assert!(out.contains(&format!("verified: {n} of {n} ticks bit for bit")), "{out}");
 }
+
+#[test]
+fn a_caught_throws_log_draws_the_hand_and_the_ball_through_the_contact_phase() {
+    let dir = TempDir::new("scene");
+    let path = dir.path("throw.mcap");
+    let out = dir.path("out");
+    let run = eyecatch(&["throw", "--out", s(&out), "--record", s(&path), "--no-frames"]);
+    assert!(run.status.success(), "{}", text(&run.stderr));
+    let log = read_log(&path).unwrap();
+    let truth = host_sim::sim_log::truth(&log).unwrap().unwrap();
+    let scenes = &log.extras[host_sim::sim_log::SCENE_TOPIC];
+    let contact: Vec<_> = truth.iter().filter(|t| t.contact_phase).collect();
+    let (first, last) = (contact[0].t_s, contact[contact.len() - 1].t_s);
+    // Every 2 ms of the contact phase (the check move's too), and only then.
+    let period_s = host_sim::rig::SCENE_PERIOD_NS as f64 * 1e-9;
+    assert!(scenes.len() as f64 >= (last - first) / period_s - 1.0, "{} scenes", scenes.len());
+    let geometry = host_sim::world::hand_geometry::HandGeometry::shipped().unwrap();
+    let parts = geometry.palm.len() + geometry.links.iter().map(|l| l.parts.len()).sum::<usize>();
+    for (t_ns, bytes) in scenes {
+        let t_s = *t_ns as f64 * 1e-9;
+        assert!((first - 1e-9..=last + 1e-9).contains(&t_s), "a scene at {t_s} s, outside contact");
+        let scene: serde_json::Value = serde_json::from_slice(bytes).unwrap();
+        let [hand, ball] = [&scene["entities"][0], &scene["entities"][1]];
+        assert_eq!((hand["id"].as_str(), ball["id"].as_str()), (Some("hand"), Some("ball")));
+        // Every collider the URDF gives the hand, and the ball where the truth has it.
+        let drawn = ["cubes", "spheres", "cylinders"].map(|k| hand[k].as_array().unwrap().len());
+        assert_eq!(drawn.iter().sum::<usize>(), parts, "at {t_s} s");
+        let sample = truth.iter().find(|t| (t.t_s - t_s).abs() < 1e-7).unwrap();
+        let p = &ball["spheres"][0]["pose"]["position"];
+        let at = [p["x"].as_f64().unwrap(), p["y"].as_f64().unwrap(), p["z"].as_f64().unwrap()];
+        for i in 0..3 {
+            assert!((at[i] - sample.ball_p[i]).abs() < 1e-9, "ball at {t_s} s: {at:?} vs {}", sample.ball_p);
+        }
+        let diameter = ball["spheres"][0]["size"]["x"].as_f64().unwrap();
+        assert!((diameter - 0.07).abs() < 0.01, "{diameter}");
+    }
+}

@@ -215,6 +215,33 @@ enum Tag {
     Floor,
 }
 
+/// A body's collider as drawn (a log's `foxglove.SceneUpdate`): its pose (world) and shape.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DrawnShape {
+    /// The hand's body it belongs to; none for the ball.
+    pub body: Option<Body>,
+    /// Its pose: the shape's centre and axes in the world.
+    pub pose: Isometry3<f64>,
+    /// Its shape, about that pose.
+    pub shape: DrawnKind,
+}
+
+/// A drawn collider's shape.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum DrawnKind {
+    /// A box of these half extents along the pose's axes, m.
+    Cuboid(Vector3<f64>),
+    /// A cylinder along the pose's z axis, m.
+    Cylinder {
+        /// Radius.
+        radius_m: f64,
+        /// Half its length.
+        half_length_m: f64,
+    },
+    /// A sphere, m.
+    Sphere(f64),
+}
+
 /// The hand and ball in rapier.
 pub struct ContactWorld {
     world: PhysicsWorld,
@@ -550,6 +577,37 @@ impl ContactWorld {
 
     fn tag(&self, collider: ColliderHandle) -> Option<Tag> {
         self.tags.iter().find(|(h, _)| *h == collider).map(|(_, t)| *t)
+    }
+
+    /// Every collider of the hand and the ball as it is now, to draw (the floor is left
+    /// out: it is the world's).
+    pub fn drawn(&self) -> Vec<DrawnShape> {
+        let w = &self.world;
+        // rapier's cylinders stand on y; drawn ones on z.
+        let z_to_y = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), -core::f64::consts::FRAC_PI_2);
+        let hand = self.tags.iter().filter_map(|(h, tag)| match tag {
+            Tag::Plexiglass => Some((*h, Some(Body::PalmFace))),
+            Tag::Arm => Some((*h, Some(Body::Arm))),
+            Tag::Finger(_) => Some((*h, Some(Body::Finger))),
+            Tag::Floor => None,
+        });
+        let mut shapes = Vec::with_capacity(self.tags.len());
+        for (h, body) in hand.chain([(self.ball_collider, None)]) {
+            let Some(c) = w.colliders.get(h) else { continue };
+            let pose = from_pose(c.position());
+            let drawn = if let Some(b) = c.shape().as_cuboid() {
+                DrawnShape { body, pose, shape: DrawnKind::Cuboid(from_vec(b.half_extents)) }
+            } else if let Some(b) = c.shape().as_cylinder() {
+                let shape = DrawnKind::Cylinder { radius_m: b.radius, half_length_m: b.half_height };
+                DrawnShape { body, pose: pose * z_to_y, shape }
+            } else if let Some(b) = c.shape().as_ball() {
+                DrawnShape { body, pose, shape: DrawnKind::Sphere(b.radius) }
+            } else {
+                continue;
+            };
+            shapes.push(drawn);
+        }
+        shapes
     }
 
     /// The ball now.
