@@ -90,6 +90,15 @@ fn throw(c: &mut Criterion) {
     group.bench_function("default throw (seed 1, index 0)", |b| {
         b.iter(|| black_box(run_throw(black_box(&world), &catcher, 1, 0).unwrap()))
     });
+    // The flight alone: the same throw cut 1.0 s after the release (1.3 s simulated), just
+    // before the ball comes within the handover distance of the hand (at 1.317 s).
+    let mut flight = world.clone();
+    flight.timing.max_after_release_s = 1.0;
+    let cut = run_throw(&flight, &catcher, 1, 0).unwrap();
+    assert!(cut.truth.iter().all(|t| !t.contact_phase), "the cut reaches the contact physics");
+    group.bench_function("its flight: the first 1.3 s, before the contact physics", |b| {
+        b.iter(|| black_box(run_throw(black_box(&flight), &catcher, 1, 0).unwrap()))
+    });
     group.finish();
 }
 
