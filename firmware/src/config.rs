@@ -1,4 +1,4 @@
-//! All parameters, with the paper's values as defaults (DESIGN.md §5).
+//! All parameters, with the paper's values as defaults (docs/design.md §5).
 //!
 //! The host reads these from TOML through their serde derives (every field optional,
 //! defaulting to the values here; unknown fields rejected); the firmware only checks
@@ -33,7 +33,7 @@ impl Default for BallConfig {
 
 impl BallConfig {
     /// k_d = c_w π r² ρ_a / (2 m), 1/m: the drag factor of (10) in the radius form
-    /// (DESIGN.md §4; ≈ 0.043 for the paper's ball).
+    /// (docs/design.md §4; ≈ 0.043 for the paper's ball).
     pub fn drag_factor_per_m(&self) -> f64 {
         self.drag_coefficient * core::f64::consts::PI * self.radius_m * self.radius_m * self.air_density_kg_m3
             / (2.0 * self.mass_kg)
@@ -115,7 +115,7 @@ impl Default for LmConfig {
             initial_damping: 1e-6,
             robust_loss: RobustLoss::Squared,
             // The ball's c_w is never known to better than ~15 %: with k_d fixed, the
-            // covariance is overconfident by far (README, "Drag").
+            // covariance is overconfident by far (docs/estimator.md, "Drag").
             estimate_drag: true,
             drag_prior_relative_sigma: 0.087,
             // 0.5 px at f = 400 px.
@@ -290,7 +290,7 @@ mod tests {
 
     #[test]
     fn paper_drag_factor_in_radius_form() {
-        // DESIGN.md §4: k_d ≈ 0.043 1/m, terminal speed sqrt(g/k_d) ≈ 15 m/s.
+        // docs/design.md §4: k_d ≈ 0.043 1/m, terminal speed sqrt(g/k_d) ≈ 15 m/s.
         let kd = BallConfig::default().drag_factor_per_m();
         assert!((kd - 0.0430).abs() < 5e-4, "{kd}");
         let terminal = libm::sqrt(STANDARD_GRAVITY_M_S2 / kd);

@@ -89,10 +89,10 @@ impl Default for HandConfig {
     /// fingers 0–1 face fingers 2–3, so their flexions turn the other way. Closed curls the
     /// flexions by 15°, 70° and 88° from straight (51, 239, 300 units) into a cage over a
     /// ball on the palm, spreads straight. Speed 528 (≈58.6 rpm, ≈1200 units/s) closes in
-    /// 0.25 s at best (DESIGN.md §5).
+    /// 0.25 s at best (docs/design.md §5).
     ///
-    /// The catch strategy, measured in the contact physics (seed 1, 60 throws; README,
-    /// "The catch strategy"):
+    /// The catch strategy, measured in the contact physics (seed 1, 60 throws;
+    /// docs/catcher.md, "The catch strategy"):
     /// - Open is pre-shaped as a funnel: the proximal flexions splayed 10° outward (34
     ///   units), so a ball a centimetre off centre meets the palm, not a fingertip (straight
     ///   fingers leave 1.2 cm each side of the 7 cm ball). Its extra travel costs nothing:

@@ -1,6 +1,6 @@
 //! Device traits (camera, arm, hand, clock) in terms of the firmware's own input and
 //! output types, and the runner that moves data between devices and the firmware tick
-//! (DESIGN.md §1: `firmware` ← `hal` ← `host-sim`).
+//! (docs/design.md §1: `firmware` ← `hal` ← `host-sim`).
 //!
 //! The traits follow embedded-hal: small, one job each, every method fallible, errors as
 //! associated types. The simulator implements them on virtual time, the Linux host on

@@ -69,7 +69,7 @@ pub struct DeviceErrors<C: ErrorType, A: ErrorType, H: ErrorType, K: ErrorType> 
 }
 
 /// Where a runner hands every tick's inputs and outputs: a recorder. It must not block
-/// the tick (DESIGN.md §3).
+/// the tick (docs/design.md §3).
 pub trait TickSink {
     /// Takes one tick's inputs and the firmware's outputs for them.
     fn record(&mut self, inputs: &Inputs<'_>, outputs: &Outputs);

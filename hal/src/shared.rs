@@ -1,5 +1,5 @@
 //! What a device thread and the tick share, without a lock either side could wait on
-//! (DESIGN.md §3: devices feed the tick through lock-free single-producer queues, each item
+//! (docs/design.md §3: devices feed the tick through lock-free single-producer queues, each item
 //! stamped so that staleness is visible). The tick runs under SCHED_FIFO, device threads
 //! do not: a mutex between them (std's has no priority inheritance) would let the tick wait
 //! for a preempted device thread. So:

@@ -1,7 +1,7 @@
 //! eyecatch on the host: the simulated world, and the `eyecatch` command line that
 //! estimates, configures and demonstrates the firmware.
 //!
-//! - [`world`]: the simulated ball, thrower and hand camera (DESIGN.md §6),
+//! - [`world`]: the simulated ball, thrower and hand camera (docs/design.md §6),
 //! - [`obs_csv`]: observation files, [`config_file`]: TOML config files,
 //! - [`calibration`]: camera intrinsics from ROS and OpenCV calibration files,
 //!   [`image_io`]: PNG images,

@@ -1,7 +1,7 @@
 //! The simulated rig: the world (thrower, ball, arm, hand, camera) on virtual time behind
 //! the hal traits, the firmware's catcher run by hal's [`Runner`] against it, and the
 //! judge of ground truth at the end. The firmware and the world meet only at the hal
-//! traits (DESIGN.md §1): the world never reads the firmware's state, and the firmware
+//! traits (docs/design.md §1): the world never reads the firmware's state, and the firmware
 //! gets only what a real rig's devices would give it (with their delays and errors).
 //!
 //! RNG streams are derived from (campaign seed, throw index, subsystem), so a throw's

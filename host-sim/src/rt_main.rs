@@ -46,7 +46,7 @@ enum Command {
     /// by patterns at the detector's work limits), each tick run `--repeats` times on
     /// copies of its state,
     /// under SCHED_FIFO unless `--no-rt`. Prints JSON, per task and per tick; exits 1 if
-    /// a task's or the tick's slowest fastest run exceeds its budget (DESIGN.md §3), under
+    /// a task's or the tick's slowest fastest run exceeds its budget (docs/design.md §3), under
     /// SCHED_FIFO only (the budgets over budget are named on stderr either way).
     Wcet {
         /// Ticks to time, of each kind of input (recorded, and each adversarial variant).

@@ -402,7 +402,7 @@ fn fk_prints_the_published_home_flange_pose_and_the_camera_in_the_world() {
     let out = eyecatch(&["fk", "--base", "--q", "0,-0.1485,-2.0406,0,-0.8449,0"], &dir.0);
     assert!(out.status.success(), "{}", stderr(&out));
     let pose: Value = serde_json::from_slice(&out.stdout).unwrap();
-    // DESIGN.md §5: the home flange at (0.80, 0, 1.00) m in the arm's base.
+    // docs/design.md §5: the home flange at (0.80, 0, 1.00) m in the arm's base.
     assert!(distance(vector(&pose["position"]), [0.80, 0.0, 1.00]) < 2e-3, "{pose}");
     let q = pose["quaternion"].as_array().unwrap();
     let norm: f64 = q.iter().map(|x| x.as_f64().unwrap().powi(2)).sum();

@@ -45,7 +45,7 @@ fn every_tick_is_timed_once_within_the_work_bounds_and_the_heaviest_runs_alone()
     let r = wcet(&["--ticks", "1200", "--repeats", "2", "--no-rt"]);
     // 1200 ticks of each kind of inputs.
     assert_eq!(r["ticks"], 4 * 1200);
-    // Every task of the static schedule, in DESIGN.md §3's order, timed in every tick
+    // Every task of the static schedule, in docs/design.md §3's order, timed in every tick
     // (those it had no work in too), against its budget.
     let tasks = r["tasks"].as_array().unwrap();
     let names: Vec<_> = tasks.iter().map(|t| t["task"].as_str().unwrap()).collect();

@@ -46,7 +46,7 @@ fn a_seeded_campaign_intercepts_its_throws_within_the_joint_limits() {
     // ball's first contact must be the palm's face, and it must be held through the check
     // move. Issue 14's targets are ≥ 98 % intercepted and ≥ 90 % caught; today this
     // campaign intercepts and catches 50 (83 %: the other 10 meet a fingertip first,
-    // `blocked`; README, "The catch strategy"). The assertions guard what is reached,
+    // `blocked`; docs/catcher.md, "The catch strategy"). The assertions guard what is reached,
     // with a margin of three throws, and that an intercepted ball is not lost.
     let reports = run_campaign(&WorldConfig::default(), &CatcherConfig::default(), 11, 60, 2).expect("runs");
     let summary = host_sim::campaign::Summary::of(&reports);

@@ -49,7 +49,7 @@ pub struct Intrinsics {
 }
 
 impl Default for Intrinsics {
-    /// The paper's camera (DESIGN.md §5): 500×375, f = 400 px, centred, no distortion.
+    /// The paper's camera (docs/design.md §5): 500×375, f = 400 px, centred, no distortion.
     fn default() -> Self {
         Self {
             width_px: 500,

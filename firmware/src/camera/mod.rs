@@ -1,7 +1,7 @@
 //! The camera: the pinhole projection in normalized coordinates, shared by every user of
 //! it, and the calibrated lens ([`Intrinsics`]) between normalized coordinates and pixels.
 //!
-//! Camera frame C (DESIGN.md §2): z along the optical axis, x image right, y image down.
+//! Camera frame C (docs/design.md §2): z along the optical axis, x image right, y image down.
 //! A world point p seen from a camera at c with camera-to-world rotation R:
 //!   p^c = Rᵀ (p − c),   s = (X, Y) = (x^c / z^c, y^c / z^c).
 

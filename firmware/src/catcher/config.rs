@@ -38,7 +38,7 @@ pub struct CatcherConfig {
     pub catch: CatchConfig,
 }
 
-/// The schedule (DESIGN.md §3) and the state machine's thresholds.
+/// The schedule (docs/design.md §3) and the state machine's thresholds.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CatchConfig {
@@ -64,7 +64,7 @@ pub struct CatchConfig {
     pub release_lead_s: f64,
     /// No ball seen for this long while tracking: track lost, s.
     pub lost_track_s: f64,
-    /// The stable rule (DESIGN.md §4): 3σ of the catch point under this, m …
+    /// The stable rule (docs/design.md §4): 3σ of the catch point under this, m …
     pub stable_three_sigma_m: f64,
     /// … and it moved less than this …, m
     pub stable_motion_m: f64,

@@ -1,6 +1,6 @@
 //! The kinematic history: camera poses from the measured joint states, kept in a ring
 //! buffer so that a frame — 10–15 ms old when it arrives — is paired with where the
-//! camera was at its mid-exposure time (DESIGN.md §3), not where it is now.
+//! camera was at its mid-exposure time (docs/design.md §3), not where it is now.
 
 use heapless::Deque;
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};

@@ -1,4 +1,4 @@
-//! The firmware's side of the narrow interface (DESIGN.md §1): what one tick reads and
+//! The firmware's side of the narrow interface (docs/design.md §1): what one tick reads and
 //! what it writes. The hal traits are written in terms of these types.
 
 use nalgebra::{SVector, Vector3};

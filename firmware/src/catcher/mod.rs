@@ -1,5 +1,5 @@
 //! The catcher: the whole catch on a static 2 ms schedule behind one entry point,
-//! [`Catcher::tick`] (DESIGN.md §3).
+//! [`Catcher::tick`] (docs/design.md §3).
 //!
 //! ```text
 //!  WaitForThrow ──thrown──► Baseline ──n_l sightings──► Tracking ──stable or near──► Committed
@@ -645,7 +645,7 @@ impl Catcher {
         }
     }
 
-    /// DESIGN.md §4's stable rule: 3σ of the catch point under half the palm and still
+    /// docs/design.md §4's stable rule: 3σ of the catch point under half the palm and still
     /// over the window — or the catch is near.
     fn stable(&self, p: &Vector3<f64>, t_s: f64, now: u64) -> bool {
         let c = &self.config.catch;

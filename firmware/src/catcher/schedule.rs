@@ -1,5 +1,5 @@
 //! The static schedule's period, its tasks, and each task's declared work bound and time
-//! budget (DESIGN.md §3): the tick's cost is bounded by construction, a test checks every
+//! budget (docs/design.md §3): the tick's cost is bounded by construction, a test checks every
 //! tick of a campaign against these counts, and `eyecatch-rt wcet` times the tasks
 //! against the budgets through a [`TaskProbe`].
 
@@ -66,7 +66,7 @@ pub const WORK_BOUNDS: TickWork = TickWork {
     reach_steps: MAX_REACH_STEPS_PER_TICK,
 };
 
-/// The static schedule's tasks, one per time-budget row of DESIGN.md §3. A tick runs them
+/// The static schedule's tasks, one per time-budget row of docs/design.md §3. A tick runs them
 /// in the order `Servo` (the supervisor's pre-checks), `Vision`, `Estimator`, `Planner`,
 /// `Servo`, and stops after the first when a fault is latched.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -94,11 +94,11 @@ impl Task {
     }
 }
 
-/// The whole tick's compute budget, ns: 30 % of the 2 ms tick (DESIGN.md §3), leaving
+/// The whole tick's compute budget, ns: 30 % of the 2 ms tick (docs/design.md §3), leaving
 /// the rest to the OS and device I/O.
 pub const TICK_BUDGET_NS: u64 = 600_000;
 
-/// Each task's time budget per tick, ns, in [`Task`] order (DESIGN.md §3, this machine).
+/// Each task's time budget per tick, ns, in [`Task`] order (docs/design.md §3, this machine).
 pub const TASK_BUDGETS_NS: [(Task, u64); 4] =
     [(Task::Vision, 150_000), (Task::Estimator, 300_000), (Task::Planner, 100_000), (Task::Servo, 50_000)];
 

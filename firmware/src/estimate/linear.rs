@@ -1,4 +1,4 @@
-//! Linear initialization (paper Sec. IV-A, in the corrected form of DESIGN.md §4).
+//! Linear initialization (paper Sec. IV-A, in the corrected form of docs/design.md §4).
 //!
 //! Drag-free, p(t) = p0 + v0 t + ½ g t². Observation k is a ray from c_k along
 //! d_k = R_k s̃_k; "p(t_k) lies on the ray" is, for two unit vectors u₁, u₂ orthogonal to

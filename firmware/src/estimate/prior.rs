@@ -32,7 +32,7 @@ pub struct ThrowPrior {
 impl Default for ThrowPrior {
     /// Fitted by `eyecatch prior` (1000 throws of the simulator's default, "paper-like"
     /// world) at the firmware's own origin: the true ball state at the first sighting less
-    /// `catch.release_lead_s`. Refit it for a real thrower (README).
+    /// `catch.release_lead_s`. Refit it for a real thrower (docs/cli.md, `eyecatch prior`).
     fn default() -> Self {
         DEFAULT_PRIOR
     }

@@ -1,4 +1,4 @@
-//! The arm's configurable data (DESIGN.md §5): home pose, camera offset and joint limits,
+//! The arm's configurable data (docs/design.md §5): home pose, camera offset and joint limits,
 //! read from the `[robot]` table of the config file.
 
 use nalgebra::SVector;
@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use super::{Chain, HOME, JointLimits, smart_six::smart_six_on_track_with_camera};
 use crate::config::{ConfigError, require};
 
-/// Track + Smart-Six data; the defaults are DESIGN.md §5's (the accelerations are
+/// Track + Smart-Six data; the defaults are docs/design.md §5's (the accelerations are
 /// assumptions, to be replaced by measured ones), the position limits a margin inside
 /// the hard stops.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

@@ -23,7 +23,7 @@ pub struct JointLimits<const N: usize> {
 }
 
 impl JointLimits<7> {
-    /// The track and the Smart-Six (DESIGN.md §5): data-sheet velocities, assumed
+    /// The track and the Smart-Six (docs/design.md §5): data-sheet velocities, assumed
     /// accelerations.
     // ±6.28 rad is the data sheet's joint-6 range, not 2π.
     #[allow(clippy::approx_constant)]
@@ -34,7 +34,7 @@ impl JointLimits<7> {
             position_max: [1.0, 2.967, 2.7052, 0.0, 3.6651, 2.2689, 6.28],
             velocity_max: [1.0, 140.0 * deg, 160.0 * deg, 170.0 * deg, 450.0 * deg, 375.0 * deg, 550.0 * deg],
             acceleration_max: [3.0, 12.0, 12.0, 15.0, 30.0, 30.0, 40.0],
-            // DESIGN.md §6: commands act after 6 ± 1 ms, 15 ms loop lag, state 3 ms old.
+            // docs/design.md §6: commands act after 6 ± 1 ms, 15 ms loop lag, state 3 ms old.
             response_s: 0.025,
         }
     }

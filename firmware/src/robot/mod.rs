@@ -1,6 +1,6 @@
 //! Robot kinematics (paper Sec. III, eq. 7): a serial chain of revolute and prismatic
 //! joints, its forward kinematics and geometric Jacobian, and the default arm — a Comau
-//! Smart-Six on a linear track (DESIGN.md §5).
+//! Smart-Six on a linear track (docs/design.md §5).
 
 mod chain;
 mod config;

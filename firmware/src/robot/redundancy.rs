@@ -253,7 +253,7 @@ mod tests {
     #[test]
     fn at_the_straight_up_singularity_the_command_stays_bounded() {
         let (chain, limits) = (smart_six_on_track(), JointLimits::smart_six_on_track());
-        let q = SVector::<f64, 7>::zeros(); // DESIGN.md §5: q = 0 is singular
+        let q = SVector::<f64, 7>::zeros(); // docs/design.md §5: q = 0 is singular
         let twist = Vector6::new(0.1, 0.1, 0.1, 0.1, 0.1, 0.1);
         let (qdot, sigma_min) = joint_velocities(&chain, &limits, &q, &twist, &cost(0.0, 0.0)).unwrap();
         assert!(sigma_min < DAMPING_THRESHOLD);

@@ -1,5 +1,5 @@
 //! The default arm: a Comau Smart-Six, from its modified DH table as published by the DQ
-//! Robotics project (DESIGN.md §5), on a linear track along world x.
+//! Robotics project (docs/design.md §5), on a linear track along world x.
 //!
 //! Link i = Rx(αᵢ) Tx(aᵢ) Rz(θᵢ + qᵢ) Tz(dᵢ); since Rz and Tz commute, that is the joint
 //! origin Rx(αᵢ) Tx(aᵢ) Rz(θᵢ) Tz(dᵢ) followed by the motion Rz(qᵢ). Flange = DH frame 6 ·
@@ -65,7 +65,7 @@ pub fn smart_six_arm() -> Chain<6> {
     Chain { base: Isometry3::identity(), joints: arm_joints(), tool: flange() }
 }
 
-/// Track (joint 0, along world x) + Smart-Six, world frame (DESIGN.md §2: x along the
+/// Track (joint 0, along world x) + Smart-Six, world frame (docs/design.md §2: x along the
 /// track, y up, z toward the thrower), to the camera. The arm's base B sits on the
 /// carriage with x_B = z_W, y_B = x_W, z_B = y_W.
 pub fn smart_six_on_track() -> Chain<7> {
@@ -124,7 +124,7 @@ mod tests {
     fn flange_poses_match_the_published_ones_and_an_independent_dh_product() {
         let arm = smart_six_arm();
         let at = |q: [f64; 6]| arm.tool_pose(&SVector::from_column_slice(&q));
-        // DESIGN.md §5: straight up at q = 0; home.
+        // docs/design.md §5: straight up at q = 0; home.
         assert!((at([0.0; 6]).translation.vector - Vector3::new(0.02, 0.0, 1.782)).norm() < 1e-3);
         let home6 = [HOME[1], HOME[2], HOME[3], HOME[4], HOME[5], HOME[6]];
         assert!(

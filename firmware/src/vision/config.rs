@@ -166,7 +166,7 @@ pub const MAX_WINDOW_PIXELS: usize = 256 * 256;
 /// Most pixels the tracker's search of one frame classifies: the paper's 150×150 RoI.
 /// A larger window (a widened RoI, a search stripe) is sampled every s-th pixel of every
 /// s-th row, s the smallest step that fits, so the vision task's worst case is set by this
-/// bound and not by the window (DESIGN.md §3).
+/// bound and not by the window (docs/design.md §3).
 pub const MAX_FRAME_SAMPLES: usize = 150 * 150;
 
 /// Most pixels the colour adaptation reads per frame (the ball's box, sampled likewise):

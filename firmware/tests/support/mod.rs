@@ -12,7 +12,7 @@ use nalgebra::{
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// Focal length of the paper's camera, px (DESIGN.md §5).
+/// Focal length of the paper's camera, px (docs/design.md §5).
 pub const FOCAL_PX: f64 = 400.0;
 /// Camera frame rate, Hz.
 pub const FPS: f64 = 130.0;
@@ -46,7 +46,7 @@ pub fn truth_position(
 }
 
 /// Camera-to-world rotation looking from `c` at `target`, image-down as close to world
-/// −y as possible (DESIGN.md §2).
+/// −y as possible (docs/design.md §2).
 pub fn look_at(c: &Vector3<f64>, target: &Vector3<f64>) -> UnitQuaternion<f64> {
     let z = (target - c).normalize();
     let down = -Vector3::y();

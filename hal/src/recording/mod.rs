@@ -1,5 +1,5 @@
 //! Recording and deterministic replay (MCAP): every tick's inputs and outputs, lossless,
-//! so a catch recorded on the robot PC replays bit for bit anywhere (DESIGN.md §3: the
+//! so a catch recorded on the robot PC replays bit for bit anywhere (docs/design.md §3: the
 //! firmware is a pure function of its per-tick inputs).
 //!
 //! A log is an MCAP file with zstd chunks:

@@ -149,7 +149,7 @@ pub struct RunReport {
     pub lateness: Spread,
     /// Compute per tick, µs.
     pub compute: Spread,
-    /// Per task of the firmware, µs, with its budget (DESIGN.md §3).
+    /// Per task of the firmware, µs, with its budget (docs/design.md §3).
     pub tasks: Vec<TaskSpread>,
     /// The histograms' non-empty 1 µs bins: (µs, ticks).
     pub lateness_bins: Vec<(usize, u64)>,

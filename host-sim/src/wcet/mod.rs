@@ -14,7 +14,7 @@
 //!
 //! Per tick it keeps the fastest run (the code's cost) and the slowest (with whatever the
 //! machine added), and each task's fastest run; it reports their spreads over all ticks
-//! against the budgets of DESIGN.md §3, per log the slowest fastest runs, the heaviest
+//! against the budgets of docs/design.md §3, per log the slowest fastest runs, the heaviest
 //! work counts against the declared bounds, and the tick with the most work, which
 //! `--only-tick` runs once for callgrind.
 
@@ -64,7 +64,7 @@ pub struct WcetRequest {
 /// One task's timing against its budget.
 #[derive(Clone, Debug, Serialize)]
 pub struct TaskTiming {
-    /// The task: its row of DESIGN.md §3's budgets.
+    /// The task: its row of docs/design.md §3's budgets.
     pub task: &'static str,
     /// Its budget, µs.
     pub budget_us: f64,
@@ -174,9 +174,9 @@ pub struct WcetReport {
     pub fastest: Spread,
     /// The slowest run of each tick, over all ticks.
     pub slowest: Spread,
-    /// Per task, in DESIGN.md §3's order.
+    /// Per task, in docs/design.md §3's order.
     pub tasks: Vec<TaskTiming>,
-    /// The whole-tick budget (DESIGN.md §3), µs, and the worst fastest run's share of the
+    /// The whole-tick budget (docs/design.md §3), µs, and the worst fastest run's share of the
     /// 2 ms tick.
     pub budget_us: f64,
     /// Worst fastest run / 2 ms.
@@ -197,7 +197,7 @@ pub struct WcetReport {
 }
 
 impl WcetReport {
-    /// The budgets of DESIGN.md §3 that a tick's fastest run exceeded: each task's by
+    /// The budgets of docs/design.md §3 that a tick's fastest run exceeded: each task's by
     /// name, then `"tick"` for the whole tick's.
     pub fn exceeded(&self) -> Vec<&'static str> {
         let tasks = self.tasks.iter().filter(|t| t.fastest.max_us > t.budget_us).map(|t| t.task);

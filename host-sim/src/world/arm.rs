@@ -1,4 +1,4 @@
-//! The true arm (DESIGN.md §6): the track + Smart-Six as the world moves it, apart from
+//! The true arm (docs/design.md §6): the track + Smart-Six as the world moves it, apart from
 //! and richer than the firmware's model.
 //!
 //! - Kinematics: the firmware's nominal chain with every joint origin perturbed once per
@@ -36,7 +36,7 @@ pub const JOINTS: usize = 7;
 /// A joint-space vector: track (m) then joints 1–6 (rad), or their rates.
 pub type JointVector = SVector<f64, JOINTS>;
 
-/// The true arm's parameters; defaults are DESIGN.md §6's world and §5's limits.
+/// The true arm's parameters; defaults are docs/design.md §6's world and §5's limits.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ArmWorldConfig {

@@ -1,4 +1,4 @@
-//! The ball's true flight, written apart from the firmware's model (DESIGN.md §6):
+//! The ball's true flight, written apart from the firmware's model (docs/design.md §6):
 //!
 //! ```text
 //! ṗ = v,   v̇ = g − k ‖u‖ u + a_M(ω(t), u),   u = v − w,   k = c_w π r² ρ / (2 m)
@@ -337,7 +337,7 @@ mod tests {
 
     #[test]
     fn paper_drag_factor() {
-        // DESIGN.md §4: k ≈ 0.043 1/m for c_w = 0.45 in the radius form.
+        // docs/design.md §4: k ≈ 0.043 1/m for c_w = 0.45 in the radius form.
         assert!((Ball::paper(0.45).drag_factor_per_m() - 0.0430).abs() < 5e-4);
     }
 

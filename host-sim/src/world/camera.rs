@@ -1,6 +1,6 @@
 //! The hand camera of the simulated world: where it is, where it looks, what it sees.
 //!
-//! Camera frame (DESIGN.md §2): z_c the optical axis, x_c image right, y_c image down;
+//! Camera frame (docs/design.md §2): z_c the optical axis, x_c image right, y_c image down;
 //! R = [x_c y_c z_c] (columns in world coordinates) is the camera-to-world rotation and a
 //! world point p is seen at s = (x/z, y/z) with (x, y, z) = Rᵀ (p − c).
 

@@ -1,4 +1,4 @@
-//! The contact phase (DESIGN.md §6): the ball among the hand's bodies, simulated by
+//! The contact phase (docs/design.md §6): the ball among the hand's bodies, simulated by
 //! rapier (`rapier3d-f64`, `enhanced-determinism`), not by a contact model of our own.
 //!
 //! - The palm, with its housing and forearm, is one kinematic body, moved each step to

@@ -1,4 +1,4 @@
-//! The true hand (DESIGN.md §6): four fingers of four Dynamixel AX-12 servos each, in the
+//! The true hand (docs/design.md §6): four fingers of four Dynamixel AX-12 servos each, in the
 //! servos' own units.
 //!
 //! - Position: 0..=1023 over 300° (1024 units per 300°, 512 = centre).
@@ -95,7 +95,7 @@ pub struct ServoTarget {
     pub no_load_rad_s: f64,
 }
 
-/// The true hand's parameters; defaults from DESIGN.md §6.
+/// The true hand's parameters; defaults from docs/design.md §6.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct HandWorldConfig {

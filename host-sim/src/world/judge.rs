@@ -1,5 +1,5 @@
 //! The judge: was a simulated throw intercepted and caught? Decided from ground truth
-//! only (DESIGN.md §6), never from what the firmware believed, and from the contact
+//! only (docs/design.md §6), never from what the firmware believed, and from the contact
 //! physics (`world::contact`), never from a speed threshold.
 //!
 //! The palm frame is the camera frame C: origin at the palm centre, z_c the palm normal

@@ -1,5 +1,5 @@
 //! The simulated world, written apart from the firmware's models and richer than them
-//! (DESIGN.md §6): the ball's true flight, the thrower, the hand camera and its pictures.
+//! (docs/design.md §6): the ball's true flight, the thrower, the hand camera and its pictures.
 //!
 //! Transcendentals go through `libm`, so a seed gives the same world on every platform.
 

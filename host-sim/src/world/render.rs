@@ -1,4 +1,4 @@
-//! The simulated camera's pictures (DESIGN.md §6): RGB frames of a scene with a known
+//! The simulated camera's pictures (docs/design.md §6): RGB frames of a scene with a known
 //! truth, written apart from the firmware's vision code so that they can test it.
 //!
 //! A frame is built in linear DN ("digital numbers", 0–255 per channel) at full light,
@@ -670,7 +670,7 @@ fn shared_lens_map(intrinsics: Intrinsics) -> Arc<LensMap> {
     map
 }
 
-/// What stays the same from one frame of a camera to the next, prepared once (DESIGN.md
+/// What stays the same from one frame of a camera to the next, prepared once (docs/design.md
 /// §6 asks for a world fast enough to render and process every frame): the background at
 /// full light (f64, for painting the objects over it), the background under the
 /// lighting gradient (f32, what most pixels of a frame are before gain and noise), the

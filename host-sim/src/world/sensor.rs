@@ -1,4 +1,4 @@
-//! The hand camera as a device with timing (DESIGN.md §2, §5, §6): a pure step model with
+//! The hand camera as a device with timing (docs/design.md §2, §5, §6): a pure step model with
 //! explicit state, written apart from the firmware so that it can test it.
 //!
 //! **Timing.** Exposure k starts at t_k = k P (P the frame period, t = 0 the camera's
@@ -211,7 +211,7 @@ pub struct CalibrationErrorConfig {
 }
 
 impl Default for CalibrationErrorConfig {
-    /// DESIGN.md §6: focal ±0.5 %, principal point ±2 px, k1 ±10 %, 2 mm / 0.2°.
+    /// docs/design.md §6: focal ±0.5 %, principal point ±2 px, k1 ±10 %, 2 mm / 0.2°.
     fn default() -> Self {
         Self {
             focal_relative: 0.005,
@@ -223,7 +223,7 @@ impl Default for CalibrationErrorConfig {
     }
 }
 
-/// The simulated hand camera (DESIGN.md §5, §6).
+/// The simulated hand camera (docs/design.md §5, §6).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CameraWorldConfig {
@@ -273,7 +273,7 @@ pub struct CameraWorldConfig {
 }
 
 impl Default for CameraWorldConfig {
-    /// DESIGN.md §5/§6: 500×375, f = 400 px, centred, true k1 = −0.05; 130 fps, 2 ms
+    /// docs/design.md §5/§6: 500×375, f = 400 px, centred, true k1 = −0.05; 130 fps, 2 ms
     /// exposure, 6 ± 1 ms delay; RGB8; 150×150 RoI; a queue of 4; blur sub-frames
     /// ≤ 0.5 px apart, at most 16;
     /// the paper's orange ball, a blue glove; ±20 % light, noise on, indoor background,

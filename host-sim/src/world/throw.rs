@@ -15,7 +15,7 @@ use super::noise::uniform;
 /// The world's gravity (y up), m/s².
 pub const GRAVITY_M_S2: Vector3<f64> = Vector3::new(0.0, -9.81, 0.0);
 
-/// Nominal drag coefficient; each throw draws c_w within ±15 % of it (DESIGN.md §6).
+/// Nominal drag coefficient; each throw draws c_w within ±15 % of it (docs/design.md §6).
 pub const NOMINAL_DRAG_COEFFICIENT: f64 = 0.45;
 
 /// Bound on the aiming iterations (each shrinks the miss about tenfold).

@@ -1,4 +1,4 @@
-//! The thrower: the distribution the world's throws are drawn from (DESIGN.md §6), by
+//! The thrower: the distribution the world's throws are drawn from (docs/design.md §6), by
 //! default paper-like (Sec. V) and with spin, and every one of its parameters settable by
 //! name for a campaign's `--sweep NAME=a,b,c`.
 
