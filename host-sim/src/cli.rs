@@ -13,17 +13,17 @@ use crate::estimate::{EstimateJson, timed_solve};
 use crate::obs_csv::read_observations;
 use crate::output::write_json_line;
 
-/// Seed of the demo throw when none is given.
+/// Seed of the throw when none is given.
 pub const DEFAULT_SEED: u64 = 1;
 
-/// Where the demo writes when no `--out` is given.
+/// Where a throw or the demo writes when no `--out` is given.
 pub const DEFAULT_OUT_DIR: &str = "out";
 
 /// eyecatch: catch a thrown ball with one camera in the robot's hand.
 #[derive(Debug, Parser)]
 #[command(name = "eyecatch", version)]
 pub struct Cli {
-    /// What to do (default: `demo`).
+    /// What to do (default: `throw`, seed 1, throw 0).
     #[command(subcommand)]
     pub command: Option<Command>,
 }

@@ -1,6 +1,6 @@
-//! `eyecatch demo`, what `cargo run --release` does: a simulated throw seen by the moving
-//! hand camera, estimated as the paper does after its n_l = 40 sightings and after all of
-//! them, reported against the truth.
+//! `eyecatch demo`, the estimator alone (`cargo run --release` runs `eyecatch throw`): a
+//! simulated throw seen by the moving hand camera, estimated as the paper does after its
+//! n_l = 40 sightings and after all of them, reported against the truth.
 
 use std::io::{self, Write};
 use std::path::PathBuf;

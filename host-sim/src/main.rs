@@ -1,4 +1,5 @@
-//! `eyecatch`: see `eyecatch --help`; with no subcommand it runs the demo.
+//! `eyecatch`: see `eyecatch --help`; with no subcommand it runs `eyecatch throw` (seed 1,
+//! throw 0), which is what `cargo run --release` does.
 
 use clap::Parser;
 

@@ -1828,10 +1828,10 @@ mod tests {
         assert!(render_window(&scene, &small, full_roi, key).is_err());
     }
 
-    /// Prints the cost of a frame in the default world (noise, shading, indoor background,
-    /// distractors, a blurred ball at ≈1 m): the campaign renders ~200 per throw.
+    /// An RoI readout renders and transfers only its window: counted in pixels (the time
+    /// per frame is in `cargo bench -p host-sim --bench throw`).
     #[test]
-    fn frame_costs_full_and_roi() {
+    fn an_roi_frame_holds_only_its_window() {
         let config = CameraWorldConfig::default();
         let c = Vector3::new(0.0, 1.0, 0.8);
         let ball = Vector3::new(0.05, 1.3, 1.8);
@@ -1843,25 +1843,32 @@ mod tests {
             ball_v: Vector3::new(0.0, 2.0, -8.0),
             glove_p: None,
         };
-        let setup = std::time::Instant::now();
         let mut cam = camera(&config, 14);
-        let setup = setup.elapsed();
-        let time = |cam: &mut SimCamera, frames: u64| {
+        let frames = |cam: &mut SimCamera, n: u64| {
             let start = cam.now_ns();
-            let t0 = std::time::Instant::now();
-            cam.advance_to(start + frames * P, world).unwrap();
-            while cam.poll(cam.now_ns()).unwrap().is_some() {}
-            t0.elapsed().as_secs_f64() / frames as f64 * 1e3
+            cam.advance_to(start + n * P, world).unwrap();
+            let mut got = Vec::new();
+            while let Some(f) = cam.poll(cam.now_ns()).unwrap() {
+                got.push(f);
+            }
+            got
         };
-        let full_ms = time(&mut cam, 20);
+        let full = frames(&mut cam, 3);
+        assert!(!full.is_empty());
+        for f in &full {
+            assert_eq!((f.width, f.height), (config.intrinsics.width_px, config.intrinsics.height_px));
+        }
         let now = cam.now_ns();
         cam.request_roi(now, 175, 100).unwrap();
-        cam.advance_to(now + P, world).unwrap();
-        let roi_ms = time(&mut cam, 200);
-        println!(
-            "camera setup (backdrop) {:.2} ms; full frame {full_ms:.3} ms; 150×150 RoI frame {roi_ms:.3} ms",
-            setup.as_secs_f64() * 1e3
-        );
-        assert!(roi_ms < full_ms, "{roi_ms} {full_ms}");
+        // The frames already exposed or in transfer come out full.
+        let _in_flight = frames(&mut cam, 3);
+        let roi = frames(&mut cam, 3);
+        assert!(!roi.is_empty());
+        for f in &roi {
+            assert_eq!((f.width, f.height, f.offset_x), (config.roi_width_px, config.roi_height_px, 175));
+            assert_eq!(f.pixels.len(), f.stride * f.height as usize, "no more bytes than its rows");
+        }
+        let bytes = |fs: &[SimFrame]| fs[0].pixels.len();
+        assert!(bytes(&roi) * 8 < bytes(&full), "{} vs {}", bytes(&roi), bytes(&full));
     }
 }
