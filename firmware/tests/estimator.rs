@@ -163,9 +163,13 @@ fn same_minimum_as_the_levenberg_marquardt_crate() {
     // The reference problem is the paper's six parameters.
     let config = known_drag();
     let model = BallModel::new(&config).unwrap();
-    for (n, seed) in [(40, 1), (40, 2), (130, 3), (130, 4), (256, 5)] {
-        let scene = Scene::paper_like(n.min(140), paper_kd());
+    // The paper's camera sees 140 sightings at most; 256 come from a faster one.
+    let scenes = [(40, 1), (40, 2), (130, 3), (130, 4), (256, 5)].map(|(n, seed)| {
+        (n, seed, if n <= 140 { Scene::paper_like(n, paper_kd()) } else { Scene::paper_like_dense(n) })
+    });
+    for (n, seed, scene) in scenes {
         let obs = scene.noisy(SIGMA, seed);
+        assert_eq!(obs.len(), n);
         let ours = estimate::solve(&config, &obs, None).unwrap();
         let start = linear_initialization(&config, &obs).unwrap().params(&config);
         let problem = ReferenceProblem { model, config, observations: &obs, theta: start };

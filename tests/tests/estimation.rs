@@ -57,11 +57,18 @@ fn with_drag_fixed_the_covariance_is_overconfident() {
     // The paper's estimator, k_d fixed at the nominal value: why the default estimates it.
     let mut config = EstimatorConfig::default();
     config.lm.estimate_drag = false;
+    let hi = interval().1;
+    let mut previous = 0.0;
     for n in [40, 80, 117] {
         let (m, err) = campaign(&config, n);
         println!("k_d fixed, n = {n}: mean NEES {m:.1}, mean |Δp0| {err:.4} m");
-        if n == 117 {
-            assert!(m > 10.0 * interval().1, "mean NEES {m:.1}");
-        }
+        // Overconfident from the first estimate on, and more so with every sighting: the
+        // covariance shrinks while the unmodelled drag's bias does not.
+        assert!(
+            m > hi && m > previous,
+            "n = {n}: mean NEES {m:.1} (99 % bound {hi:.2}, before {previous:.1})"
+        );
+        previous = m;
     }
+    assert!(previous > 10.0 * hi, "at n = 117: mean NEES {previous:.1}");
 }
