@@ -8,6 +8,7 @@
 #![no_std]
 #![deny(unsafe_code)]
 #![deny(missing_docs)]
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
 #[cfg(feature = "std")]
 extern crate std;
