@@ -246,15 +246,44 @@ pub struct Sweep {
     pub values: Vec<f64>,
 }
 
+/// A `--sweep` argument that is not `NAME=a,b,c`.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SweepParseError {
+    /// No `=`, no name, or no values.
+    Form(String),
+    /// A value that is not a number.
+    Value {
+        /// The value as given.
+        value: String,
+        /// Why it does not parse.
+        error: std::num::ParseFloatError,
+    },
+}
+
+impl std::fmt::Display for SweepParseError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Form(text) => write!(f, "`{text}`: expected NAME=a,b,c"),
+            Self::Value { value, error } => write!(f, "`{value}` in --sweep: {error}"),
+        }
+    }
+}
+
+impl std::error::Error for SweepParseError {}
+
 /// Parses `NAME=a,b,c`.
-pub fn parse_sweep(text: &str) -> Result<Sweep, String> {
-    let (name, values) = text.split_once('=').ok_or_else(|| format!("`{text}`: expected NAME=a,b,c"))?;
+pub fn parse_sweep(text: &str) -> Result<Sweep, SweepParseError> {
+    let form = || SweepParseError::Form(text.to_string());
+    let (name, values) = text.split_once('=').ok_or_else(form)?;
     let values = values
         .split(',')
-        .map(|v| v.trim().parse::<f64>().map_err(|e| format!("`{v}` in --sweep: {e}")))
+        .map(|v| {
+            let value = v.trim();
+            value.parse::<f64>().map_err(|error| SweepParseError::Value { value: value.to_string(), error })
+        })
         .collect::<Result<Vec<_>, _>>()?;
     if name.is_empty() || values.is_empty() {
-        return Err(format!("`{text}`: expected NAME=a,b,c"));
+        return Err(form());
     }
     Ok(Sweep { name: name.to_string(), values })
 }
@@ -287,5 +316,16 @@ mod tests {
             assert!((l - lo).abs() < 6e-5 && (h - hi).abs() < 6e-5, "{k}/{n}: [{l:.4}, {h:.4}]");
         }
         assert_eq!(wilson_95(0, 0), [0.0, 1.0]);
+    }
+
+    #[test]
+    fn a_sweep_is_name_equals_numbers_and_anything_else_is_named() {
+        let sweep = parse_sweep("hand.close_time_s=0.25, 0.3").unwrap();
+        assert_eq!((sweep.name.as_str(), sweep.values), ("hand.close_time_s", vec![0.25, 0.3]));
+        for bad in ["hand.close_time_s", "=1,2"] {
+            assert_eq!(parse_sweep(bad), Err(SweepParseError::Form(bad.to_string())));
+        }
+        let Err(SweepParseError::Value { value, .. }) = parse_sweep("a=1,x") else { panic!("a bad value") };
+        assert_eq!(value, "x");
     }
 }

@@ -8,6 +8,11 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+/// Exit status: the run stopped the arm on a fault, or a timed task went over its budget.
+const EXIT_FAILED: u8 = 1;
+/// Exit status: the robot or the test could not start (a bad file, a device, the rights).
+const EXIT_CANNOT_START: u8 = 2;
+
 /// eyecatch on the real-time host.
 #[derive(Debug, Parser)]
 #[command(name = "eyecatch-rt", version, args_conflicts_with_subcommands = true)]
@@ -104,7 +109,7 @@ fn run(args: RunArgs) -> ExitCode {
             std::io::stderr(),
             "error: give the robot file (--config robot.toml) or a command (--help)"
         );
-        return ExitCode::from(2);
+        return ExitCode::from(EXIT_CANNOT_START);
     };
     let request = host_sim::rt_host::RunRequest {
         robot,
@@ -125,11 +130,11 @@ fn run(args: RunArgs) -> ExitCode {
         Ok(report) => {
             let line = serde_json::to_string(&report).unwrap_or_default();
             let _ = writeln!(std::io::stdout(), "{line}");
-            if report.fault.is_some() { ExitCode::from(1) } else { ExitCode::SUCCESS }
+            if report.fault.is_some() { ExitCode::from(EXIT_FAILED) } else { ExitCode::SUCCESS }
         }
         Err(e) => {
             let _ = writeln!(std::io::stderr(), "error: {e}");
-            ExitCode::from(2)
+            ExitCode::from(EXIT_CANNOT_START)
         }
     }
 }
@@ -145,7 +150,7 @@ fn wcet(
         Ok(w) => w,
         Err(e) => {
             let _ = writeln!(std::io::stderr(), "error: {e}");
-            return ExitCode::from(2);
+            return ExitCode::from(EXIT_CANNOT_START);
         }
     };
     let fifo = (!no_rt).then_some(priority);
@@ -153,7 +158,7 @@ fn wcet(
         && let Err(e) = hal::rt::enter_real_time(p, None)
     {
         let _ = writeln!(std::io::stderr(), "error: SCHED_FIFO {p}: {e}");
-        return ExitCode::from(2);
+        return ExitCode::from(EXIT_CANNOT_START);
     }
     match host_sim::wcet::run(&request, fifo, only_tick) {
         Ok(report) => {
@@ -163,7 +168,7 @@ fn wcet(
             if !over.is_empty() {
                 let _ = writeln!(std::io::stderr(), "over budget: {}", over.join(", "));
             }
-            if !over.is_empty() && fifo.is_some() { ExitCode::from(1) } else { ExitCode::SUCCESS }
+            if !over.is_empty() && fifo.is_some() { ExitCode::from(EXIT_FAILED) } else { ExitCode::SUCCESS }
         }
         Err(e) => {
             let _ = writeln!(std::io::stderr(), "error: {e}");
