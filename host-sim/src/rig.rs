@@ -22,10 +22,11 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::world::arm::{ArmError, ArmWorldConfig, SimArm};
+use crate::world::FieldError;
+use crate::world::arm::{ArmWorldConfig, SimArm};
 use crate::world::ball::BallState;
 use crate::world::contact::{ContactConfig, ContactError, ContactWorld, DrawnShape, Materials, StepReport};
-use crate::world::hand::{HandError, HandWorldConfig, SimHand};
+use crate::world::hand::{HandWorldConfig, SimHand};
 use crate::world::judge::{JudgeConfig, JudgeError, MissCause, TruthSample, Verdict, judge};
 use crate::world::sensor::{
     CalibrationError, CameraVelocity, CameraWorldConfig, Exposure, SensorError, SimCamera, SimFrame,
@@ -183,9 +184,9 @@ pub enum RigError {
     /// The camera's.
     Camera(SensorError),
     /// The arm's.
-    Arm(ArmError),
+    Arm(FieldError),
     /// The hand's.
-    Hand(HandError),
+    Hand(FieldError),
     /// The judge's.
     Judge(JudgeError),
     /// The contact physics'.

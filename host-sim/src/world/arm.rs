@@ -20,7 +20,6 @@
 //! time, split exactly at every actuation and watchdog expiry.
 
 use std::collections::VecDeque;
-use std::fmt;
 
 use firmware::robot::{Chain, JointLimits, smart_six_on_track};
 use nalgebra::{Isometry3, SVector, Translation3, Unit, UnitQuaternion, Vector3, Vector6};
@@ -29,6 +28,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::noise::{standard_normal_pair, uniform};
+use super::{FieldError, require, within};
 
 /// Joints of the arm: the track (prismatic, m) then joints 1–6 (revolute, rad).
 pub const JOINTS: usize = 7;
@@ -90,32 +90,6 @@ impl Default for ArmWorldConfig {
     }
 }
 
-/// A bad arm parameter, initial pose or command.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ArmError {
-    /// The field or argument, e.g. `velocity_lag_s` or `q_target[3]`.
-    pub field: String,
-    /// What is required of it.
-    pub requirement: &'static str,
-}
-
-impl fmt::Display for ArmError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "arm `{}`: {}", self.field, self.requirement)
-    }
-}
-
-impl std::error::Error for ArmError {}
-
-fn require(ok: bool, field: &str, requirement: &'static str) -> Result<(), ArmError> {
-    if ok { Ok(()) } else { Err(ArmError { field: field.to_owned(), requirement }) }
-}
-
-/// `x` finite and in [lo, hi] (false for NaN).
-fn within(x: f64, lo: f64, hi: f64) -> bool {
-    x.is_finite() && (lo..=hi).contains(&x)
-}
-
 /// Seconds → nanoseconds, for validated (finite, non-negative, bounded) durations.
 fn to_ns(s: f64) -> u64 {
     libm::round(s * 1e9) as u64
@@ -123,7 +97,7 @@ fn to_ns(s: f64) -> u64 {
 
 impl ArmWorldConfig {
     /// Checks every field; the first violation is returned.
-    pub fn validate(&self) -> Result<(), ArmError> {
+    pub fn validate(&self) -> Result<(), FieldError> {
         require(within(self.velocity_lag_s, 1e-5, 1.0), "velocity_lag_s", "must be in [1e-5, 1] s")?;
         require(within(self.command_delay_s, 0.0, 1.0), "command_delay_s", "must be in [0, 1] s")?;
         require(
@@ -238,7 +212,7 @@ fn perturbed_chain(
 impl SimArm {
     /// An arm at rest at `q0` at time 0, its true chain drawn from `rng` (which then
     /// draws the command jitter).
-    pub fn new(config: &ArmWorldConfig, q0: JointVector, mut rng: ChaCha8Rng) -> Result<Self, ArmError> {
+    pub fn new(config: &ArmWorldConfig, q0: JointVector, mut rng: ChaCha8Rng) -> Result<Self, FieldError> {
         config.validate()?;
         for i in 0..JOINTS {
             require(
@@ -284,7 +258,7 @@ impl SimArm {
         sent_ns: u64,
         q_target: JointVector,
         qdot_ff: JointVector,
-    ) -> Result<(), ArmError> {
+    ) -> Result<(), FieldError> {
         for i in 0..JOINTS {
             require(q_target[i].is_finite(), &format!("q_target[{i}]"), "must be finite")?;
             require(qdot_ff[i].is_finite(), &format!("qdot_ff[{i}]"), "must be finite")?;

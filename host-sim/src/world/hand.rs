@@ -16,12 +16,11 @@
 //!   instead: [`SimHand::servo_targets`] gives it goals and speeds, and
 //!   [`SimHand::set_from_physics`] takes back the angles and loads it computed.
 
-use std::fmt;
-
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use super::noise::uniform;
+use super::{FieldError, require, within};
 
 /// Servos in the hand: four per finger, finger-major (servo 4f + j is joint j of finger f:
 /// spread, proximal, middle, distal).
@@ -120,32 +119,6 @@ impl Default for HandWorldConfig {
     }
 }
 
-/// A bad hand parameter or command.
-#[derive(Clone, Debug, PartialEq)]
-pub struct HandError {
-    /// The field or argument, e.g. `close_time_s` or `goals[3]`.
-    pub field: String,
-    /// What is required of it.
-    pub requirement: &'static str,
-}
-
-impl fmt::Display for HandError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "hand `{}`: {}", self.field, self.requirement)
-    }
-}
-
-impl std::error::Error for HandError {}
-
-fn require(ok: bool, field: &str, requirement: &'static str) -> Result<(), HandError> {
-    if ok { Ok(()) } else { Err(HandError { field: field.to_owned(), requirement }) }
-}
-
-/// `x` finite and in [lo, hi] (false for NaN).
-fn within(x: f64, lo: f64, hi: f64) -> bool {
-    x.is_finite() && (lo..=hi).contains(&x)
-}
-
 /// Travel of servo i from open to closed, units.
 fn travel(i: usize) -> f64 {
     libm::fabs(f64::from(CLOSED_GOALS[i]) - f64::from(OPEN_GOALS[i]))
@@ -158,7 +131,7 @@ fn max_travel() -> f64 {
 
 impl HandWorldConfig {
     /// Checks every field; the first violation is returned.
-    pub fn validate(&self) -> Result<(), HandError> {
+    pub fn validate(&self) -> Result<(), FieldError> {
         require(within(self.command_delay_s, 0.0, 1.0), "command_delay_s", "must be in [0, 1] s")?;
         require(within(self.servo_speed_spread, 0.0, 0.5), "servo_speed_spread", "must be in [0, 0.5]")?;
         require(within(self.close_time_s, 0.0, 10.0), "close_time_s", "must be in [0, 10] s")?;
@@ -210,7 +183,7 @@ pub fn present_load(torque_n_m: f64) -> u16 {
 
 impl SimHand {
     /// An open hand at rest at time 0; its speed factors drawn from `rng`.
-    pub fn new(config: &HandWorldConfig, rng: &mut impl Rng) -> Result<Self, HandError> {
+    pub fn new(config: &HandWorldConfig, rng: &mut impl Rng) -> Result<Self, FieldError> {
         config.validate()?;
         let (t, j) = (config.close_time_s, config.close_time_jitter_s);
         let close_time_s = uniform(rng, t - j, t + j);
@@ -240,7 +213,7 @@ impl SimHand {
         sent_ns: u64,
         goals: [u16; SERVOS],
         speeds: [u16; SERVOS],
-    ) -> Result<(), HandError> {
+    ) -> Result<(), FieldError> {
         for i in 0..SERVOS {
             require(goals[i] <= MAX_REGISTER, &format!("goals[{i}]"), "must be in 0..=1023")?;
             require(speeds[i] <= MAX_REGISTER, &format!("speeds[{i}]"), "must be in 0..=1023")?;

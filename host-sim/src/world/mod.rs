@@ -16,3 +16,33 @@ pub mod scenario;
 pub mod sensor;
 pub mod throw;
 pub mod thrower;
+
+use std::fmt;
+
+/// A bad world parameter, initial state or command: the field (or argument) and what is
+/// required of it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FieldError {
+    /// The field or argument, e.g. `velocity_lag_s` or `goals[3]`.
+    pub field: String,
+    /// What is required of it.
+    pub requirement: &'static str,
+}
+
+impl fmt::Display for FieldError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "`{}`: {}", self.field, self.requirement)
+    }
+}
+
+impl std::error::Error for FieldError {}
+
+/// `Ok` if `ok`, else the error naming `field`.
+pub(crate) fn require(ok: bool, field: &str, requirement: &'static str) -> Result<(), FieldError> {
+    if ok { Ok(()) } else { Err(FieldError { field: field.to_owned(), requirement }) }
+}
+
+/// `x` finite and in [lo, hi] (false for NaN).
+pub(crate) fn within(x: f64, lo: f64, hi: f64) -> bool {
+    x.is_finite() && (lo..=hi).contains(&x)
+}
