@@ -29,7 +29,7 @@ use crate::world::contact::{ContactConfig, ContactError, ContactWorld, DrawnShap
 use crate::world::hand::{HandWorldConfig, SimHand};
 use crate::world::judge::{JudgeConfig, JudgeError, MissCause, TruthSample, Verdict, judge};
 use crate::world::sensor::{
-    CalibrationError, CameraVelocity, CameraWorldConfig, Exposure, SensorError, SimCamera, SimFrame,
+    CameraVelocity, CameraWorldConfig, Exposure, GivenCalibration, SensorError, SimCamera, SimFrame,
 };
 use crate::world::throw::Throw;
 use crate::world::thrower::{ThrowDistribution, ThrowDistributionError};
@@ -273,7 +273,7 @@ impl World {
         let hand =
             SimHand::new(&config.hand, &mut stream(seed, index, Stream::Hand)).map_err(RigError::Hand)?;
         let calibration =
-            CalibrationError::draw(&config.camera, &mut stream(seed, index, Stream::Calibration))
+            GivenCalibration::draw(&config.camera, &mut stream(seed, index, Stream::Calibration))
                 .map_err(RigError::Camera)?;
         let camera = SimCamera::new(&config.camera, calibration, stream(seed, index, Stream::Camera))
             .map_err(RigError::Camera)?;

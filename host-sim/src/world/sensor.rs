@@ -21,7 +21,7 @@
 //!
 //! **Pictures.** The caller supplies the world at mid-exposure ([`Exposure`]): the nominal
 //! camera pose (from the arm's true joints), its velocity, the ball and the glove. The
-//! camera composes its mount error ([`CalibrationError::hand_camera_error`]), puts the
+//! camera composes its mount error ([`GivenCalibration::hand_camera_error`]), puts the
 //! ball into its frame and renders with [`render_window`] through the *true* lens, only
 //! the pixels read out. Motion blur uses the ball's velocity relative to the camera,
 //!
@@ -551,7 +551,7 @@ fn uniform_in_ball(rng: &mut impl Rng, r: f64) -> Vector3<f64> {
 
 /// What the firmware is told about the camera, against the truth.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct CalibrationError {
+pub struct GivenCalibration {
     /// The intrinsics the firmware is *given*: the true ones with f_x, f_y scaled by
     /// 1 ± ε_f, c_x, c_y moved by ± ε_c px and k1 scaled by 1 ± ε_k (uniform, independent).
     pub given_intrinsics: Intrinsics,
@@ -560,7 +560,7 @@ pub struct CalibrationError {
     pub hand_camera_error: Isometry3<f64>,
 }
 
-impl CalibrationError {
+impl GivenCalibration {
     /// One draw for one campaign throw, from `config.calibration`.
     pub fn draw(config: &CameraWorldConfig, rng: &mut impl Rng) -> Result<Self, SensorError> {
         config.validate()?;
@@ -742,7 +742,7 @@ struct WorldDisc {
 #[derive(Clone)]
 pub struct SimCamera {
     config: CameraWorldConfig,
-    calibration: CalibrationError,
+    calibration: GivenCalibration,
     drift: LightingDrift,
     distractors: Vec<WorldDisc>,
     backdrop: Backdrop,
@@ -809,7 +809,7 @@ impl SimCamera {
     /// camera's stream of this throw (see the module doc for its use).
     pub fn new(
         config: &CameraWorldConfig,
-        calibration: CalibrationError,
+        calibration: GivenCalibration,
         mut rng: ChaCha8Rng,
     ) -> Result<Self, SensorError> {
         config.validate()?;
@@ -871,7 +871,7 @@ impl SimCamera {
 
     /// The calibration error this camera was built with (its `given_intrinsics` are what
     /// the firmware gets).
-    pub fn calibration(&self) -> &CalibrationError {
+    pub fn calibration(&self) -> &GivenCalibration {
         &self.calibration
     }
 
@@ -1211,7 +1211,7 @@ mod tests {
     }
 
     fn camera(config: &CameraWorldConfig, seed: u64) -> SimCamera {
-        SimCamera::new(config, CalibrationError::none(config), ChaCha8Rng::seed_from_u64(seed)).unwrap()
+        SimCamera::new(config, GivenCalibration::none(config), ChaCha8Rng::seed_from_u64(seed)).unwrap()
     }
 
     /// Camera at the world origin with the world's axes; the ball still at `ball_c`.
@@ -1442,7 +1442,7 @@ mod tests {
             glove_p: None,
         };
         for seed in 0..5 {
-            let cal = CalibrationError::draw(&config, &mut ChaCha8Rng::seed_from_u64(seed)).unwrap();
+            let cal = GivenCalibration::draw(&config, &mut ChaCha8Rng::seed_from_u64(seed)).unwrap();
             let mut cam = SimCamera::new(&config, cal, ChaCha8Rng::seed_from_u64(seed)).unwrap();
             cam.advance_to(config.exposure_ns, world).unwrap();
             let f = cam.in_flight.back().unwrap().clone();
@@ -1470,7 +1470,7 @@ mod tests {
     fn the_mount_error_moves_the_true_camera_and_the_given_intrinsics_are_not_the_true_ones() {
         let config = quiet();
         let angle = 0.2f64.to_radians();
-        let error = CalibrationError {
+        let error = GivenCalibration {
             given_intrinsics: config.intrinsics,
             hand_camera_error: Isometry3::from_parts(
                 Translation3::new(0.0, 0.0, 0.0),
@@ -1493,8 +1493,8 @@ mod tests {
         let t = config.intrinsics;
         let mut rng = ChaCha8Rng::seed_from_u64(6);
         let n = 500;
-        let draws: Vec<CalibrationError> =
-            (0..n).map(|_| CalibrationError::draw(&config, &mut rng).unwrap()).collect();
+        let draws: Vec<GivenCalibration> =
+            (0..n).map(|_| GivenCalibration::draw(&config, &mut rng).unwrap()).collect();
         let (mut fx, mut fy, mut cx, mut cy, mut k1, mut t2, mut a2) =
             (vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
         let mut t_mean = Vector3::zeros();
@@ -1750,9 +1750,9 @@ mod tests {
             "world camera true intrinsics: config field `camera.fx_px`: must be finite and > 0"
         );
         assert!(
-            SimCamera::new(&bad_lens, CalibrationError::none(&d()), ChaCha8Rng::seed_from_u64(0)).is_err()
+            SimCamera::new(&bad_lens, GivenCalibration::none(&d()), ChaCha8Rng::seed_from_u64(0)).is_err()
         );
-        assert!(CalibrationError::draw(&bad_lens, &mut ChaCha8Rng::seed_from_u64(0)).is_err());
+        assert!(GivenCalibration::draw(&bad_lens, &mut ChaCha8Rng::seed_from_u64(0)).is_err());
     }
 
     /// The renderer's window path against its full path: the same pixels.
