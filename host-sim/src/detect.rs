@@ -113,7 +113,7 @@ pub fn run(request: &DetectRequest<'_>, out: &mut impl Write) -> Result<(), CliE
                         camera: (intrinsics.width_px, intrinsics.height_px),
                     });
                 }
-                let mut detector = Detector::new(&file.vision, &intrinsics).map_err(CliError::Vision)?;
+                let mut detector = Detector::new(&file.vision, &intrinsics).map_err(CliError::Firmware)?;
                 let frame =
                     Frame::new(image.data(), w, h, 3 * w as usize, PixelFormat::Rgb8, (0, 0), (w, h), 0)
                         .map_err(|e| CliError::Frame { path: path.clone(), error: e })?;

@@ -59,8 +59,9 @@ pub enum CliError {
     Stdout(io::Error),
     /// A calibration file could not be imported.
     Calibration(CalibrationError),
-    /// The vision configuration (with the camera) is invalid.
-    Vision(ConfigError),
+    /// The firmware refused a configuration or fit (the field it names: the vision's with
+    /// the camera's, the catcher's, the prior's).
+    Firmware(ConfigError),
     /// An image's size differs from the calibrated sensor's.
     ImageSize {
         /// The image.
@@ -163,7 +164,7 @@ impl CliError {
             Self::Csv(_)
             | Self::Config(_)
             | Self::Calibration(_)
-            | Self::Vision(_)
+            | Self::Firmware(_)
             | Self::ImageSize { .. }
             | Self::Frame { .. }
             | Self::UnreadableFrames { .. }
@@ -201,7 +202,7 @@ impl fmt::Display for CliError {
             Self::Write { path, error } => write!(f, "cannot write {}: {error}", path.display()),
             Self::Stdout(e) => write!(f, "cannot write to standard output: {e}"),
             Self::Calibration(e) => write!(f, "{e}"),
-            Self::Vision(e) => write!(f, "{e}"),
+            Self::Firmware(e) => write!(f, "{e}"),
             Self::ImageSize { path, image, camera } => write!(
                 f,
                 "{}: the image is {}×{} px but the camera is calibrated for {}×{}",

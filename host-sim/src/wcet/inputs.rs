@@ -76,7 +76,7 @@ impl<'a> Replay<'a> {
         Ok(Self {
             log,
             kind,
-            catcher: Catcher::new(&log.config).map_err(CliError::Vision)?,
+            catcher: Catcher::new(&log.config).map_err(CliError::Firmware)?,
             sensor,
             // A new detector's window: the first stripe.
             window: roi::stripe(&log.config.vision, sensor, 0),

@@ -370,7 +370,7 @@ fn time_log(
     tally: &mut Tally,
 ) -> Result<LogTiming, CliError> {
     let mut replay = Replay::new(log, kind)?;
-    let mut shadow = Detector::new(&log.config.vision, &log.config.camera).map_err(CliError::Vision)?;
+    let mut shadow = Detector::new(&log.config.vision, &log.config.camera).map_err(CliError::Firmware)?;
     let sensor = replay.sensor();
     let mut summary = LogTiming {
         log_index: k,
