@@ -1,8 +1,8 @@
 //! Config files (TOML), read straight into the firmware's parameter structs through their
 //! serde derives: every field is optional and defaults to the firmware's value, unknown
 //! fields are errors (a typo is never silently ignored), and the dotted names that
-//! [`EstimatorConfig::validate`] reports (`estimator.lm.max_iterations`, ...) are the
-//! file's keys.
+//! [`firmware::config::EstimatorConfig::validate`] reports (`estimator.lm.max_iterations`,
+//! ...) are the file's keys.
 
 use std::fmt;
 use std::path::Path;

@@ -8,7 +8,7 @@
 //! - lossless channels, postcard (every f64 bit and NaN kept): [`CONFIG_TOPIC`] (the
 //!   firmware config, once), [`INPUTS_TOPIC`] ([`TickInput`], every tick),
 //!   [`OUTPUTS_TOPIC`] ([`TickOutput`], every tick), [`RECORDER_TOPIC`] (queue drops);
-//! - derived JSON channels for Foxglove ([`derived`]), never read back.
+//! - derived JSON channels for Foxglove (`derived`), never read back.
 //!
 //! Extra channels (a simulator's ground truth) are registered by the caller.
 
@@ -82,7 +82,7 @@ const CROP_MARGIN_PX: u32 = 2;
 
 impl FrameRecord {
     /// The pixels of `frame` the firmware saw, copied: `searched` (the window its
-    /// detector read) and a margin of [`CROP_MARGIN_PX`], on even columns and rows so the
+    /// detector read) and a margin of `CROP_MARGIN_PX`, on even columns and rows so the
     /// crop keeps YUYV pairs; the whole frame without a window (a frame it refused).
     pub fn of(frame: &Frame<'_>, searched: Option<Window>) -> Self {
         let (ox, oy) = frame.offset();

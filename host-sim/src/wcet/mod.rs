@@ -4,7 +4,7 @@
 //! tick does the same work), optionally under SCHED_FIFO with locked memory.
 //!
 //! Each source log is timed four ways ([`InputKind`]): as recorded, with every frame an
-//! adversarial pattern ([`pattern`]), the same with a ball-like ring found in a search
+//! adversarial pattern (`pattern`), the same with a ball-like ring found in a search
 //! stripe and then kept in the RoI, and with the pattern around the tracked ball. So the
 //! vision task meets its worst case: a window at the most samples it classifies, or a
 //! search stripe, of structure that defeats the cell pre-test and fills both masks with

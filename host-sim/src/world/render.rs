@@ -675,7 +675,7 @@ fn shared_lens_map(intrinsics: Intrinsics) -> Arc<LensMap> {
 /// full light (f64, for painting the objects over it), the background under the
 /// lighting gradient (f32, what most pixels of a frame are before gain and noise), the
 /// gradient's factor per column and row, and the true lens's inverse at every pixel
-/// corner ([`LensMap`], filled on demand). Built for one background, lens and gradient;
+/// corner (a `LensMap`, filled on demand). Built for one background, lens and gradient;
 /// [`render_window`] refuses a scene with others.
 #[derive(Clone)]
 pub struct Backdrop {
