@@ -91,21 +91,17 @@ impl Default for HandConfig {
     /// ball on the palm, spreads straight. Speed 528 (≈58.6 rpm, ≈1200 units/s) closes in
     /// 0.25 s at best (docs/design.md §5).
     ///
-    /// The catch strategy, measured in the contact physics (seed 1, 60 throws;
-    /// docs/catcher.md, "The catch strategy"):
-    /// - Open is pre-shaped as a funnel: the proximal flexions splayed 10° outward (34
-    ///   units), so a ball a centimetre off centre meets the palm, not a fingertip (straight
-    ///   fingers leave 1.2 cm each side of the 7 cm ball). Its extra travel costs nothing:
-    ///   the distal's 300 units set the closing time.
-    /// - The close is sent 50 ms before the predicted contact: the ball passes the
-    ///   fingertips in the last ~36 ms, and the cage must close over it as it bounces back
-    ///   off the plate. 40 ms and 80 ms caught 78 % and 48 %, against 83 %.
-    /// - One speed for every servo: pacing each to arrive with the distal closed the cage
-    ///   too late (45 % caught).
+    /// The catch strategy, each part chosen by campaigns in the contact physics (the
+    /// numbers: docs/catcher.md, "The catch strategy"):
+    /// - Open is pre-shaped as a funnel, the proximal flexions splayed 10° outward (34
+    ///   units): a ball off centre meets the palm, not a fingertip. The distal's travel,
+    ///   not this, sets the closing time.
+    /// - The close is sent 50 ms before the predicted contact, so the cage closes over the
+    ///   ball as it comes back off the plate; earlier blocks it, later lets it bounce out.
+    /// - One speed for every servo: paced to arrive together, the cage closes too late.
     /// - The hold gives way: once the fingers stop on the ball, each presses 6 units past
-    ///   where it stopped, 6/32 of the 1.5 N·m stall torque (0.28 N·m), within the
-    ///   e-Manual's advice to run an AX-12 at under a fifth of its stall torque. Pressing
-    ///   on to the closed goals held at about 70 % of it, which the servo overheats at.
+    ///   where it stopped, 6/32 of the stall torque, under the fifth of it the e-Manual
+    ///   advises for continuous use.
     fn default() -> Self {
         Self {
             open: [512, 478, 512, 512, 512, 478, 512, 512, 512, 546, 512, 512, 512, 546, 512, 512],
