@@ -255,7 +255,7 @@ pub fn run_throw(
         .map(|l| crate::sim_log::create(l.path, world_config, &config, (seed, index), l.frames, false))
         .transpose()
         .map_err(RigError::Record)?;
-    let end_ns = world.release_ns() + (world_config.timing.max_after_release_s * 1e9) as u64;
+    let end_ns = world.end_ns(&world_config.timing);
     let (world_side, camera, arm, hand) = mailboxes();
     let shared = Arc::clone(&world_side.shared);
     let origin_ns = monotonic_ns();

@@ -315,6 +315,11 @@ impl World {
         self.release_ns
     }
 
+    /// The latest a run of this throw goes on: `max_after_release_s` after the release, ns.
+    pub fn end_ns(&self, timing: &TimingConfig) -> u64 {
+        self.release_ns + (timing.max_after_release_s * 1e9) as u64
+    }
+
     /// The intrinsics the firmware is given (true ones with calibration error).
     pub fn given_intrinsics(&self) -> firmware::camera::Intrinsics {
         self.camera.calibration().given_intrinsics
@@ -990,7 +995,7 @@ pub fn run_throw_recorded(
         .transpose()
         .map_err(RigError::Record)?;
     let timing = &world_config.timing;
-    let end_ns = shared.borrow().release_ns + (timing.max_after_release_s * 1e9) as u64;
+    let end_ns = shared.borrow().end_ns(timing);
     let mut tally = Tally::default();
     loop {
         if world_config.oracle
@@ -1061,7 +1066,7 @@ pub fn state_at_firmware_release(
     index: u64,
 ) -> Result<Option<BallState>, RigError> {
     let (shared, config, mut runner) = rig(world_config, firmware_config, seed, index, false)?;
-    let end_ns = shared.borrow().release_ns + (world_config.timing.max_after_release_s * 1e9) as u64;
+    let end_ns = shared.borrow().end_ns(&world_config.timing);
     while shared.borrow().now_ns < end_ns {
         let out = runner.step();
         if out.phase == Phase::Baseline
