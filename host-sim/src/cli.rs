@@ -7,10 +7,10 @@ use std::process::ExitCode;
 use crate::rt_sim::Pacing;
 use clap::{Args, Parser, Subcommand};
 
-use crate::config_file::{ConfigFile, load_or_default, to_toml};
+use crate::files::config_file::{ConfigFile, load_or_default, to_toml};
 use crate::error::CliError;
 use crate::estimate::{EstimateJson, timed_solve};
-use crate::obs_csv::read_observations;
+use crate::files::obs_csv::read_observations;
 use crate::output::write_json_line;
 
 /// Seed of the throw when none is given.
@@ -286,8 +286,8 @@ pub fn run(cli: Cli, stdout: &mut impl Write) -> Result<(), CliError> {
             stdout,
         ),
         Some(Command::Camera { file }) => {
-            let intrinsics = crate::calibration::load_calibration(&file).map_err(CliError::Calibration)?;
-            let text = crate::calibration::camera_toml(&intrinsics).map_err(CliError::Toml)?;
+            let intrinsics = crate::files::calibration::load_calibration(&file).map_err(CliError::Calibration)?;
+            let text = crate::files::calibration::camera_toml(&intrinsics).map_err(CliError::Toml)?;
             stdout.write_all(text.as_bytes()).map_err(CliError::Stdout)
         }
         Some(Command::Fk { base, robot, urdf, tip, q }) => {
@@ -395,7 +395,7 @@ fn throw(args: &ThrowArgs, stdout: &mut impl Write) -> Result<(), CliError> {
 fn sim_configs(args: &SimArgs) -> Result<(crate::rig::WorldConfig, ConfigFile), CliError> {
     let mut world = crate::campaign::load_world(args.world.as_deref()).map_err(CliError::World)?;
     if let Some(path) = &args.scenarios {
-        world.scripted = crate::scenario_file::load_scenarios(path).map_err(CliError::Scenarios)?;
+        world.scripted = crate::files::scenario_file::load_scenarios(path).map_err(CliError::Scenarios)?;
     }
     Ok((world, load_or_default(args.config.as_deref())?))
 }
@@ -411,7 +411,7 @@ fn campaign(args: &CampaignArgs, stdout: &mut impl Write) -> Result<(), CliError
             .values
             .iter()
             .map(|&v| match s.name.strip_prefix("firmware.") {
-                Some(path) => crate::config_file::set_path(&firmware, path, v)
+                Some(path) => crate::files::config_file::set_path(&firmware, path, v)
                     .and_then(|f| f.validate().map(|()| f).map_err(|e| e.to_string()))
                     .map(|f| (Some(v), world.clone(), f)),
                 None => {

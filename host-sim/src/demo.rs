@@ -11,10 +11,10 @@ use nalgebra::{Matrix3, Vector3};
 use serde::Serialize;
 
 use crate::cli::DemoArgs;
-use crate::config_file::load_or_default;
+use crate::files::config_file::load_or_default;
 use crate::error::CliError;
 use crate::estimate::{EstimateJson, array};
-use crate::obs_csv::write_observations;
+use crate::files::obs_csv::write_observations;
 use crate::output::{write_file, write_json};
 use crate::world::camera::{FOCAL_PX, FRAME_RATE_HZ};
 use crate::world::scenario::{FIRST_SIGHTING_S, NOISE_PX, Scenario};

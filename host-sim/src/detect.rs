@@ -10,10 +10,10 @@ use firmware::camera::Intrinsics;
 use firmware::vision::{Detector, Frame, Miss, PixelFormat, VisionError, Window};
 use serde::Serialize;
 
-use crate::calibration::load_calibration;
-use crate::config_file::load_or_default;
+use crate::files::calibration::load_calibration;
+use crate::files::config_file::load_or_default;
 use crate::error::CliError;
-use crate::image_io::read_png;
+use crate::files::image_io::read_png;
 use crate::output::write_json_line;
 
 /// What `eyecatch detect` needs.

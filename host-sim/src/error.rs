@@ -10,27 +10,10 @@ use firmware::estimate::EstimateError;
 use firmware::config::ConfigError;
 use firmware::vision::FrameError;
 
-use crate::calibration::CalibrationError;
-use crate::config_file::ConfigFileError;
-use crate::obs_csv::CsvError;
-use crate::robot_file::RobotFileError;
-
-/// A problem with a named input file; shown as `FILE: problem`.
-#[derive(Debug)]
-pub struct FileError<K> {
-    /// The file, as the user named it.
-    pub path: PathBuf,
-    /// What is wrong.
-    pub kind: K,
-}
-
-impl<K: fmt::Display> fmt::Display for FileError<K> {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}: {}", self.path.display(), self.kind)
-    }
-}
-
-impl<K: fmt::Display + fmt::Debug> std::error::Error for FileError<K> {}
+use crate::files::calibration::CalibrationError;
+use crate::files::config_file::ConfigFileError;
+use crate::files::obs_csv::CsvError;
+use crate::files::robot_file::ChainFileError;
 
 /// A command's failure; the message names the input and the problem.
 #[derive(Debug)]
@@ -91,7 +74,7 @@ pub enum CliError {
         expected: usize,
     },
     /// A robot file (TOML or URDF) that makes no chain.
-    Robot(RobotFileError),
+    Robot(ChainFileError),
     /// A bad world file.
     World(crate::campaign::WorldFileError),
     /// SCHED_FIFO or the memory lock was refused.
@@ -103,7 +86,7 @@ pub enum CliError {
     /// The simulated throws for `eyecatch prior` could not run or fit.
     Prior(crate::campaign::PriorFitError),
     /// A bad scenario file.
-    Scenarios(crate::scenario_file::ScenarioError),
+    Scenarios(crate::files::scenario_file::ScenarioError),
     /// `--index` beyond the throws of the scenario file.
     ScenarioIndex {
         /// The file.
@@ -273,8 +256,8 @@ impl From<ConfigFileError> for CliError {
     }
 }
 
-impl From<RobotFileError> for CliError {
-    fn from(e: RobotFileError) -> Self {
+impl From<ChainFileError> for CliError {
+    fn from(e: ChainFileError) -> Self {
         Self::Robot(e)
     }
 }

@@ -10,26 +10,21 @@
 #![deny(missing_docs)]
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
-pub mod calibration;
 pub mod campaign;
 pub mod cli;
-pub mod config_file;
 pub mod demo;
 pub mod detect;
 pub mod error;
+pub mod files;
 pub mod estimate;
 pub mod fk;
 pub mod free_run;
-pub mod image_io;
-pub mod obs_csv;
 pub mod output;
 pub mod plots;
 pub mod replay;
 pub mod rig;
-pub mod robot_file;
 pub mod rt_host;
 pub mod rt_sim;
-pub mod scenario_file;
 pub mod sim_log;
 pub mod throw_run;
 pub mod timing;

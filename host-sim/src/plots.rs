@@ -66,7 +66,7 @@ impl fmt::Display for PlotErrorKind {
 }
 
 /// A plot that could not be written: `FILE: problem`.
-pub type PlotError = crate::error::FileError<PlotErrorKind>;
+pub type PlotError = crate::files::FileError<PlotErrorKind>;
 
 /// Writes the four plots into `dir` (created if needed); returns the files, PNG then SVG
 /// for each.

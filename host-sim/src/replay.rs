@@ -12,7 +12,7 @@ use hal::recording::{Log, LogError, VerifyError, read_log, verify, what_if};
 use nalgebra::Vector3;
 use serde::Serialize;
 
-use crate::config_file::load_config;
+use crate::files::config_file::load_config;
 use crate::error::CliError;
 use crate::output::write_json_line;
 use crate::rig::{Miss, ThrowReport};

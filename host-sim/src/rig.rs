@@ -87,7 +87,7 @@ pub struct WorldConfig {
     pub oracle: bool,
     /// Throws to run instead of drawing them (a scenario file's), by index.
     #[serde(skip)]
-    pub scripted: Vec<crate::scenario_file::Scripted>,
+    pub scripted: Vec<crate::files::scenario_file::Scripted>,
 }
 
 /// Injected device failures, for the safe-stop tests and demonstrations.
@@ -166,7 +166,7 @@ impl WorldConfig {
             }
             // Any other field by its dotted path (`arm.velocity_lag_s`, …).
             _ if name.contains('.') => {
-                *self = crate::config_file::set_path(self, name, value).map_err(RigError::Parameter)?;
+                *self = crate::files::config_file::set_path(self, name, value).map_err(RigError::Parameter)?;
             }
             _ => return self.throw.set(name, value).map_err(RigError::Throw),
         }

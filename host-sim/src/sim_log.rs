@@ -11,7 +11,7 @@ use hal::recording::{
     ExtraChannel, Log, POSTCARD, RUST_SCHEMA, RecordError, RecordSummary, Recorder, RecorderOptions,
 };
 
-use crate::config_file::toml_or_note;
+use crate::files::config_file::toml_or_note;
 use crate::rig::WorldConfig;
 use crate::world::contact::{Body, DrawnKind, DrawnShape};
 use crate::world::judge::TruthSample;

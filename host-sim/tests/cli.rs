@@ -248,7 +248,7 @@ fn the_prior_is_refitted_from_a_users_own_throws() {
     // The mean is the throws' mean flight state at one common time after the release,
     // within the spread of their sighting frames (a few ms): find that time from the mean
     // vertical speed, then check all six components against it.
-    let throws = host_sim::scenario_file::load_scenarios(&dir.path("mine.toml")).unwrap();
+    let throws = host_sim::files::scenario_file::load_scenarios(&dir.path("mine.toml")).unwrap();
     let mean_at = |t_s: f64| {
         let mut m = [0.0; 6];
         for s in &throws {
@@ -313,7 +313,7 @@ fn ball_png(dir: &TempDir, name: &str, centre_m: [f64; 3]) -> (PathBuf, [f64; 2]
     };
     let image = render::render(&scene, &mut rand_chacha::ChaCha8Rng::seed_from_u64(1)).unwrap();
     let path = dir.path(name);
-    host_sim::image_io::write_png(&path, &image).unwrap();
+    host_sim::files::image_io::write_png(&path, &image).unwrap();
     let truth = render::truth(&scene).unwrap();
     (path, [truth.normalized.x, truth.normalized.y])
 }
@@ -331,7 +331,7 @@ fn detect_reports_each_frame_as_a_json_line() {
         )
         .unwrap();
         let path = dir.path("empty.png");
-        host_sim::image_io::write_png(&path, &image).unwrap();
+        host_sim::files::image_io::write_png(&path, &image).unwrap();
         (path, ())
     };
     let out = eyecatch(&["detect", ball.to_str().unwrap(), empty.to_str().unwrap()], &dir.0);

@@ -140,7 +140,7 @@ fn the_arm_stays_still_while_the_ball_is_held_and_within_its_joint_limits() {
 
 #[test]
 fn a_throw_out_of_reach_is_declined_safely() {
-    use host_sim::scenario_file::ScenarioThrow;
+    use host_sim::files::scenario_file::ScenarioThrow;
     // Thrown short, to land 2.5 m in front of the robot: in view all along, out of reach.
     let throw = ScenarioThrow {
         release_position: [0.0, 1.7, 4.5],
@@ -148,7 +148,7 @@ fn a_throw_out_of_reach_is_declined_safely() {
         spin: None,
         seed: None,
     };
-    let scripted = vec![host_sim::scenario_file::Scripted { throw: throw.to_throw(), seed: None }];
+    let scripted = vec![host_sim::files::scenario_file::Scripted { throw: throw.to_throw(), seed: None }];
     let mut world = WorldConfig { scripted, ..WorldConfig::default() };
     world.timing.after_done_s = 0.3;
     let report = host_sim::rig::run_throw(&world, &CatcherConfig::default(), 1, 0).expect("runs");

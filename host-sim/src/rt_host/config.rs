@@ -10,12 +10,12 @@ use firmware::hand::SERVOS;
 use firmware::vision::{BayerPattern, PixelFormat};
 use serde::{Deserialize, Serialize};
 
-use crate::error::FileError;
+use crate::files::FileError;
 
-/// A whole robot file.
+/// A whole robot file: the cell of camera, arm and hand the host opens.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct RobotConfig {
+pub struct CellConfig {
     /// The firmware's config file (as `eyecatch --config` reads it), relative to the
     /// robot file; the firmware's defaults without one.
     #[serde(default)]
@@ -290,7 +290,7 @@ fn torque_limit() -> u16 {
 
 /// What is wrong with a robot file.
 #[derive(Debug)]
-pub enum RobotFileErrorKind {
+pub enum CellFileErrorKind {
     /// It could not be read.
     Read(std::io::Error),
     /// Not TOML, or not these tables and keys (the message has line and column).
@@ -304,7 +304,7 @@ pub enum RobotFileErrorKind {
     },
 }
 
-impl fmt::Display for RobotFileErrorKind {
+impl fmt::Display for CellFileErrorKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::Read(e) => write!(f, "cannot read: {e}"),
@@ -315,29 +315,29 @@ impl fmt::Display for RobotFileErrorKind {
 }
 
 /// A bad robot file: `FILE: problem`.
-pub type RobotFileError = FileError<RobotFileErrorKind>;
+pub type CellFileError = FileError<CellFileErrorKind>;
 
-impl RobotConfig {
+impl CellConfig {
     /// Parses and checks robot-file text.
-    pub fn parse(text: &str) -> Result<Self, RobotFileErrorKind> {
-        let config: Self = toml::from_str(text).map_err(RobotFileErrorKind::Parse)?;
+    pub fn parse(text: &str) -> Result<Self, CellFileErrorKind> {
+        let config: Self = toml::from_str(text).map_err(CellFileErrorKind::Parse)?;
         config.validate()?;
         Ok(config)
     }
 
     /// Reads the robot file at `path`; its `firmware` path becomes relative to the
     /// working directory.
-    pub fn load(path: &Path) -> Result<Self, RobotFileError> {
-        let error = |kind| RobotFileError { path: path.to_path_buf(), kind };
-        let text = std::fs::read_to_string(path).map_err(|e| error(RobotFileErrorKind::Read(e)))?;
+    pub fn load(path: &Path) -> Result<Self, CellFileError> {
+        let error = |kind| CellFileError { path: path.to_path_buf(), kind };
+        let text = std::fs::read_to_string(path).map_err(|e| error(CellFileErrorKind::Read(e)))?;
         let mut config = Self::parse(&text).map_err(error)?;
         let dir = path.parent().unwrap_or(Path::new(""));
         config.firmware = config.firmware.map(|f| dir.join(f));
         Ok(config)
     }
 
-    fn validate(&self) -> Result<(), RobotFileErrorKind> {
-        let invalid = |key, rule| Err(RobotFileErrorKind::Invalid { key, rule });
+    fn validate(&self) -> Result<(), CellFileErrorKind> {
+        let invalid = |key, rule| Err(CellFileErrorKind::Invalid { key, rule });
         if !(1..=99).contains(&self.rt.priority) {
             return invalid("rt.priority", "1 to 99");
         }
@@ -390,7 +390,7 @@ mod tests {
 
     #[test]
     fn a_dry_run_file_takes_the_defaults() {
-        let c = RobotConfig::parse(DRY_RUN).unwrap();
+        let c = CellConfig::parse(DRY_RUN).unwrap();
         assert_eq!((c.rt, c.firmware), (RtConfig::default(), None));
         // The simulated drives keep a real drive's deadlines: 6 ms without an RPDO, 25 ms
         // without the controller's heartbeat.
@@ -419,7 +419,7 @@ mod tests {
             kind = "dynamixel"
             port = "/dev/ttyUSB0"
         "#;
-        let c = RobotConfig::parse(text).unwrap();
+        let c = CellConfig::parse(text).unwrap();
         let CameraConfig::Genicam(cam) = &c.camera else { panic!("{:?}", c.camera) };
         assert_eq!((cam.pixel_format, cam.roi), (PixelFormat::Bayer8(BayerPattern::Bggr), [160, 160]));
         assert_eq!(c.rt, RtConfig { priority: 90, cpu: Some(3) });
@@ -429,7 +429,7 @@ mod tests {
 
     #[test]
     fn typos_and_bad_values_are_named() {
-        let message = |text: &str| RobotConfig::parse(text).unwrap_err().to_string();
+        let message = |text: &str| CellConfig::parse(text).unwrap_err().to_string();
         assert!(message(&DRY_RUN.replace("[hand]", "[hand]\nprot = 1")).contains("unknown field `prot`"));
         assert!(message(&DRY_RUN.replace("absent\"\n[arm]", "webcam\"\n[arm]")).contains("unknown variant"));
         let two_names = DRY_RUN

@@ -31,9 +31,9 @@ use hal::rt::{MonotonicClock, RtError};
 use hal::{Runner, TickTiming};
 use serde::Serialize;
 
-use crate::config_file::{ConfigFileError, load_or_default, toml_or_note};
+use crate::files::config_file::{ConfigFileError, load_or_default, toml_or_note};
 use crate::timing::{Histogram, Spread, Stopwatch, TASKS};
-use config::{RobotConfig, RobotFileError};
+use config::{CellConfig, CellFileError};
 use devices::{OpenError, RobotArm, RobotCamera, RobotHand};
 
 /// The longest a stop request waits for the arm to come to rest: 3 s.
@@ -61,7 +61,7 @@ pub struct RunRequest {
 #[derive(Debug)]
 pub enum RunError {
     /// The robot file.
-    Robot(RobotFileError),
+    Robot(CellFileError),
     /// The firmware's config file it names.
     Firmware(ConfigFileError),
     /// The firmware refused its config.
@@ -199,7 +199,7 @@ fn at_rest(out: &Outputs) -> bool {
 /// Opens the robot's devices and runs the catcher on them; `ready` is told, with the
 /// SCHED_FIFO priority in force, once the arm is enabled and the first tick is due.
 pub fn run(request: &RunRequest, ready: impl FnOnce(Option<i32>)) -> Result<RunReport, RunError> {
-    let robot = RobotConfig::load(&request.robot).map_err(RunError::Robot)?;
+    let robot = CellConfig::load(&request.robot).map_err(RunError::Robot)?;
     let firmware = load_or_default(robot.firmware.as_deref()).map_err(RunError::Firmware)?;
     let catcher = Catcher::new(&firmware).map_err(RunError::Catcher)?;
     let sensor = (firmware.camera.width_px, firmware.camera.height_px);

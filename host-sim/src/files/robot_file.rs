@@ -74,7 +74,7 @@ pub fn pose_from_xyz_rpy(xyz: [f64; 3], rpy: [f64; 3]) -> Isometry3<f64> {
 
 /// What is wrong with a robot file.
 #[derive(Debug)]
-pub enum RobotFileErrorKind {
+pub enum ChainFileErrorKind {
     /// The file could not be read.
     Read(std::io::Error),
     /// Not TOML, or not the robot file's keys and types (toml's message has line and column).
@@ -93,9 +93,9 @@ pub enum RobotFileErrorKind {
 }
 
 /// A bad robot file: `FILE: problem`.
-pub type RobotFileError = crate::error::FileError<RobotFileErrorKind>;
+pub type ChainFileError = crate::files::FileError<ChainFileErrorKind>;
 
-impl fmt::Display for RobotFileErrorKind {
+impl fmt::Display for ChainFileErrorKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::Read(e) => write!(f, "cannot read: {e}"),
@@ -114,8 +114,8 @@ fn invalid(
     at: Option<(usize, usize)>,
     key: impl Into<String>,
     problem: impl Into<String>,
-) -> RobotFileErrorKind {
-    RobotFileErrorKind::Invalid { at, key: key.into(), problem: problem.into() }
+) -> ChainFileErrorKind {
+    ChainFileErrorKind::Invalid { at, key: key.into(), problem: problem.into() }
 }
 
 /// 1-based line and column of byte `offset` in `text`.
@@ -127,7 +127,7 @@ fn line_column(text: &str, offset: usize) -> (usize, usize) {
 }
 
 /// The joint count must be one the CLI can run.
-fn check_count(n: usize) -> Result<(), RobotFileErrorKind> {
+fn check_count(n: usize) -> Result<(), ChainFileErrorKind> {
     if (1..=MAX_JOINTS).contains(&n) {
         Ok(())
     } else {
@@ -180,7 +180,7 @@ struct RobotToml {
 }
 
 /// A finite `[x, y, z]` (zeros if absent), or an error at its place in `text`.
-fn finite(text: &str, value: Option<&Spanned<[f64; 3]>>, key: &str) -> Result<[f64; 3], RobotFileErrorKind> {
+fn finite(text: &str, value: Option<&Spanned<[f64; 3]>>, key: &str) -> Result<[f64; 3], ChainFileErrorKind> {
     match value {
         None => Ok([0.0; 3]),
         Some(v) if v.get_ref().iter().all(|x| x.is_finite()) => Ok(*v.get_ref()),
@@ -192,7 +192,7 @@ fn finite(text: &str, value: Option<&Spanned<[f64; 3]>>, key: &str) -> Result<[f
     }
 }
 
-fn pose_toml(text: &str, pose: Option<&PoseToml>, key: &str) -> Result<Isometry3<f64>, RobotFileErrorKind> {
+fn pose_toml(text: &str, pose: Option<&PoseToml>, key: &str) -> Result<Isometry3<f64>, ChainFileErrorKind> {
     let Some(pose) = pose else { return Ok(Isometry3::identity()) };
     let xyz = finite(text, pose.xyz.as_ref(), &format!("{key}.xyz"))?;
     let rpy = finite(text, pose.rpy.as_ref(), &format!("{key}.rpy"))?;
@@ -200,8 +200,8 @@ fn pose_toml(text: &str, pose: Option<&PoseToml>, key: &str) -> Result<Isometry3
 }
 
 /// Parses robot-file TOML text.
-pub fn parse_robot_toml(text: &str) -> Result<RobotChain, RobotFileErrorKind> {
-    let file: RobotToml = toml::from_str(text).map_err(RobotFileErrorKind::Toml)?;
+pub fn parse_robot_toml(text: &str) -> Result<RobotChain, ChainFileErrorKind> {
+    let file: RobotToml = toml::from_str(text).map_err(ChainFileErrorKind::Toml)?;
     let base = pose_toml(text, file.base.as_ref(), "base")?;
     let tool = pose_toml(text, file.tool.as_ref(), "tool")?;
     let mut joints = Vec::with_capacity(file.joint.len());
@@ -227,15 +227,15 @@ pub fn parse_robot_toml(text: &str) -> Result<RobotChain, RobotFileErrorKind> {
 }
 
 /// Reads a TOML robot file.
-pub fn load_robot_toml(path: &Path) -> Result<RobotChain, RobotFileError> {
-    let error = |kind| RobotFileError { path: path.to_path_buf(), kind };
-    let text = std::fs::read_to_string(path).map_err(|e| error(RobotFileErrorKind::Read(e)))?;
+pub fn load_robot_toml(path: &Path) -> Result<RobotChain, ChainFileError> {
+    let error = |kind| ChainFileError { path: path.to_path_buf(), kind };
+    let text = std::fs::read_to_string(path).map_err(|e| error(ChainFileErrorKind::Read(e)))?;
     parse_robot_toml(&text).map_err(error)
 }
 
 // ---- URDF ----
 
-fn urdf_pose(joint: &urdf_rs::Joint) -> Result<Isometry3<f64>, RobotFileErrorKind> {
+fn urdf_pose(joint: &urdf_rs::Joint) -> Result<Isometry3<f64>, ChainFileErrorKind> {
     let (xyz, rpy) = (joint.origin.xyz.0, joint.origin.rpy.0);
     if xyz.iter().chain(rpy.iter()).all(|x| x.is_finite()) {
         Ok(pose_from_xyz_rpy(xyz, rpy))
@@ -246,7 +246,7 @@ fn urdf_pose(joint: &urdf_rs::Joint) -> Result<Isometry3<f64>, RobotFileErrorKin
 
 /// The serial chain of a parsed URDF from its root link to `tip`: fixed joints are folded
 /// into the next movable joint's origin (or into the tool after the last one).
-pub fn chain_from_urdf(robot: &urdf_rs::Robot, tip: &str) -> Result<RobotChain, RobotFileErrorKind> {
+pub fn chain_from_urdf(robot: &urdf_rs::Robot, tip: &str) -> Result<RobotChain, ChainFileErrorKind> {
     if !robot.links.iter().any(|l| l.name == tip) {
         return Err(invalid(None, format!("link {tip:?}"), "no such link"));
     }
@@ -314,15 +314,15 @@ pub fn chain_from_urdf(robot: &urdf_rs::Robot, tip: &str) -> Result<RobotChain, 
 }
 
 /// Parses URDF text and extracts the chain root → `tip`.
-pub fn parse_urdf(text: &str, tip: &str) -> Result<RobotChain, RobotFileErrorKind> {
-    let robot = urdf_rs::read_from_string(text).map_err(RobotFileErrorKind::Urdf)?;
+pub fn parse_urdf(text: &str, tip: &str) -> Result<RobotChain, ChainFileErrorKind> {
+    let robot = urdf_rs::read_from_string(text).map_err(ChainFileErrorKind::Urdf)?;
     chain_from_urdf(&robot, tip)
 }
 
 /// Reads a URDF file and extracts the chain root → `tip`.
-pub fn load_urdf(path: &Path, tip: &str) -> Result<RobotChain, RobotFileError> {
-    let error = |kind| RobotFileError { path: path.to_path_buf(), kind };
-    let text = std::fs::read_to_string(path).map_err(|e| error(RobotFileErrorKind::Read(e)))?;
+pub fn load_urdf(path: &Path, tip: &str) -> Result<RobotChain, ChainFileError> {
+    let error = |kind| ChainFileError { path: path.to_path_buf(), kind };
+    let text = std::fs::read_to_string(path).map_err(|e| error(ChainFileErrorKind::Read(e)))?;
     parse_urdf(&text, tip).map_err(error)
 }
 
@@ -393,7 +393,7 @@ mod tests {
         ])
     }
 
-    fn problem(e: RobotFileErrorKind) -> String {
+    fn problem(e: ChainFileErrorKind) -> String {
         e.to_string()
     }
 
@@ -532,7 +532,7 @@ mod tests {
         let e = problem(parse_urdf(&zero, "hand").unwrap_err());
         assert!(e.contains("joint \"elbow\" axis") && e.contains("zero"), "{e}");
         assert!(problem(parse_urdf(&planar_urdf(), "base").unwrap_err()).contains("0 movable joints"));
-        assert!(matches!(parse_urdf("<robot", "hand"), Err(RobotFileErrorKind::Urdf(_))));
+        assert!(matches!(parse_urdf("<robot", "hand"), Err(ChainFileErrorKind::Urdf(_))));
     }
 
     /// xyz + rpy of a pose, at full precision, as TOML.

@@ -37,7 +37,7 @@ pub enum ImageIoErrorKind {
 }
 
 /// A bad or unwritable image file: `FILE: problem`.
-pub type ImageIoError = crate::error::FileError<ImageIoErrorKind>;
+pub type ImageIoError = crate::files::FileError<ImageIoErrorKind>;
 
 impl fmt::Display for ImageIoErrorKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {

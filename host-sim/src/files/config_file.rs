@@ -25,7 +25,7 @@ pub enum ConfigFileErrorKind {
 }
 
 /// A bad config file: `FILE: problem`.
-pub type ConfigFileError = crate::error::FileError<ConfigFileErrorKind>;
+pub type ConfigFileError = crate::files::FileError<ConfigFileErrorKind>;
 
 impl fmt::Display for ConfigFileErrorKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
