@@ -26,6 +26,8 @@ pub mod rt;
 mod runner;
 #[cfg(any(feature = "rt", feature = "v4l2", feature = "aravis"))]
 pub mod shared;
+#[cfg(feature = "rt")]
+pub mod timing;
 #[cfg(feature = "v4l2")]
 pub mod v4l2;
 

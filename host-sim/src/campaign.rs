@@ -10,8 +10,8 @@ use std::path::Path;
 use firmware::catcher::CatcherConfig;
 use serde::Serialize;
 
-use crate::files::config_file::ConfigFileErrorKind;
 use crate::files::FileError;
+use crate::files::config_file::ConfigFileErrorKind;
 use crate::rig::{LogRequest, Recorders, RigError, ThrowReport, WorldConfig, run_throw_recorded};
 
 /// Spread of a quantity over the throws that have it.

@@ -166,7 +166,8 @@ impl WorldConfig {
             }
             // Any other field by its dotted path (`arm.velocity_lag_s`, …).
             _ if name.contains('.') => {
-                *self = crate::files::config_file::set_path(self, name, value).map_err(RigError::Parameter)?;
+                *self =
+                    crate::files::config_file::set_path(self, name, value).map_err(RigError::Parameter)?;
             }
             _ => return self.throw.set(name, value).map_err(RigError::Throw),
         }

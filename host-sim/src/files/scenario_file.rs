@@ -16,8 +16,8 @@ use std::path::Path;
 use nalgebra::Vector3;
 use serde::Deserialize;
 
-use crate::files::config_file::ConfigFileErrorKind;
 use crate::files::FileError;
+use crate::files::config_file::ConfigFileErrorKind;
 use crate::world::ball::{Ball, BallState, Spin};
 use crate::world::throw::{NOMINAL_DRAG_COEFFICIENT, Throw, Windup};
 

@@ -5,8 +5,9 @@
 
 // The rest of it (servo faults, wire costs) is for hal's tests.
 #[allow(dead_code)]
-#[path = "../../hal/tests/ax12_bus/mod.rs"]
+#[path = "../../../hal/tests/ax12_bus/mod.rs"]
 mod ax12_bus;
+#[path = "../../cli/tests/common/mod.rs"]
 mod common;
 mod robot_run;
 

@@ -18,6 +18,7 @@
 //! work counts against the declared bounds, and the tick with the most work, which
 //! `--only-tick` runs once for callgrind.
 
+mod error;
 mod inputs;
 mod pattern;
 
@@ -35,12 +36,12 @@ use firmware::vision::{
 use hal::recording::{Log, TickInput, read_log};
 use serde::Serialize;
 
+pub use error::WcetError;
 pub use inputs::{InputKind, Replay};
 pub use pattern::{SQUARE, pattern_frame, ring_window, square_runs};
 
-use crate::error::CliError;
-use crate::rig::{LogRequest, Recorders, WorldConfig, run_throw_recorded};
-use crate::timing::{Spread, Stopwatch, TASKS, nanos};
+use hal::timing::{Spread, Stopwatch, TASKS, nanos};
+use host_sim::rig::{LogRequest, Recorders, WorldConfig, run_throw_recorded};
 
 /// Kinds of inputs made of each source log ([`InputKind::variants`]).
 pub const VARIANTS: usize = 4;
@@ -219,25 +220,25 @@ pub struct Heaviest {
 }
 
 /// A simulated throw of campaign `seed`, recorded with its frames and read back.
-pub fn simulated_log(world: &WorldConfig, seed: u64, index: usize) -> Result<Log, CliError> {
+pub fn simulated_log(world: &WorldConfig, seed: u64, index: usize) -> Result<Log, WcetError> {
     // One file per call: tests record in parallel in one process.
     static CALLS: AtomicU64 = AtomicU64::new(0);
     let call = CALLS.fetch_add(1, Ordering::Relaxed);
     let path = std::env::temp_dir().join(format!("eyecatch-wcet-{}-{call}.mcap", std::process::id()));
     let recorders = Recorders { log: Some(LogRequest { path: &path, frames: true }), ..Default::default() };
     let log = run_throw_recorded(world, &CatcherConfig::default(), seed, index as u64, recorders)
-        .map_err(CliError::Rig)
-        .and_then(|_| read_log(&path).map_err(|error| CliError::Log { path: path.clone(), error }));
+        .map_err(WcetError::Rig)
+        .and_then(|_| read_log(&path).map_err(|error| WcetError::Log { path: path.clone(), error }));
     let _ = std::fs::remove_file(&path);
     log
 }
 
 /// The source logs, by index: `request.logs`, or simulated throws until there are
 /// `request.ticks` ticks; with `only`, just that one.
-fn sources(request: &WcetRequest, only: Option<usize>) -> Result<Vec<(usize, Log)>, CliError> {
+fn sources(request: &WcetRequest, only: Option<usize>) -> Result<Vec<(usize, Log)>, WcetError> {
     let wanted = |i: usize| only.is_none_or(|o| o == i);
     if !request.logs.is_empty() {
-        let open = |p: &PathBuf| read_log(p).map_err(|error| CliError::Log { path: p.clone(), error });
+        let open = |p: &PathBuf| read_log(p).map_err(|error| WcetError::Log { path: p.clone(), error });
         return request
             .logs
             .iter()
@@ -319,7 +320,7 @@ pub fn run(
     request: &WcetRequest,
     fifo: Option<i32>,
     only_tick: Option<(usize, u64)>,
-) -> Result<WcetReport, CliError> {
+) -> Result<WcetReport, WcetError> {
     let kinds = InputKind::variants(!request.logs.is_empty());
     let sources = sources(request, only_tick.map(|(k, _)| k / VARIANTS))?;
     if let Some((k, tick)) = only_tick {
@@ -346,7 +347,7 @@ pub fn run(
 }
 
 /// Replays `log` as `kind` gives it up to `tick`, uncounted, and runs that tick once.
-fn run_alone(log: &Log, kind: InputKind, tick: u64) -> Result<(), CliError> {
+fn run_alone(log: &Log, kind: InputKind, tick: u64) -> Result<(), WcetError> {
     let mut replay = Replay::new(log, kind)?;
     while let Some(input) = replay.next_input() {
         if input.tick == tick {
@@ -368,9 +369,9 @@ fn time_log(
     budget: usize,
     k: usize,
     tally: &mut Tally,
-) -> Result<LogTiming, CliError> {
+) -> Result<LogTiming, WcetError> {
     let mut replay = Replay::new(log, kind)?;
-    let mut shadow = Detector::new(&log.config.vision, &log.config.camera).map_err(CliError::Firmware)?;
+    let mut shadow = Detector::new(&log.config.vision, &log.config.camera).map_err(WcetError::Firmware)?;
     let sensor = replay.sensor();
     let mut summary = LogTiming {
         log_index: k,

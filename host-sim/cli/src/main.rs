@@ -4,5 +4,5 @@
 use clap::Parser;
 
 fn main() -> std::process::ExitCode {
-    host_sim::cli::main(host_sim::cli::Cli::parse())
+    eyecatch_cli::cli::main(eyecatch_cli::cli::Cli::parse())
 }

@@ -1,5 +1,5 @@
 //! `eyecatch fk`: forward kinematics of the default arm, or of a user's arm from a TOML
-//! robot file or a URDF ([`crate::files::robot_file`]), as JSON.
+//! robot file or a URDF ([`host_sim::files::robot_file`]), as JSON.
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -57,8 +57,8 @@ pub enum Arm {
 pub fn run(arm: &Arm, q: &[f64], out: &mut impl Write) -> Result<(), CliError> {
     let chain = match arm {
         Arm::Default { base } => return run_default(*base, q, out),
-        Arm::Robot(path) => crate::files::robot_file::load_robot_toml(path)?,
-        Arm::Urdf { path, tip } => crate::files::robot_file::load_urdf(path, tip)?,
+        Arm::Robot(path) => host_sim::files::robot_file::load_robot_toml(path)?,
+        Arm::Urdf { path, tip } => host_sim::files::robot_file::load_urdf(path, tip)?,
     };
     let pose = chain.tool_pose(q).map_err(|expected| CliError::JointCount { given: q.len(), expected })?;
     write_json_line(out, &PoseJson::from(&pose)).map_err(CliError::Stdout)

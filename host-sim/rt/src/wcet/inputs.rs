@@ -11,8 +11,8 @@ use firmware::vision::{Detection, PixelFormat, Window, roi};
 use hal::recording::{Log, TickInput};
 use serde::Serialize;
 
+use super::WcetError;
 use super::pattern::{Palette, pattern_background, pattern_frame_with, ring_window};
-use crate::error::CliError;
 
 /// Which inputs a timed log is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -69,14 +69,14 @@ pub struct Replay<'a> {
 
 impl<'a> Replay<'a> {
     /// At the log's first tick.
-    pub fn new(log: &'a Log, kind: InputKind) -> Result<Self, CliError> {
+    pub fn new(log: &'a Log, kind: InputKind) -> Result<Self, WcetError> {
         let sensor = (log.config.camera.width_px, log.config.camera.height_px);
         let detections =
             log.outputs.iter().filter_map(|o| o.outputs.telemetry.detection.map(|d| (o.tick, d))).collect();
         Ok(Self {
             log,
             kind,
-            catcher: Catcher::new(&log.config).map_err(CliError::Firmware)?,
+            catcher: Catcher::new(&log.config).map_err(WcetError::Firmware)?,
             sensor,
             // A new detector's window: the first stripe.
             window: roi::stripe(&log.config.vision, sensor, 0),

@@ -20,8 +20,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::{FontStyle, register_font};
 
-use crate::rig::{ThrowReport, Trace};
-use crate::world::judge::TruthSample;
+use host_sim::rig::{ThrowReport, Trace};
+use host_sim::world::judge::TruthSample;
 
 /// Every plot's size, px.
 pub const SIZE: (u32, u32) = (1000, 750);
@@ -66,7 +66,7 @@ impl fmt::Display for PlotErrorKind {
 }
 
 /// A plot that could not be written: `FILE: problem`.
-pub type PlotError = crate::files::FileError<PlotErrorKind>;
+pub type PlotError = host_sim::files::FileError<PlotErrorKind>;
 
 /// Writes the four plots into `dir` (created if needed); returns the files, PNG then SVG
 /// for each.
@@ -265,7 +265,7 @@ struct InHand {
     off_centre_cm: f64,
     closure: f64,
     finger_load: f64,
-    touches: crate::world::contact::Touches,
+    touches: host_sim::world::contact::Touches,
     check_move: bool,
 }
 
@@ -834,7 +834,7 @@ fn draw_error<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &ThrowData) 
 /// closure and load (bottom), each step's contacts marked by the body touched, and the
 /// judge's check move shaded.
 fn draw_contact<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &ThrowData) -> Result<(), String> {
-    use crate::world::contact::Body;
+    use host_sim::world::contact::Body;
     let title = format!("{} — the contact phase", d.title);
     let root = root.titled(&title, text_style(22)).map_err(fail)?;
     let (top, bottom) = root.split_vertically(SIZE.1 as i32 * 11 / 20);
@@ -971,8 +971,8 @@ mod tests {
     use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 
     use super::*;
-    use crate::rig::{Recorders, WorldConfig, run_throw_recorded};
-    use crate::world::judge::{Contact, Verdict};
+    use host_sim::rig::{Recorders, WorldConfig, run_throw_recorded};
+    use host_sim::world::judge::{Contact, Verdict};
 
     /// A real throw (seed 1, throw 0), run once: the data of one test and the template
     /// of the others' structs.
@@ -1004,7 +1004,7 @@ mod tests {
         report.phases = vec![(0, "WaitForThrow".to_string()), (10, "Baseline".to_string())];
         let contact = contact_s.map(|t_s| Contact {
             t_s,
-            body: crate::world::contact::Body::PalmFace,
+            body: host_sim::world::contact::Body::PalmFace,
             point_in_palm: nalgebra::Vector2::zeros(),
             relative_speed_m_s: 1.0,
             normal_speed_m_s: 1.0,
@@ -1102,7 +1102,7 @@ mod tests {
         assert!(!data.interceptions.is_empty() && data.chosen.is_some());
         // The flight starts at the release, not in the thrower's swing.
         let release = data.flight.first().copied().unwrap();
-        let thrown = crate::rig::draw_throw(&WorldConfig::default(), 1, 0).release.p;
+        let thrown = host_sim::rig::draw_throw(&WorldConfig::default(), 1, 0).release.p;
         assert!((release - thrown).norm() < 0.05, "{release} vs {thrown}");
         // The ball met the palm, and the contact plot marks it.
         assert!(!data.in_hand.is_empty());

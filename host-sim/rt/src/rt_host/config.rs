@@ -10,7 +10,7 @@ use firmware::hand::SERVOS;
 use firmware::vision::{BayerPattern, PixelFormat};
 use serde::{Deserialize, Serialize};
 
-use crate::files::FileError;
+use host_sim::files::FileError;
 
 /// A whole robot file: the cell of camera, arm and hand the host opens.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -157,13 +157,12 @@ impl Running {
     }
 }
 
-/// `eyecatch replay LOG --verify` verifies every one of its `ticks` bit for bit.
+/// The log verifies bit for bit, every one of its `ticks`, as `eyecatch replay LOG --verify`
+/// verifies it (that binary lives in another package; its own tests run it on logs).
 pub fn assert_replays(log: &Path, ticks: u64) {
-    let replay = Command::new(env!("CARGO_BIN_EXE_eyecatch"))
-        .args(["replay", log.to_str().unwrap(), "--verify"])
-        .output()
-        .unwrap();
-    assert!(replay.status.success(), "{replay:?}");
-    let said = String::from_utf8_lossy(&replay.stdout);
-    assert!(said.contains(&format!("verified: {ticks} of {ticks} ticks bit for bit")), "{said}");
+    let f = hal::recording::verify_file(log).unwrap();
+    let v = f.verification;
+    assert!(f.damage.is_none(), "{:?}", f.damage);
+    assert!(v.divergence.is_none(), "{:?}", v.divergence);
+    assert_eq!((v.ticks_verified, v.ticks_recorded), (ticks, ticks));
 }

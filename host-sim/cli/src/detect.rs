@@ -10,11 +10,11 @@ use firmware::camera::Intrinsics;
 use firmware::vision::{Detector, Frame, Miss, PixelFormat, VisionError, Window};
 use serde::Serialize;
 
-use crate::files::calibration::load_calibration;
-use crate::files::config_file::load_or_default;
 use crate::error::CliError;
-use crate::files::image_io::read_png;
 use crate::output::write_json_line;
+use host_sim::files::calibration::load_calibration;
+use host_sim::files::config_file::load_or_default;
+use host_sim::files::image_io::read_png;
 
 /// What `eyecatch detect` needs.
 #[derive(Debug)]

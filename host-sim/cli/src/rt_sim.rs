@@ -7,16 +7,18 @@
 //! tick per period, so the commands equal the virtual-time simulator's. A full camera
 //! frame takes several ms to render here; a tick the simulation made late is counted
 //! apart, and the wake-up latency is measured on the ticks that were slept for.
-//! [`Pacing::FreeRunning`]: the world on its own thread ([`crate::free_run`]). Timing on
+//! [`Pacing::FreeRunning`]: the world on its own thread ([`host_sim::free_run`]). Timing on
 //! a shared, noisy machine is indicative only; the numbers that count come from the
 //! target PC.
 
 use serde::Serialize;
 
-use crate::timing::Spread;
+use hal::timing::Spread;
 
-use crate::rig::{LogRequest, RealTick, Recorders, RigError, ThrowReport, WorldConfig, run_throw_recorded};
 use firmware::catcher::{CatcherConfig, TICK_BUDGET_NS, TICK_NS};
+use host_sim::rig::{
+    LogRequest, RealTick, Recorders, RigError, ThrowReport, WorldConfig, run_throw_recorded,
+};
 
 /// What a real-time run measured.
 #[derive(Clone, Debug, Serialize)]
@@ -45,7 +47,7 @@ pub enum Pacing {
     /// The world advances exactly one tick per period, on the catcher's thread: the
     /// commands are the virtual-time simulator's, bit for bit.
     TickLocked,
-    /// The world runs on its own thread to the host's clock ([`crate::free_run`]).
+    /// The world runs on its own thread to the host's clock ([`host_sim::free_run`]).
     FreeRunning,
 }
 
@@ -74,7 +76,7 @@ pub fn run(
                 run_throw_recorded(world, firmware, seed, index, recorders)?
             }
             Pacing::FreeRunning => {
-                crate::free_run::run_throw(world, firmware, (seed, index), log, &mut ticks)?
+                host_sim::free_run::run_throw(world, firmware, (seed, index), log, &mut ticks)?
             }
         });
     }

@@ -5,8 +5,9 @@
 //! stop, and the report names it.
 #![cfg(feature = "genicam")]
 
+#[path = "../../cli/tests/common/mod.rs"]
 mod common;
-#[path = "../../hal/tests/fake_camera/mod.rs"]
+#[path = "../../../hal/tests/fake_camera/mod.rs"]
 mod fake_camera;
 mod robot_run;
 

@@ -7,11 +7,11 @@ use std::process::ExitCode;
 use crate::rt_sim::Pacing;
 use clap::{Args, Parser, Subcommand};
 
-use crate::files::config_file::{ConfigFile, load_or_default, to_toml};
 use crate::error::CliError;
 use crate::estimate::{EstimateJson, timed_solve};
-use crate::files::obs_csv::read_observations;
 use crate::output::write_json_line;
+use host_sim::files::config_file::{ConfigFile, load_or_default, to_toml};
+use host_sim::files::obs_csv::read_observations;
 
 /// Seed of the throw when none is given.
 pub const DEFAULT_SEED: u64 = 1;
@@ -226,8 +226,8 @@ pub struct CampaignArgs {
     #[arg(long, value_name = "OUT.json")]
     pub json: Option<PathBuf>,
     /// Rerun the campaign for each value of one world parameter: NAME=a,b,c.
-    #[arg(long, value_name = "NAME=a,b,c", value_parser = crate::campaign::parse_sweep)]
-    pub sweep: Option<crate::campaign::Sweep>,
+    #[arg(long, value_name = "NAME=a,b,c", value_parser = host_sim::campaign::parse_sweep)]
+    pub sweep: Option<host_sim::campaign::Sweep>,
     /// Record every throw into DIR/throw_NNNN.mcap.
     #[arg(long, value_name = "DIR", conflicts_with = "sweep")]
     pub record_dir: Option<PathBuf>,
@@ -286,8 +286,9 @@ pub fn run(cli: Cli, stdout: &mut impl Write) -> Result<(), CliError> {
             stdout,
         ),
         Some(Command::Camera { file }) => {
-            let intrinsics = crate::files::calibration::load_calibration(&file).map_err(CliError::Calibration)?;
-            let text = crate::files::calibration::camera_toml(&intrinsics).map_err(CliError::Toml)?;
+            let intrinsics =
+                host_sim::files::calibration::load_calibration(&file).map_err(CliError::Calibration)?;
+            let text = host_sim::files::calibration::camera_toml(&intrinsics).map_err(CliError::Toml)?;
             stdout.write_all(text.as_bytes()).map_err(CliError::Stdout)
         }
         Some(Command::Fk { base, robot, urdf, tip, q }) => {
@@ -328,7 +329,7 @@ pub fn run(cli: Cli, stdout: &mut impl Write) -> Result<(), CliError> {
             }
             let (world, firmware) = sim_configs(&sim)?;
             let throws = if sim.scenarios.is_some() { world.scripted.len() as u64 } else { simulated };
-            let (prior, seen) = crate::campaign::fit_simulated_prior(&world, &firmware, sim.seed, throws)
+            let (prior, seen) = host_sim::campaign::fit_simulated_prior(&world, &firmware, sim.seed, throws)
                 .map_err(CliError::Prior)?;
             if seen < throws as usize {
                 writeln!(
@@ -342,7 +343,7 @@ pub fn run(cli: Cli, stdout: &mut impl Write) -> Result<(), CliError> {
         }
         Some(Command::Config { print_default: _, world }) => {
             let text = if world {
-                toml::to_string(&crate::rig::WorldConfig::default()).map_err(CliError::Toml)?
+                toml::to_string(&host_sim::rig::WorldConfig::default()).map_err(CliError::Toml)?
             } else {
                 to_toml(&ConfigFile::default()).map_err(CliError::Toml)?
             };
@@ -392,10 +393,10 @@ fn throw(args: &ThrowArgs, stdout: &mut impl Write) -> Result<(), CliError> {
 }
 
 /// The world (with the scenario file's throws, if any) and the firmware config.
-fn sim_configs(args: &SimArgs) -> Result<(crate::rig::WorldConfig, ConfigFile), CliError> {
-    let mut world = crate::campaign::load_world(args.world.as_deref()).map_err(CliError::World)?;
+fn sim_configs(args: &SimArgs) -> Result<(host_sim::rig::WorldConfig, ConfigFile), CliError> {
+    let mut world = host_sim::campaign::load_world(args.world.as_deref()).map_err(CliError::World)?;
     if let Some(path) = &args.scenarios {
-        world.scripted = crate::files::scenario_file::load_scenarios(path).map_err(CliError::Scenarios)?;
+        world.scripted = host_sim::files::scenario_file::load_scenarios(path).map_err(CliError::Scenarios)?;
     }
     Ok((world, load_or_default(args.config.as_deref())?))
 }
@@ -405,13 +406,13 @@ fn campaign(args: &CampaignArgs, stdout: &mut impl Write) -> Result<(), CliError
     let scripted = world.scripted.len() as u64;
     let throws = args.throws.unwrap_or(if args.sim.scenarios.is_some() { scripted } else { 50 });
     // `firmware.…` sweeps the catcher's config, anything else the world's.
-    let runs: Vec<(Option<f64>, crate::rig::WorldConfig, ConfigFile)> = match &args.sweep {
+    let runs: Vec<(Option<f64>, host_sim::rig::WorldConfig, ConfigFile)> = match &args.sweep {
         None => vec![(None, world, firmware)],
         Some(s) => s
             .values
             .iter()
             .map(|&v| match s.name.strip_prefix("firmware.") {
-                Some(path) => crate::files::config_file::set_path(&firmware, path, v)
+                Some(path) => host_sim::files::config_file::set_path(&firmware, path, v)
                     .and_then(|f| f.validate().map(|()| f).map_err(|e| e.to_string()))
                     .map(|f| (Some(v), world.clone(), f)),
                 None => {
@@ -424,7 +425,7 @@ fn campaign(args: &CampaignArgs, stdout: &mut impl Write) -> Result<(), CliError
     };
     let mut summaries = Vec::new();
     for (value, w, f) in runs {
-        let reports = crate::campaign::run_campaign_recorded(
+        let reports = host_sim::campaign::run_campaign_recorded(
             &w,
             &f,
             args.sim.seed,
@@ -433,7 +434,7 @@ fn campaign(args: &CampaignArgs, stdout: &mut impl Write) -> Result<(), CliError
             args.record_dir.as_deref().map(|d| (d, !args.no_frames)),
         )
         .map_err(CliError::Rig)?;
-        let summary = crate::campaign::Summary::of(&reports);
+        let summary = host_sim::campaign::Summary::of(&reports);
         summaries.push(summary.clone());
         let mut label = match (&args.sweep, value) {
             (Some(s), Some(v)) => format!("{} = {v}: ", s.name),

@@ -11,13 +11,13 @@ use nalgebra::{Matrix3, Vector3};
 use serde::Serialize;
 
 use crate::cli::DemoArgs;
-use crate::files::config_file::load_or_default;
 use crate::error::CliError;
 use crate::estimate::{EstimateJson, array};
-use crate::files::obs_csv::write_observations;
 use crate::output::{write_file, write_json};
-use crate::world::camera::{FOCAL_PX, FRAME_RATE_HZ};
-use crate::world::scenario::{FIRST_SIGHTING_S, NOISE_PX, Scenario};
+use host_sim::files::config_file::load_or_default;
+use host_sim::files::obs_csv::write_observations;
+use host_sim::world::camera::{FOCAL_PX, FRAME_RATE_HZ};
+use host_sim::world::scenario::{FIRST_SIGHTING_S, NOISE_PX, Scenario};
 
 /// Sightings of the paper's first (linear) estimate, n_l.
 pub const FIRST_ESTIMATE_OBSERVATIONS: usize = 40;

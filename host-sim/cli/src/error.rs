@@ -10,10 +10,10 @@ use firmware::estimate::EstimateError;
 use firmware::config::ConfigError;
 use firmware::vision::FrameError;
 
-use crate::files::calibration::CalibrationError;
-use crate::files::config_file::ConfigFileError;
-use crate::files::obs_csv::CsvError;
-use crate::files::robot_file::ChainFileError;
+use host_sim::files::calibration::CalibrationError;
+use host_sim::files::config_file::ConfigFileError;
+use host_sim::files::obs_csv::CsvError;
+use host_sim::files::robot_file::ChainFileError;
 
 /// A command's failure; the message names the input and the problem.
 #[derive(Debug)]
@@ -76,17 +76,17 @@ pub enum CliError {
     /// A robot file (TOML or URDF) that makes no chain.
     Robot(ChainFileError),
     /// A bad world file.
-    World(crate::campaign::WorldFileError),
+    World(host_sim::campaign::WorldFileError),
     /// SCHED_FIFO or the memory lock was refused.
     RealTime(hal::rt::RtError),
     /// A `--sweep` that names no parameter, or gives it an invalid value.
     Sweep(String),
     /// A simulated throw could not run (a bad world parameter, a failed device model).
-    Rig(crate::rig::RigError),
+    Rig(host_sim::rig::RigError),
     /// The simulated throws for `eyecatch prior` could not run or fit.
-    Prior(crate::campaign::PriorFitError),
+    Prior(host_sim::campaign::PriorFitError),
     /// A bad scenario file.
-    Scenarios(crate::files::scenario_file::ScenarioError),
+    Scenarios(host_sim::files::scenario_file::ScenarioError),
     /// `--index` beyond the throws of the scenario file.
     ScenarioIndex {
         /// The file.

@@ -1,6 +1,6 @@
 //! `eyecatch-rt`: the real-time host's command. `eyecatch-rt --config robot.toml` runs
-//! the catcher on the robot the file names (see `host_sim::rt_host`); `eyecatch-rt wcet`
-//! is the worst-case timing test (see `host_sim::wcet`).
+//! the catcher on the robot the file names (see `eyecatch_rt::rt_host`); `eyecatch-rt wcet`
+//! is the worst-case timing test (see `eyecatch_rt::wcet`).
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -93,7 +93,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Some(Command::Wcet { ticks, repeats, seed, logs, world, no_rt, priority, only_tick }) => wcet(
-            host_sim::wcet::WcetRequest { ticks, repeats, seed, logs, world: Default::default() },
+            eyecatch_rt::wcet::WcetRequest { ticks, repeats, seed, logs, world: Default::default() },
             world,
             no_rt,
             priority,
@@ -111,7 +111,7 @@ fn run(args: RunArgs) -> ExitCode {
         );
         return ExitCode::from(EXIT_CANNOT_START);
     };
-    let request = host_sim::rt_host::RunRequest {
+    let request = eyecatch_rt::rt_host::RunRequest {
         robot,
         ticks: args.ticks,
         record: args.record,
@@ -126,7 +126,7 @@ fn run(args: RunArgs) -> ExitCode {
             "eyecatch-rt: running, {process}; SIGINT or SIGTERM stops it once the arm is at rest"
         );
     };
-    match host_sim::rt_host::run(&request, ready) {
+    match eyecatch_rt::rt_host::run(&request, ready) {
         Ok(report) => {
             let line = serde_json::to_string(&report).unwrap_or_default();
             let _ = writeln!(std::io::stdout(), "{line}");
@@ -140,7 +140,7 @@ fn run(args: RunArgs) -> ExitCode {
 }
 
 fn wcet(
-    mut request: host_sim::wcet::WcetRequest,
+    mut request: eyecatch_rt::wcet::WcetRequest,
     world: Option<PathBuf>,
     no_rt: bool,
     priority: i32,
@@ -160,7 +160,7 @@ fn wcet(
         let _ = writeln!(std::io::stderr(), "error: SCHED_FIFO {p}: {e}");
         return ExitCode::from(EXIT_CANNOT_START);
     }
-    match host_sim::wcet::run(&request, fifo, only_tick) {
+    match eyecatch_rt::wcet::run(&request, fifo, only_tick) {
         Ok(report) => {
             let line = serde_json::to_string(&report).unwrap_or_default();
             let _ = writeln!(std::io::stdout(), "{line}");
@@ -172,7 +172,7 @@ fn wcet(
         }
         Err(e) => {
             let _ = writeln!(std::io::stderr(), "error: {e}");
-            e.exit_code()
+            ExitCode::from(EXIT_CANNOT_START)
         }
     }
 }

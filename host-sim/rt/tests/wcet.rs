@@ -9,6 +9,9 @@
 use std::collections::HashMap;
 use std::process::Command;
 
+use eyecatch_rt::wcet::{
+    InputKind, Replay, SQUARE, WcetRequest, pattern_frame, ring_window, run, simulated_log, square_runs,
+};
 use firmware::camera::Intrinsics;
 use firmware::catcher::Phase;
 use firmware::vision::{
@@ -17,9 +20,6 @@ use firmware::vision::{
 };
 use hal::recording::{Log, TickInput, first_difference};
 use host_sim::rig::WorldConfig;
-use host_sim::wcet::{
-    InputKind, Replay, SQUARE, WcetRequest, pattern_frame, ring_window, run, simulated_log, square_runs,
-};
 use serde_json::Value;
 
 fn wcet(args: &[&str]) -> Value {

@@ -3,6 +3,8 @@
 //! [`TaskProbe`] (the firmware itself has no clock).
 
 use std::time::{Duration, Instant};
+use std::vec;
+use std::vec::Vec;
 
 use firmware::catcher::{TASK_BUDGETS_NS, Task, TaskProbe};
 use serde::Serialize;

@@ -12,11 +12,11 @@ use hal::recording::{Log, LogError, VerifyError, read_log, verify, what_if};
 use nalgebra::Vector3;
 use serde::Serialize;
 
-use crate::files::config_file::load_config;
 use crate::error::CliError;
 use crate::output::write_json_line;
-use crate::rig::{Miss, ThrowReport};
-use crate::world::judge::judge;
+use host_sim::files::config_file::load_config;
+use host_sim::rig::{Miss, ThrowReport};
+use host_sim::world::judge::judge;
 
 /// What `eyecatch replay` does with the log.
 #[derive(Debug, Default)]
@@ -172,12 +172,12 @@ impl From<&hal::recording::WhatIf> for WhatIfJson {
 fn plot(path: &Path, log: &Log, dir: &Path) -> Result<Vec<PathBuf>, CliError> {
     let bad = |problem: String| CliError::Log {
         path: path.to_path_buf(),
-        error: LogError::Decode { topic: crate::sim_log::TRUTH_TOPIC.into(), sequence: 0, error: problem },
+        error: LogError::Decode { topic: host_sim::sim_log::TRUTH_TOPIC.into(), sequence: 0, error: problem },
     };
-    let truth = crate::sim_log::truth(log)
+    let truth = host_sim::sim_log::truth(log)
         .ok_or_else(|| CliError::NoTruth { path: path.to_path_buf() })?
         .map_err(|e| bad(e.to_string()))?;
-    let world = crate::sim_log::world(log)
+    let world = host_sim::sim_log::world(log)
         .ok_or_else(|| CliError::NoTruth { path: path.to_path_buf() })?
         .map_err(|e| bad(format!("world_toml: {e}")))?;
     let verdict = judge(&world.judge, &truth).map_err(|e| bad(e.to_string()))?;

@@ -31,10 +31,10 @@ use hal::rt::{MonotonicClock, RtError};
 use hal::{Runner, TickTiming};
 use serde::Serialize;
 
-use crate::files::config_file::{ConfigFileError, load_or_default, toml_or_note};
-use crate::timing::{Histogram, Spread, Stopwatch, TASKS};
 use config::{CellConfig, CellFileError};
 use devices::{OpenError, RobotArm, RobotCamera, RobotHand};
+use hal::timing::{Histogram, Spread, Stopwatch, TASKS};
+use host_sim::files::config_file::{ConfigFileError, load_or_default, toml_or_note};
 
 /// The longest a stop request waits for the arm to come to rest: 3 s.
 pub const WIND_DOWN_TICKS: u64 = 1500;

@@ -16,7 +16,7 @@ use firmware::catcher::{CatcherConfig, TICK_S};
 
 use crate::error::CliError;
 use crate::output::{write_file, write_json};
-use crate::rig::{LogRequest, Recorders, ThrowReport, Trace, WorldConfig, run_throw_recorded};
+use host_sim::rig::{LogRequest, Recorders, ThrowReport, Trace, WorldConfig, run_throw_recorded};
 
 /// Which throw, and whether to record it.
 #[derive(Clone, Copy, Debug)]

@@ -108,7 +108,7 @@ pub fn timed_solve(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::world::scenario::Scenario;
+    use host_sim::world::scenario::Scenario;
 
     #[test]
     fn the_json_has_the_documented_fields_and_optional_ones_only_when_asked() {
