@@ -3,9 +3,14 @@
 //! links `std` brings a second `panic_impl` lang item, and one that uses `alloc` needs a
 //! global allocator, which this binary does not have. See README.md.
 //!
-//! It is meant to link, not to run.
+//! Run, it exits with status 0 (see `_start`).
 #![no_std]
 #![no_main]
+
+#[cfg(not(all(target_arch = "x86_64", target_os = "linux")))]
+compile_error!("nostd-check runs on x86_64 Linux only: its entry point and system calls are written for it");
+
+mod sys;
 
 use core::hint::black_box;
 use core::panic::PanicInfo;
@@ -37,9 +42,20 @@ fn observations() -> [Observation; N] {
     })
 }
 
-/// The entry point in place of the C runtime's (linked with `-nostartfiles`).
+/// The process entry point, in place of the C runtime's (linked with `-nostartfiles`).
+///
+/// The kernel enters here with rsp 16-byte aligned and no return address on the stack,
+/// but a compiled function expects rsp ≡ 8 (mod 16), as after a `call`; entered directly,
+/// its aligned SSE stores (`movaps`) to the stack fault. So this is naked: it clears rbp
+/// (the outermost frame), aligns rsp again for good measure and `call`s [`entry`], which
+/// then starts like any function.
+#[unsafe(naked)]
 #[unsafe(no_mangle)]
 pub extern "C" fn _start() -> ! {
+    core::arch::naked_asm!("xor ebp, ebp", "and rsp, -16", "call {entry}", "ud2", entry = sym entry)
+}
+
+extern "C" fn entry() -> ! {
     let config = black_box(EstimatorConfig::default());
     let obs = observations();
     let result = estimate::solve(&config, black_box(&obs), None);
@@ -55,16 +71,13 @@ pub extern "C" fn _start() -> ! {
     ) {
         let _ = black_box(detector.process(&frame));
     }
-    loop {
-        core::hint::spin_loop();
-    }
+    sys::exit(0)
 }
 
 #[panic_handler]
-fn panic(_info: &PanicInfo<'_>) -> ! {
-    loop {
-        core::hint::spin_loop();
-    }
+fn panic(info: &PanicInfo<'_>) -> ! {
+    sys::say!(sys::STDERR, "nostd-check: {info}");
+    sys::exit(101)
 }
 
 /// The host's precompiled `core` refers to this symbol even with `panic = "abort"`;
