@@ -122,17 +122,6 @@ impl Painted {
     }
 }
 
-/// Static memory of this executable, bytes, from its program headers.
-#[derive(Clone, Copy, Debug)]
-pub struct Statics {
-    /// Writable and not made read-only after relocation: .data and .bss (with alignment
-    /// padding), the RAM a microcontroller build would need statically.
-    pub data_bss: u64,
-    /// Relocated once at load and then read-only (RELRO: .data.rel.ro, .got, .dynamic): a
-    /// position-independent executable's, plain .rodata (flash) in a static build.
-    pub relro: u64,
-}
-
 const PT_LOAD: u32 = 1;
 const PT_GNU_RELRO: u32 = 0x6474_e552;
 const PF_W: u32 = 2;
@@ -160,8 +149,11 @@ unsafe fn mapped<const N: usize>(offset: usize) -> [u8; N] {
     bytes
 }
 
-/// Reads the program headers this executable was loaded with (`None`: not ELF64's).
-pub fn statics() -> Option<Statics> {
+/// Static memory of this executable, bytes, from the program headers it was loaded with
+/// (`None`: not ELF64's): the writable segments less the part made read-only after
+/// relocation (RELRO: .data.rel.ro, .got, .dynamic; plain .rodata, flash, in a static
+/// build), so .data and .bss with their alignment padding.
+pub fn static_memory() -> Option<u64> {
     // SAFETY: the ELF64 header is 64 bytes.
     let header: [u8; 64] = unsafe { mapped(0) };
     let u16_at = |b: &[u8], o: usize| u16::from_le_bytes([b[o], b[o + 1]]);
@@ -184,5 +176,5 @@ pub fn statics() -> Option<Statics> {
             relro += memsz;
         }
     }
-    Some(Statics { data_bss: writable.saturating_sub(relro), relro })
+    Some(writable.saturating_sub(relro))
 }

@@ -5,9 +5,13 @@ use core::arch::asm;
 use core::fmt;
 
 const SYS_WRITE: usize = 1;
+const SYS_GETRLIMIT: usize = 97;
 const SYS_EXIT_GROUP: usize = 231;
+const RLIMIT_STACK: usize = 3;
 
-/// Standard error.
+/// Standard output and standard error.
+pub const STDOUT: usize = 1;
+/// See [`STDOUT`].
 pub const STDERR: usize = 2;
 
 /// Writes all of `bytes` to `fd`, or as much as the kernel takes before an error (there is
@@ -43,6 +47,27 @@ pub fn exit(status: u8) -> ! {
     unsafe {
         asm!("syscall", in("rax") SYS_EXIT_GROUP, in("rdi") usize::from(status), options(noreturn, nostack));
     }
+}
+
+/// The soft limit on the main thread's stack, bytes (`u64::MAX`: unlimited), if the kernel
+/// tells it.
+pub fn stack_limit() -> Option<u64> {
+    let mut limit = [0u64; 2]; // struct rlimit { rlim_cur, rlim_max }
+    let status: isize;
+    // SAFETY: getrlimit(2) writes one struct rlimit, two u64, to `limit`, which is that
+    // big and lives across the call; rcx and r11 are clobbered by `syscall`.
+    unsafe {
+        asm!(
+            "syscall",
+            inlateout("rax") SYS_GETRLIMIT => status,
+            in("rdi") RLIMIT_STACK,
+            in("rsi") limit.as_mut_ptr(),
+            lateout("rcx") _,
+            lateout("r11") _,
+            options(nostack),
+        );
+    }
+    (status == 0).then_some(limit[0])
 }
 
 /// A `core::fmt` sink to a file descriptor through a small buffer (no allocation),
