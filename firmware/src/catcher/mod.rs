@@ -250,6 +250,37 @@ impl Catcher {
     }
 
     /// One tick of the static schedule.
+    ///
+    /// The arm at rest at home, reporting every tick, and no ball in view:
+    ///
+    /// ```
+    /// use firmware::catcher::{ArmState, Catcher, CatcherConfig, Inputs, Joints, Phase, TICK_NS};
+    ///
+    /// let config = CatcherConfig::default();
+    /// let mut catcher = Catcher::new(&config)?;
+    /// let home = config.robot.home();
+    /// for tick in 0..50 {
+    ///     let now_ns = tick * TICK_NS;
+    ///     let out = catcher.tick(&Inputs {
+    ///         tick,
+    ///         now_ns,
+    ///         arm: Some(ArmState { stamp_ns: now_ns, q: home, qdot: Joints::zeros() }),
+    ///         hand: None,
+    ///         frame: None,
+    ///         frames_dropped: 0,
+    ///         device_fault: false,
+    ///         overrun: false,
+    ///         oracle: None,
+    ///     });
+    ///     // It waits for a throw, holds the home pose and latches no fault …
+    ///     assert_eq!((out.phase, out.fault), (Phase::WaitForThrow, None));
+    ///     let command = out.arm.expect("a command once the arm has reported");
+    ///     assert_eq!((command.q, command.qdot), (home, Joints::zeros()));
+    ///     // … and opens the hand once, on the first tick.
+    ///     assert_eq!(out.hand, (tick == 0).then(|| config.hand.open()));
+    /// }
+    /// # Ok::<(), firmware::config::ConfigError>(())
+    /// ```
     pub fn tick(&mut self, inputs: &Inputs<'_>) -> Outputs {
         self.tick_probed(inputs, &mut ())
     }
