@@ -6,14 +6,25 @@ use firmware::config::EstimatorConfig;
 use firmware::estimate::{self, BallEstimate};
 use host_sim::world::scenario::Scenario;
 
+/// The 64-bit FNV-1a hash: small, fixed, and the same on every platform.
+struct Fnv1a(u64);
+
+impl Fnv1a {
+    fn new() -> Self {
+        Self(0xcbf2_9ce4_8422_2325)
+    }
+
+    fn eat(&mut self, bytes: &[u8]) {
+        for &byte in bytes {
+            self.0 = (self.0 ^ u64::from(byte)).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+}
+
 /// FNV-1a over the bits of everything an estimate reports.
 fn digest(estimates: &[BallEstimate]) -> u64 {
-    let mut h = 0xcbf2_9ce4_8422_2325_u64;
-    let mut eat = |x: u64| {
-        for byte in x.to_le_bytes() {
-            h = (h ^ u64::from(byte)).wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    };
+    let mut h = Fnv1a::new();
+    let mut eat = |x: u64| h.eat(&x.to_le_bytes());
     for e in estimates {
         e.params
             .iter()
@@ -23,7 +34,7 @@ fn digest(estimates: &[BallEstimate]) -> u64 {
         eat(u64::from(e.iterations));
         eat(e.observations as u64);
     }
-    h
+    h.0
 }
 
 fn estimates(seeds: std::ops::Range<u64>) -> Vec<BallEstimate> {
@@ -70,12 +81,8 @@ fn catch_digest(seed: u64) -> u64 {
         recorders,
     )
     .expect("runs");
-    let mut h = 0xcbf2_9ce4_8422_2325_u64;
-    let mut fold = |bytes: &[u8]| {
-        for byte in bytes {
-            h = (h ^ u64::from(*byte)).wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    };
+    let mut h = Fnv1a::new();
+    let mut fold = |bytes: &[u8]| h.eat(bytes);
     for o in &trace {
         fold(&postcard::to_stdvec(o).expect("encodes"));
     }
@@ -87,7 +94,7 @@ fn catch_digest(seed: u64) -> u64 {
         }
         fold(&[s.touches, s.near_bodies, u8::from(s.in_cage), u8::from(s.check_move)]);
     }
-    h
+    h.0
 }
 
 /// A whole catch — world, vision, estimator, planner, servo — gives the same bits on any
