@@ -12,6 +12,9 @@ use crate::config::{ConfigError, require};
 /// Servos in the hand: 4 fingers of 4.
 pub const SERVOS: usize = 16;
 
+/// The AX-12's largest position (300°) and moving speed: its registers are 10 bits.
+pub const AX12_MAX: u16 = 1023;
+
 /// Goals and speeds for every servo, sent in one sync-write.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct HandCommand {
@@ -117,7 +120,7 @@ impl Default for HandConfig {
 impl HandConfig {
     /// Checks every field.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let in_range = |a: &[u16; SERVOS]| a.iter().all(|&x| x <= 1023);
+        let in_range = |a: &[u16; SERVOS]| a.iter().all(|&x| x <= AX12_MAX);
         require(in_range(&self.open), "hand.open", "goals must be in 0..=1023")?;
         require(in_range(&self.closed), "hand.closed", "goals must be in 0..=1023")?;
         require(
@@ -125,8 +128,8 @@ impl HandConfig {
             "hand.closed",
             "must differ from the open goals somewhere",
         )?;
-        require((1..=1023).contains(&self.close_speed), "hand.close_speed", "must be in 1..=1023")?;
-        require((1..=1023).contains(&self.open_speed), "hand.open_speed", "must be in 1..=1023")?;
+        require((1..=AX12_MAX).contains(&self.close_speed), "hand.close_speed", "must be in 1..=1023")?;
+        require((1..=AX12_MAX).contains(&self.open_speed), "hand.open_speed", "must be in 1..=1023")?;
         require(
             self.closing_time_s.is_finite() && self.closing_time_s > 0.0 && self.closing_time_s < 2.0,
             "hand.closing_time_s",

@@ -40,7 +40,7 @@ use crate::estimate::{
     BallEstimate, BallModel, LevenbergMarquardt, Matrix7, Observation, ObservationBuffer, SliceOutcome,
     Termination, Trajectory, linear_initialization, params_through,
 };
-use crate::hand::{HandCommand, HandConfig, HandState, load_fraction};
+use crate::hand::{AX12_MAX, HandCommand, HandConfig, HandState, load_fraction};
 use crate::plan::{InterceptionSearch, Quintic, QuinticPath, SearchStatus, State, baseline, catch_path};
 use crate::robot::{Chain, JointLimits, NullSpaceCost, joint_velocities_within};
 use crate::supervisor::{Fault, safe_stop};
@@ -408,7 +408,7 @@ impl Catcher {
         }
         if let Some(h) = inputs.hand {
             let valid =
-                h.positions.iter().all(|&p| p <= 1023) && h.loads.iter().all(|&l| load_fraction(l).is_ok());
+                h.positions.iter().all(|&p| p <= AX12_MAX) && h.loads.iter().all(|&l| load_fraction(l).is_ok());
             if !valid || h.stamp_ns > inputs.now_ns.saturating_add(TICK_NS) {
                 return Some(Fault::HandStateInvalid);
             }

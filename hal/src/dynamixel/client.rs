@@ -4,7 +4,7 @@ use core::time::Duration;
 use std::time::Instant;
 use std::vec::Vec;
 
-use firmware::hand::{HandCommand, SERVOS};
+use firmware::hand::{AX12_MAX, HandCommand, SERVOS};
 
 use super::protocol::{self, ErrorBits, Parsed, Status};
 use super::{DynamixelError, Port, Problem};
@@ -15,8 +15,6 @@ const RX_CAPACITY: usize = 4 * protocol::MAX_STATUS_LEN;
 /// Reads while waiting for one answer: each brings at least a byte or ends at the deadline;
 /// this only bounds a line that babbles faster than the deadline.
 const MAX_READS_PER_ANSWER: usize = 4096;
-/// The AX-12's largest goal position and moving speed.
-const AX12_MAX: u16 = 1023;
 
 /// How patient the client is, and how it sets the servos up.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
