@@ -302,11 +302,9 @@ fn weight(w: &TickWork, v: &VisionWork) -> f64 {
         + w.reach_steps as f64 * 1500.0
 }
 
-/// A run labelled, with its share of both masks' opening, ns: the pattern's 8190 runs
-/// over a 256×256 window or a search stripe cost 240–250 µs more than its background
-/// alone (best of 200 detector calls on this machine, before the labeller stopped
-/// rescanning its kept blobs for each one dropped). The weights only rank ticks; callgrind
-/// counts the one picked.
+/// A run labelled, with its share of both masks' opening, ns: set from the timed cost of
+/// the pattern's runs over their background (docs/benchmarks.md, the vision task). The
+/// weights only rank ticks; callgrind counts the one picked.
 const RUN_NS: f64 = 30.0;
 
 /// A sample of the found ball's box, which the detector reads again to adapt its colour,
