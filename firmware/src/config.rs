@@ -1,6 +1,6 @@
 //! The estimator's parameters (the ball, the linear initialization, the LM) with the
 //! paper's values as defaults (docs/design.md §5), and the [`ConfigError`] every config
-//! check returns. The whole config file is [`crate::catcher::CatcherConfig`], which
+//! check returns. The whole config file is `catcher::CatcherConfig`, which
 //! gathers these with the vision's, the robot's, the hand's and the catch's.
 //!
 //! The host reads these from TOML through their serde derives (every field optional,

@@ -16,7 +16,8 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use firmware::catcher::CatcherConfig;
 use hal::TickSink;
 use hal::recording::{Log, Recorder, RecorderOptions, read_log, verify, verify_file};
-use host_sim::rig::{LogRequest, Recorders, WorldConfig, run_throw_recorded};
+use host_sim::rig::{LogRequest, Recorders, run_throw_recorded};
+use host_sim::world::config::WorldConfig;
 
 fn temp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("eyecatch-bench-{}", std::process::id()));

@@ -10,7 +10,8 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use firmware::catcher::CatcherConfig;
-use host_sim::rig::{WorldConfig, run_throw};
+use host_sim::rig::run_throw;
+use host_sim::world::config::WorldConfig;
 use host_sim::world::noise::NoiseKey;
 use host_sim::world::render::{
     Backdrop, Background, BallLook, DISTRACTOR_RED, DISTRACTOR_YELLOW, Distractor, GLOVE_BLUE, GloveLook,

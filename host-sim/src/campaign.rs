@@ -12,7 +12,9 @@ use serde::Serialize;
 
 use crate::files::FileError;
 use crate::files::config_file::ConfigFileErrorKind;
-use crate::rig::{LogRequest, Recorders, RigError, ThrowReport, WorldConfig, run_throw_recorded};
+use crate::rig::{LogRequest, Recorders, RigError, ThrowReport, run_throw_recorded};
+use crate::world::config::WorldConfig;
+use crate::world::sensor::CameraWorldConfig;
 
 /// Spread of a quantity over the throws that have it.
 #[derive(Clone, Copy, Debug, Serialize)]
@@ -297,6 +299,49 @@ pub fn load_world(path: Option<&Path>) -> Result<WorldConfig, WorldFileError> {
     let error = |kind| FileError { path: path.to_path_buf(), kind };
     let text = std::fs::read_to_string(path).map_err(|e| error(ConfigFileErrorKind::Read(e)))?;
     toml::from_str(&text).map_err(|e| error(ConfigFileErrorKind::Parse(e)))
+}
+
+/// The world parameters [`set_parameter`] takes by a short name besides the thrower's.
+pub const PARAMETER_NAMES: [&str; 6] = [
+    "camera.delay_ms",
+    "camera.noise_scale",
+    "arm.lag_ms",
+    "arm.command_delay_ms",
+    "hand.close_time_s",
+    "calibration.scale",
+];
+
+/// Sets one world parameter, for `--sweep NAME=a,b,c`: one of [`PARAMETER_NAMES`], any
+/// field by its dotted path, or a thrower's (see
+/// [`ThrowDistribution::set`](crate::world::thrower::ThrowDistribution::set)).
+pub fn set_parameter(world: &mut WorldConfig, name: &str, value: f64) -> Result<(), RigError> {
+    match name {
+        "camera.delay_ms" => world.camera.delay_ns = (value * 1e6) as u64,
+        "camera.noise_scale" => {
+            let d = CameraWorldConfig::default().noise;
+            // σ² = σ_read² + S/g: both terms scale by value².
+            world.camera.noise.read_sigma_dn = d.read_sigma_dn * value;
+            world.camera.noise.electrons_per_dn = d.electrons_per_dn / (value * value).max(1e-18);
+        }
+        "arm.lag_ms" => world.arm.velocity_lag_s = value * 1e-3,
+        "arm.command_delay_ms" => world.arm.command_delay_s = value * 1e-3,
+        "hand.close_time_s" => world.hand.close_time_s = value,
+        "calibration.scale" => {
+            let d = CameraWorldConfig::default().calibration;
+            let c = &mut world.camera.calibration;
+            c.focal_relative = d.focal_relative * value;
+            c.principal_point_px = d.principal_point_px * value;
+            c.k1_relative = d.k1_relative * value;
+            c.offset_m = d.offset_m * value;
+            c.offset_angle_rad = d.offset_angle_rad * value;
+        }
+        // Any other field by its dotted path (`arm.velocity_lag_s`, …).
+        _ if name.contains('.') => {
+            *world = crate::files::config_file::set_path(world, name, value).map_err(RigError::Parameter)?;
+        }
+        _ => return world.throw.set(name, value).map_err(RigError::Throw),
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -24,9 +24,10 @@ use hal::shared::{Reader, Status, Writer, latest};
 use hal::{Arm, Camera, Clock, ErrorType, Hand, Runner};
 
 use crate::rig::{
-    LogRequest, RealTick, RigError, SimClock, SimDeviceError, Tally, ThrowReport, World, WorldConfig,
-    frame_view, sim_devices,
+    LogRequest, RealTick, RigError, SimClock, SimDeviceError, Tally, ThrowReport, World, frame_view,
+    sim_devices,
 };
+use crate::world::config::WorldConfig;
 use crate::world::judge::JudgeError;
 use crate::world::sensor::SimFrame;
 use firmware::catcher::TICK_NS;

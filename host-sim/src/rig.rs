@@ -20,19 +20,19 @@ use hal::{Arm, Camera, Clock, ErrorType, Hand, Runner};
 use nalgebra::{Isometry3, Translation3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
+use crate::sim_log::SCENE_PERIOD_NS;
 use crate::world::FieldError;
-use crate::world::arm::{ArmWorldConfig, SimArm};
+use crate::world::arm::SimArm;
 use crate::world::ball::BallState;
+use crate::world::config::{FaultConfig, TimingConfig, WorldConfig};
 use crate::world::contact::{ContactConfig, ContactError, ContactWorld, DrawnShape, Materials, StepReport};
-use crate::world::hand::{HandWorldConfig, SimHand};
-use crate::world::judge::{JudgeConfig, JudgeError, MissCause, TruthSample, Verdict, judge};
-use crate::world::sensor::{
-    CameraVelocity, CameraWorldConfig, Exposure, GivenCalibration, SensorError, SimCamera, SimFrame,
-};
+use crate::world::hand::SimHand;
+use crate::world::judge::{JudgeError, MissCause, TruthSample, Verdict, judge};
+use crate::world::sensor::{CameraVelocity, Exposure, GivenCalibration, SensorError, SimCamera, SimFrame};
 use crate::world::throw::Throw;
-use crate::world::thrower::{ThrowDistribution, ThrowDistributionError};
+use crate::world::thrower::ThrowDistributionError;
 
 /// The world's time step: arm, hand and truth samples, ns.
 pub const WORLD_STEP_NS: u64 = 500_000;
@@ -58,121 +58,6 @@ fn stream(seed: u64, throw: u64, subsystem: Stream) -> ChaCha8Rng {
 /// Throw `index` of campaign `seed`, as its world draws it.
 pub fn draw_throw(config: &WorldConfig, seed: u64, index: u64) -> Throw {
     config.throw.draw(&mut stream(seed, index, Stream::Throw))
-}
-
-/// The whole simulated world's configuration: `[world.*]` tables.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct WorldConfig {
-    /// `[world.throw]`: the thrower's distribution.
-    pub throw: ThrowDistribution,
-    /// `[world.camera]`: the hand camera, its timing and its calibration error.
-    pub camera: CameraWorldConfig,
-    /// `[world.arm]`: the true arm's dynamics, delays and model error.
-    pub arm: ArmWorldConfig,
-    /// `[world.hand]`: the true hand.
-    pub hand: HandWorldConfig,
-    /// `[world.contact]`: the hand–ball contact physics.
-    pub contact: ContactConfig,
-    /// `[world.judge]`: what counts as intercepted and caught.
-    pub judge: JudgeConfig,
-    /// `[world.timing]`: the run around one throw.
-    pub timing: TimingConfig,
-    /// `[world.faults]`: devices that fail on purpose.
-    pub faults: FaultConfig,
-    /// The oracle analysis (top-level `oracle = true`; for analysis only): from the release
-    /// on, the firmware's estimator publishes the world's true ball state with the throw's
-    /// true drag in place of its own fit; the rest of the catcher is unchanged. A campaign
-    /// with it gives the best this arm, hand and strategy can do.
-    pub oracle: bool,
-    /// Throws to run instead of drawing them (a scenario file's), by index.
-    #[serde(skip)]
-    pub scripted: Vec<crate::files::scenario_file::Scripted>,
-}
-
-/// Injected device failures, for the safe-stop tests and demonstrations.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct FaultConfig {
-    /// The camera stops answering (unplugged) at this time, s.
-    pub camera_fails_at_s: Option<f64>,
-    /// The arm's controller stops answering at this time, s.
-    pub arm_fails_at_s: Option<f64>,
-    /// From this time on the camera no longer sees the ball (something in the way), s.
-    pub ball_occluded_from_s: Option<f64>,
-}
-
-impl FaultConfig {
-    fn failed(at_s: Option<f64>, now_ns: u64) -> bool {
-        at_s.is_some_and(|t| now_ns as f64 * 1e-9 >= t)
-    }
-}
-
-/// The run around one throw.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct TimingConfig {
-    /// The thrower holds the ball in view this long before releasing it, s.
-    pub hold_s: f64,
-    /// The run ends this long after the firmware finishes (the ball settles in the hand
-    /// before the judge's check move), s.
-    pub after_done_s: f64,
-    /// Or at the latest this long after the release, s.
-    pub max_after_release_s: f64,
-    /// Ticks between two finger-state readings (16 servos polled one by one, ≈10 ms).
-    pub hand_poll_ticks: u64,
-}
-
-impl Default for TimingConfig {
-    fn default() -> Self {
-        Self { hold_s: 0.3, after_done_s: 0.3, max_after_release_s: 3.0, hand_poll_ticks: 5 }
-    }
-}
-
-/// A world parameter by name, for `--sweep NAME=a,b,c`.
-impl WorldConfig {
-    /// The names [`Self::set`] takes besides the thrower's.
-    pub const NAMES: [&'static str; 6] = [
-        "camera.delay_ms",
-        "camera.noise_scale",
-        "arm.lag_ms",
-        "arm.command_delay_ms",
-        "hand.close_time_s",
-        "calibration.scale",
-    ];
-
-    /// Sets one parameter: one of [`Self::NAMES`], any field by its dotted path, or a
-    /// thrower's (see [`ThrowDistribution::set`]).
-    pub fn set(&mut self, name: &str, value: f64) -> Result<(), RigError> {
-        match name {
-            "camera.delay_ms" => self.camera.delay_ns = (value * 1e6) as u64,
-            "camera.noise_scale" => {
-                let d = CameraWorldConfig::default().noise;
-                // σ² = σ_read² + S/g: both terms scale by value².
-                self.camera.noise.read_sigma_dn = d.read_sigma_dn * value;
-                self.camera.noise.electrons_per_dn = d.electrons_per_dn / (value * value).max(1e-18);
-            }
-            "arm.lag_ms" => self.arm.velocity_lag_s = value * 1e-3,
-            "arm.command_delay_ms" => self.arm.command_delay_s = value * 1e-3,
-            "hand.close_time_s" => self.hand.close_time_s = value,
-            "calibration.scale" => {
-                let d = CameraWorldConfig::default().calibration;
-                let c = &mut self.camera.calibration;
-                c.focal_relative = d.focal_relative * value;
-                c.principal_point_px = d.principal_point_px * value;
-                c.k1_relative = d.k1_relative * value;
-                c.offset_m = d.offset_m * value;
-                c.offset_angle_rad = d.offset_angle_rad * value;
-            }
-            // Any other field by its dotted path (`arm.velocity_lag_s`, …).
-            _ if name.contains('.') => {
-                *self =
-                    crate::files::config_file::set_path(self, name, value).map_err(RigError::Parameter)?;
-            }
-            _ => return self.throw.set(name, value).map_err(RigError::Throw),
-        }
-        Ok(())
-    }
 }
 
 /// What can stop a simulated throw from running.
@@ -251,10 +136,6 @@ pub struct World {
     /// The contact phase's bodies every [`SCENE_PERIOD_NS`], when a log will draw them.
     scene: Option<Vec<(u64, Vec<DrawnShape>)>>,
 }
-
-/// How often a log draws the hand's and the ball's bodies in the contact phase, ns: 500
-/// scenes per simulated second, to watch in slow motion.
-pub const SCENE_PERIOD_NS: u64 = 2_000_000;
 
 impl World {
     /// A world for throw `index` of campaign `seed`, the arm at rest at `q0`.

@@ -12,16 +12,20 @@ use hal::recording::{
 };
 
 use crate::files::config_file::toml_or_note;
-use crate::rig::WorldConfig;
+use crate::world::config::WorldConfig;
 use crate::world::contact::{Body, DrawnKind, DrawnShape};
 use crate::world::judge::TruthSample;
 
 /// The world's truth every world step, postcard [`TruthSample`].
 pub const TRUTH_TOPIC: &str = "/sim/truth";
 
-/// The contact phase's bodies, `foxglove.SceneUpdate` (JSON) every
-/// [`crate::rig::SCENE_PERIOD_NS`]: one entity for the hand, one for the ball.
+/// The contact phase's bodies, `foxglove.SceneUpdate` (JSON) every [`SCENE_PERIOD_NS`]:
+/// one entity for the hand, one for the ball.
 pub const SCENE_TOPIC: &str = "/sim/scene";
+
+/// How often a log draws the hand's and the ball's bodies in the contact phase, ns: 500
+/// scenes per simulated second, to watch in slow motion.
+pub const SCENE_PERIOD_NS: u64 = 2_000_000;
 
 /// The parts of `foxglove.SceneUpdate`'s JSON schema a scene here uses (Foxglove knows
 /// the type by its name).

@@ -4,7 +4,8 @@
 
 use firmware::catcher::{CatcherConfig, WORK_BOUNDS};
 use host_sim::campaign::{fit_simulated_prior, run_campaign};
-use host_sim::rig::{Miss, WorldConfig};
+use host_sim::rig::Miss;
+use host_sim::world::config::WorldConfig;
 
 const THROWS: u64 = 6;
 
@@ -148,7 +149,7 @@ fn a_throw_out_of_reach_is_declined_safely() {
         spin: None,
         seed: None,
     };
-    let scripted = vec![host_sim::files::scenario_file::Scripted { throw: throw.to_throw(), seed: None }];
+    let scripted = vec![host_sim::world::throw::Scripted { throw: throw.to_throw(), seed: None }];
     let mut world = WorldConfig { scripted, ..WorldConfig::default() };
     world.timing.after_done_s = 0.3;
     let report = host_sim::rig::run_throw(&world, &CatcherConfig::default(), 1, 0).expect("runs");

@@ -70,7 +70,8 @@ const GOLDEN: u64 = 0xfd15_57e9_1e21_7e44;
 /// over the contact phase's truth (the ball's state, what it touched, the cage, the check
 /// move), so that the contact physics is pinned too.
 fn catch_digest(seed: u64) -> u64 {
-    use host_sim::rig::{Recorders, WorldConfig, run_throw_recorded};
+    use host_sim::rig::{Recorders, run_throw_recorded};
+    use host_sim::world::config::WorldConfig;
     let mut trace = Vec::new();
     let recorders = Recorders { trace: Some(&mut trace), ..Default::default() };
     let report = run_throw_recorded(

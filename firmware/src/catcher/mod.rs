@@ -407,8 +407,8 @@ impl Catcher {
             return Some(Fault::OracleInvalid);
         }
         if let Some(h) = inputs.hand {
-            let valid =
-                h.positions.iter().all(|&p| p <= AX12_MAX) && h.loads.iter().all(|&l| load_fraction(l).is_ok());
+            let valid = h.positions.iter().all(|&p| p <= AX12_MAX)
+                && h.loads.iter().all(|&l| load_fraction(l).is_ok());
             if !valid || h.stamp_ns > inputs.now_ns.saturating_add(TICK_NS) {
                 return Some(Fault::HandStateInvalid);
             }

@@ -154,12 +154,6 @@ pub struct DemoArgs {
     pub config: Option<PathBuf>,
 }
 
-impl Default for DemoArgs {
-    fn default() -> Self {
-        Self { seed: DEFAULT_SEED, out: PathBuf::from(DEFAULT_OUT_DIR), config: None }
-    }
-}
-
 /// Options shared by `throw` and `campaign`.
 #[derive(Debug, Args)]
 pub struct SimArgs {
@@ -274,7 +268,7 @@ pub struct DetectArgs {
 pub fn run(cli: Cli, stdout: &mut impl Write) -> Result<(), CliError> {
     match cli.command {
         None => throw(&ThrowArgs::default(), stdout),
-        Some(Command::Demo(args)) => crate::demo::run(&args, stdout),
+        Some(Command::Demo(args)) => crate::demo::run(args.seed, &args.out, args.config.as_deref(), stdout),
         Some(Command::Estimate(args)) => estimate(&args, stdout),
         Some(Command::Detect(args)) => crate::detect::run(
             &crate::detect::DetectRequest {
@@ -343,7 +337,7 @@ pub fn run(cli: Cli, stdout: &mut impl Write) -> Result<(), CliError> {
         }
         Some(Command::Config { print_default: _, world }) => {
             let text = if world {
-                toml::to_string(&host_sim::rig::WorldConfig::default()).map_err(CliError::Toml)?
+                toml::to_string(&host_sim::world::config::WorldConfig::default()).map_err(CliError::Toml)?
             } else {
                 to_toml(&ConfigFile::default()).map_err(CliError::Toml)?
             };
@@ -393,7 +387,7 @@ fn throw(args: &ThrowArgs, stdout: &mut impl Write) -> Result<(), CliError> {
 }
 
 /// The world (with the scenario file's throws, if any) and the firmware config.
-fn sim_configs(args: &SimArgs) -> Result<(host_sim::rig::WorldConfig, ConfigFile), CliError> {
+fn sim_configs(args: &SimArgs) -> Result<(host_sim::world::config::WorldConfig, ConfigFile), CliError> {
     let mut world = host_sim::campaign::load_world(args.world.as_deref()).map_err(CliError::World)?;
     if let Some(path) = &args.scenarios {
         world.scripted = host_sim::files::scenario_file::load_scenarios(path).map_err(CliError::Scenarios)?;
@@ -406,7 +400,7 @@ fn campaign(args: &CampaignArgs, stdout: &mut impl Write) -> Result<(), CliError
     let scripted = world.scripted.len() as u64;
     let throws = args.throws.unwrap_or(if args.sim.scenarios.is_some() { scripted } else { 50 });
     // `firmware.…` sweeps the catcher's config, anything else the world's.
-    let runs: Vec<(Option<f64>, host_sim::rig::WorldConfig, ConfigFile)> = match &args.sweep {
+    let runs: Vec<(Option<f64>, host_sim::world::config::WorldConfig, ConfigFile)> = match &args.sweep {
         None => vec![(None, world, firmware)],
         Some(s) => s
             .values
@@ -417,7 +411,9 @@ fn campaign(args: &CampaignArgs, stdout: &mut impl Write) -> Result<(), CliError
                     .map(|f| (Some(v), world.clone(), f)),
                 None => {
                     let mut w = world.clone();
-                    w.set(&s.name, v).map(|()| (Some(v), w, firmware)).map_err(|e| e.to_string())
+                    host_sim::campaign::set_parameter(&mut w, &s.name, v)
+                        .map(|()| (Some(v), w, firmware))
+                        .map_err(|e| e.to_string())
                 }
             })
             .collect::<Result<_, String>>()

@@ -3,14 +3,13 @@
 //! n_l = 40 sightings and after all of them, reported against the truth.
 
 use std::io::{self, Write};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use firmware::config::EstimatorConfig;
 use firmware::estimate::{BallEstimate, Observation, solve};
 use nalgebra::{Matrix3, Vector3};
 use serde::Serialize;
 
-use crate::cli::DemoArgs;
 use crate::error::CliError;
 use crate::estimate::{EstimateJson, array};
 use crate::output::{write_file, write_json};
@@ -72,16 +71,17 @@ impl TruthJson {
     }
 }
 
-/// Runs the demo of `args`, reporting to `out`.
-pub fn run(args: &DemoArgs, out: &mut impl Write) -> Result<(), CliError> {
-    let config = load_or_default(args.config.as_deref())?.estimator;
-    let scenario = Scenario::simulate(args.seed);
+/// Runs the demo of simulated throw `seed` with the estimator of `config` (the defaults
+/// without one), writing its files into `dir` and reporting to `out`.
+pub fn run(seed: u64, dir: &Path, config: Option<&Path>, out: &mut impl Write) -> Result<(), CliError> {
+    let config = load_or_default(config)?.estimator;
+    let scenario = Scenario::simulate(seed);
     let observations = &scenario.observations;
 
-    std::fs::create_dir_all(&args.out).map_err(|error| CliError::Write { path: args.out.clone(), error })?;
-    let obs_path = args.out.join("demo_obs.csv");
-    let truth_path = args.out.join("demo_truth.json");
-    let estimate_path = args.out.join("demo_estimate.json");
+    std::fs::create_dir_all(dir).map_err(|error| CliError::Write { path: dir.to_path_buf(), error })?;
+    let obs_path = dir.join("demo_obs.csv");
+    let truth_path = dir.join("demo_truth.json");
+    let estimate_path = dir.join("demo_estimate.json");
     write_file(&obs_path, |w| write_observations(w, observations))?;
     write_file(&truth_path, |w| write_json(w, &TruthJson::new(&scenario)))?;
 

@@ -16,9 +16,8 @@ use serde::Serialize;
 use hal::timing::Spread;
 
 use firmware::catcher::{CatcherConfig, TICK_BUDGET_NS, TICK_NS};
-use host_sim::rig::{
-    LogRequest, RealTick, Recorders, RigError, ThrowReport, WorldConfig, run_throw_recorded,
-};
+use host_sim::rig::{LogRequest, RealTick, Recorders, RigError, ThrowReport, run_throw_recorded};
+use host_sim::world::config::WorldConfig;
 
 /// What a real-time run measured.
 #[derive(Clone, Debug, Serialize)]

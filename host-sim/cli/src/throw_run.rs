@@ -16,7 +16,8 @@ use firmware::catcher::{CatcherConfig, TICK_S};
 
 use crate::error::CliError;
 use crate::output::{write_file, write_json};
-use host_sim::rig::{LogRequest, Recorders, ThrowReport, Trace, WorldConfig, run_throw_recorded};
+use host_sim::rig::{LogRequest, Recorders, ThrowReport, Trace, run_throw_recorded};
+use host_sim::world::config::WorldConfig;
 
 /// Which throw, and whether to record it.
 #[derive(Clone, Copy, Debug)]

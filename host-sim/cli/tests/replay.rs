@@ -455,7 +455,7 @@ fn a_caught_throws_log_draws_the_hand_and_the_ball_through_the_contact_phase() {
     let contact: Vec<_> = truth.iter().filter(|t| t.contact_phase).collect();
     let (first, last) = (contact[0].t_s, contact[contact.len() - 1].t_s);
     // Every 2 ms of the contact phase (the check move's too), and only then.
-    let period_s = host_sim::rig::SCENE_PERIOD_NS as f64 * 1e-9;
+    let period_s = host_sim::sim_log::SCENE_PERIOD_NS as f64 * 1e-9;
     assert!(scenes.len() as f64 >= (last - first) / period_s - 1.0, "{} scenes", scenes.len());
     let geometry = host_sim::world::hand_geometry::HandGeometry::shipped().unwrap();
     let parts = geometry.palm.len() + geometry.links.iter().map(|l| l.parts.len()).sum::<usize>();

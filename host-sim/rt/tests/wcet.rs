@@ -19,7 +19,7 @@ use firmware::vision::{
     VisionConfig, Window, roi,
 };
 use hal::recording::{Log, TickInput, first_difference};
-use host_sim::rig::WorldConfig;
+use host_sim::world::config::WorldConfig;
 use serde_json::Value;
 
 fn wcet(args: &[&str]) -> Value {

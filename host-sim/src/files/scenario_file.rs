@@ -19,7 +19,7 @@ use serde::Deserialize;
 use crate::files::FileError;
 use crate::files::config_file::ConfigFileErrorKind;
 use crate::world::ball::{Ball, BallState, Spin};
-use crate::world::throw::{NOMINAL_DRAG_COEFFICIENT, Throw, Windup};
+use crate::world::throw::{NOMINAL_DRAG_COEFFICIENT, Scripted, Throw, Windup};
 
 /// One `[[throw]]`.
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
@@ -41,15 +41,6 @@ pub struct ScenarioThrow {
 #[serde(deny_unknown_fields)]
 struct ScenarioFile {
     throw: Vec<ScenarioThrow>,
-}
-
-/// A scripted throw: the world's throw and, if given, its own seed.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Scripted {
-    /// The throw.
-    pub throw: Throw,
-    /// Its world's seed.
-    pub seed: Option<u64>,
 }
 
 impl ScenarioThrow {

@@ -113,7 +113,7 @@ pub struct BallState {
 /// so with C_L ≈ S = rω/v, λ = k_t ρ A r² v / (2 I). For this ball as a thin shell
 /// (I = ⅔ m r²) with k_t ≈ 0.1 at v ≈ 6 m/s that is λ ≈ 0.08 1/s: about 10 % of the spin,
 /// and ~3 mm of the lift's deflection, lost over a 1.3 s flight. The thrower's default
-/// ([`ThrowDistribution`](super::thrower::ThrowDistribution)) keeps the spin constant
+/// distribution (`world::thrower`) keeps the spin constant
 /// (λ = 0); `spin_decay_per_s = 0.08` turns the decay on. λ is held constant over a flight
 /// (the speed varies little).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

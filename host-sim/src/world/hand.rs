@@ -12,7 +12,7 @@
 //!   takes T, uniform in `close_time_s ± close_time_jitter_s` (load and supply voltage
 //!   slow it; nothing makes it faster), and m_i, uniform in [1 − `servo_speed_spread`, 1],
 //!   is each servo's own spread.
-//! - Once the ball is near, the contact physics ([`super::contact`]) moves the joints
+//! - Once the ball is near, the contact physics (`world::contact`) moves the joints
 //!   instead: [`SimHand::servo_targets`] gives it goals and speeds, and
 //!   [`SimHand::set_from_physics`] takes back the angles and loads it computed.
 

@@ -1,7 +1,7 @@
 //! The true hand's bodies, read from the URDF shipped with the world
 //! (`host-sim/urdf/eyecatch_hand.urdf`, docs/design.md §6): the palm with its housing and
 //! forearm, and four fingers of four AX-12 joints each. The URDF is the single source of
-//! the hand's geometry; the contact physics ([`super::contact`]) builds its bodies from
+//! the hand's geometry; the contact physics (`world::contact`) builds its bodies from
 //! what this module reads, and users' tools can import the same file.
 //!
 //! Only what the hand needs is read: boxes and cylinders, revolute joints with `rpy = 0`

@@ -6,6 +6,7 @@
 pub mod arm;
 pub mod ball;
 pub mod camera;
+pub mod config;
 pub mod contact;
 pub mod hand;
 pub mod hand_geometry;

@@ -4,7 +4,7 @@
 //! [`Throw::random`] is the original paper-like throw (Sec. V, drag only): released about
 //! 4.5 m in front of the robot at head height, caught about 1.1 s later near the hand's
 //! home position. The full default world, with spin and wind, is drawn by
-//! [`ThrowDistribution`](super::thrower::ThrowDistribution).
+//! the thrower's distribution (`world::thrower`).
 
 use nalgebra::{Matrix3, Vector3};
 use rand::Rng;
@@ -294,6 +294,15 @@ impl Throw {
             )
         }
     }
+}
+
+/// A scripted throw: the world's throw and, if given, its own seed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Scripted {
+    /// The throw.
+    pub throw: Throw,
+    /// Its world's seed.
+    pub seed: Option<u64>,
 }
 
 #[cfg(test)]

@@ -2,7 +2,8 @@ use firmware::catcher::{CatcherConfig, Phase};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 
 use super::*;
-use host_sim::rig::{Recorders, WorldConfig, run_throw_recorded};
+use host_sim::rig::{Recorders, run_throw_recorded};
+use host_sim::world::config::WorldConfig;
 use host_sim::world::judge::{Contact, Verdict};
 
 /// A real throw (seed 1, throw 0), run once: the data of one test and the template

@@ -41,7 +41,8 @@ pub use inputs::{InputKind, Replay};
 pub use pattern::{SQUARE, pattern_frame, ring_window, square_runs};
 
 use hal::timing::{Spread, Stopwatch, TASKS, nanos};
-use host_sim::rig::{LogRequest, Recorders, WorldConfig, run_throw_recorded};
+use host_sim::rig::{LogRequest, Recorders, run_throw_recorded};
+use host_sim::world::config::WorldConfig;
 
 /// Kinds of inputs made of each source log ([`InputKind::variants`]).
 pub const VARIANTS: usize = 4;
