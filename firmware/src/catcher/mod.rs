@@ -9,11 +9,11 @@
 //!  (any phase) ──fault──► SafeStop (latched until reset)
 //! ```
 //!
-//! Per tick, in this fixed order: inputs and supervisor pre-checks → vision (at most one
-//! frame) → observation assembly → estimator slice → planner slice → phase decisions →
-//! servo laws (5)–(7) → hand → supervisor post-checks → outputs. Each task's work is
-//! counted in [`TickWork`] against [`WORK_BOUNDS`], and [`Catcher::tick_probed`] tells a
-//! [`TaskProbe`] where each [`Task`] begins, for a host to time them. The LM runs one
+//! Per tick, in the order [`SCHEDULE`] declares: inputs and supervisor pre-checks → vision
+//! (at most one frame) → observation assembly → estimator slice → planner slice → phase
+//! decisions → servo laws (5)–(7) → hand → supervisor post-checks → outputs. Each task's
+//! work is counted in [`TickWork`] against [`WORK_BOUNDS`], and [`Catcher::tick_probed`]
+//! tells a [`TaskProbe`] where each [`Task`] begins, for a host to time them. The LM runs one
 //! iteration per tick on a frozen prefix of the observation buffer; a run starts on a
 //! period boundary and its result is published on the last tick of a period, so outputs
 //! never depend on how fast the CPU was.
@@ -23,12 +23,12 @@ mod history;
 mod io;
 mod schedule;
 
+pub use self::schedule::{
+    SCHEDULE, TASK_BUDGETS_NS, TICK_BUDGET_NS, TICK_NS, TICK_S, Task, TaskProbe, TickWork, WORK_BOUNDS,
+};
 pub use config::{CatchConfig, CatcherConfig, MAX_REACH_STEPS_PER_TICK};
 pub use history::{HISTORY, KinematicHistory, StampedPose};
 pub use io::{ArmCommand, ArmState, Inputs, JOINTS, Joints, OracleBall, Outputs, Telemetry};
-pub use schedule::{
-    TASK_BUDGETS_NS, TICK_BUDGET_NS, TICK_NS, TICK_S, Task, TaskProbe, TickWork, WORK_BOUNDS,
-};
 
 use heapless::Deque;
 use nalgebra::{Isometry3, Vector2, Vector3, Vector6};

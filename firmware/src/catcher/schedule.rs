@@ -1,10 +1,13 @@
-//! The static schedule's period, its tasks, and each task's declared work bound and time
-//! budget (docs/design.md §3): the tick's cost is bounded by construction, a test checks every
-//! tick of a campaign against these counts, and `eyecatch-rt wcet` times the tasks
-//! against the budgets through a [`TaskProbe`].
+//! The static schedule (docs/design.md §3), declared with the `schedule` crate: the 2 ms
+//! tick, its tasks in their order, each one's time budget and work bound, and which task
+//! owns each field of [`Catcher`]. The declaration is checked when the firmware compiles; the
+//! tick's cost is bounded by construction, a test checks every tick of a campaign against
+//! the work bounds, and `eyecatch-rt wcet` times the tasks against the budgets through a
+//! [`TaskProbe`].
 
 use serde::{Deserialize, Serialize};
 
+use super::Catcher;
 use crate::catcher::config::MAX_REACH_STEPS_PER_TICK;
 use crate::estimate::ObservationBuffer;
 use crate::plan::MAX_CANDIDATES;
@@ -33,6 +36,16 @@ pub struct TickWork {
 }
 
 impl TickWork {
+    /// No work: the servo task's bound (its work is fixed, nothing to count).
+    pub const NONE: TickWork = TickWork {
+        pixels: 0,
+        linear_solves: 0,
+        lm_iterations: 0,
+        lm_observations: 0,
+        candidates: 0,
+        reach_steps: 0,
+    };
+
     /// Whether every count is within `bound`'s.
     pub fn within(&self, bound: &TickWork) -> bool {
         self.pixels <= bound.pixels
@@ -54,42 +67,16 @@ impl TickWork {
             reach_steps: self.reach_steps.max(other.reach_steps),
         }
     }
-}
 
-/// The declared bound of every task in one tick.
-pub const WORK_BOUNDS: TickWork = TickWork {
-    pixels: MAX_FRAME_SAMPLES,
-    linear_solves: 1,
-    lm_iterations: 1,
-    lm_observations: ObservationBuffer::<512>::CAPACITY,
-    candidates: MAX_CANDIDATES,
-    reach_steps: MAX_REACH_STEPS_PER_TICK,
-};
-
-/// The static schedule's tasks, one per time-budget row of docs/design.md §3. A tick runs them
-/// in the order `Servo` (the supervisor's pre-checks), `Vision`, `Estimator`, `Planner`,
-/// `Servo`, and stops after the first when a fault is latched.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Task {
-    /// Vision: at most one frame.
-    Vision,
-    /// Observation assembly (with the phase entry on the release) and the estimator slice.
-    Estimator,
-    /// The planner slice.
-    Planner,
-    /// Supervisor pre-checks; then the decisions, servo laws (5)–(7) with redundancy
-    /// resolution, hand logic and supervisor post-checks (or the safe stop).
-    Servo,
-}
-
-impl Task {
-    /// Its name in reports.
-    pub fn name(self) -> &'static str {
-        match self {
-            Task::Vision => "vision",
-            Task::Estimator => "estimator",
-            Task::Planner => "planner",
-            Task::Servo => "servo",
+    /// The sum of each count: the work of two tasks together.
+    const fn plus(&self, other: &TickWork) -> TickWork {
+        TickWork {
+            pixels: self.pixels + other.pixels,
+            linear_solves: self.linear_solves + other.linear_solves,
+            lm_iterations: self.lm_iterations + other.lm_iterations,
+            lm_observations: self.lm_observations + other.lm_observations,
+            candidates: self.candidates + other.candidates,
+            reach_steps: self.reach_steps + other.reach_steps,
         }
     }
 }
@@ -98,9 +85,112 @@ impl Task {
 /// the rest to the OS and device I/O.
 pub const TICK_BUDGET_NS: u64 = 600_000;
 
-/// Each task's time budget per tick, ns, in [`Task`] order (docs/design.md §3, this machine).
-pub const TASK_BUDGETS_NS: [(Task, u64); 4] =
-    [(Task::Vision, 150_000), (Task::Estimator, 300_000), (Task::Planner, 100_000), (Task::Servo, 50_000)];
+schedule::declare! {
+    /// The static schedule's tasks, one per time-budget row of docs/design.md §3. A tick runs
+    /// them in [`SCHEDULE`]'s order, `Servo` (the supervisor's pre-checks), `Vision`,
+    /// `Estimator`, `Planner`, `Servo`, and stops after the first when a fault is latched.
+    pub enum Task;
+
+    /// The static schedule: every task every tick, in one fixed order, within its budget
+    /// (this machine's, docs/design.md §3) and its work bound; and who touches each field of
+    /// [`Catcher`] (resetting the throw's state, `forget_throw`, counts as touching it).
+    pub const SCHEDULE: Schedule<TickWork> = {
+        tick_ns: TICK_NS,
+        tick_budget_ns: TICK_BUDGET_NS,
+        tasks: {
+            /// Vision: at most one frame.
+            Vision = "vision" {
+                period_ticks: 1,
+                budget_ns: 150_000,
+                work: TickWork { pixels: MAX_FRAME_SAMPLES, ..TickWork::NONE },
+            },
+            /// Observation assembly (with the phase entry on the release) and the estimator slice.
+            Estimator = "estimator" {
+                period_ticks: 1,
+                budget_ns: 300_000,
+                work: TickWork {
+                    linear_solves: 1,
+                    lm_iterations: 1,
+                    lm_observations: ObservationBuffer::<512>::CAPACITY,
+                    ..TickWork::NONE
+                },
+            },
+            /// The planner slice.
+            Planner = "planner" {
+                period_ticks: 1,
+                budget_ns: 100_000,
+                work: TickWork {
+                    candidates: MAX_CANDIDATES,
+                    reach_steps: MAX_REACH_STEPS_PER_TICK,
+                    ..TickWork::NONE
+                },
+            },
+            /// Supervisor pre-checks; then the decisions, servo laws (5)–(7) with redundancy
+            /// resolution, hand logic and supervisor post-checks (or the safe stop).
+            Servo = "servo" { period_ticks: 1, budget_ns: 50_000, work: TickWork::NONE },
+        },
+        order: [Servo, Vision, Estimator, Planner, Servo],
+        resources: Catcher {
+            config: read_only,
+            chain: read_only,
+            limits: read_only,
+            cost: read_only,
+            model: read_only,
+            detector: Vision with [Servo],
+            frame_errors: Vision,
+            observations: Estimator with [Servo],
+            observation_errors: Estimator,
+            lm: Estimator with [Servo],
+            lm_running: Estimator with [Planner, Servo],
+            pending: Estimator with [Servo],
+            estimate: Estimator with [Planner, Servo],
+            t0_ns: Estimator with [Planner, Servo],
+            release_ns: Estimator with [Servo],
+            last_detection: Estimator with [Servo],
+            previous_detection: Estimator with [Servo],
+            search: Planner with [Estimator, Servo],
+            search_due: Planner with [Estimator, Servo],
+            unreachable_searches: Planner with [Estimator, Servo],
+            catches: Planner with [Estimator, Servo],
+            catch_q: Planner with [Estimator, Servo],
+            commit: Planner with [Estimator, Servo],
+            phase: Servo with [Estimator, Planner],
+            fault: Servo with [Estimator],
+            history: Servo with [Estimator],
+            arm: Servo with [Estimator, Planner],
+            command: Servo with [Estimator, Planner],
+            path: Servo with [Estimator, Planner],
+            joint_move: Servo with [Estimator],
+            first_tick_ns: Servo,
+            hand_sent: Servo,
+            hand_readings: Servo,
+            twist: Servo,
+        },
+    };
+}
+
+/// The declared bound of every task in one tick: the sum of the tasks' (each count is one
+/// task's work).
+pub const WORK_BOUNDS: TickWork = {
+    let mut bound = TickWork::NONE;
+    let mut task = 0;
+    while task < SCHEDULE.tasks.len() {
+        bound = bound.plus(&SCHEDULE.tasks[task].work);
+        task += 1;
+    }
+    bound
+};
+
+/// Each task's time budget per tick, ns, in [`Task`] order (from [`SCHEDULE`]).
+pub const TASK_BUDGETS_NS: [(Task, u64); Task::ALL.len()] = {
+    let mut budgets = [(Task::Vision, 0); Task::ALL.len()];
+    let mut task = 0;
+    while task < budgets.len() {
+        budgets[task] = (Task::ALL[task], SCHEDULE.tasks[task].budget_ns);
+        task += 1;
+    }
+    budgets
+};
 
 /// Told where each task of the static schedule begins, and when the tick ends: how a host
 /// times the tasks (the firmware has no clock). It cannot change the tick's outputs.

@@ -189,11 +189,11 @@ impl TaskProbe for Events {
 }
 
 #[test]
-fn a_probe_sees_the_static_schedule_and_one_end_per_tick_on_every_path_without_changing_it() {
-    use Task::*;
-    const SCHEDULE: [Option<Task>; 6] =
-        [Some(Servo), Some(Vision), Some(Estimator), Some(Planner), Some(Servo), None];
-    const STOPPED: [Option<Task>; 2] = [Some(Servo), None];
+fn a_probe_sees_the_declared_order_and_one_end_per_tick_on_every_path_without_changing_it() {
+    // The declared order, then the end; with a latched fault, its first task only.
+    let order = SCHEDULE.order.iter().map(|&t| Some(Task::ALL[t]));
+    let schedule: heapless::Vec<Option<Task>, 8> = order.clone().chain([None]).collect();
+    let stopped: heapless::Vec<Option<Task>, 8> = order.take(1).chain([None]).collect();
     let config = CatcherConfig::default();
     let home = config.robot.home();
     let mut bad = home;
@@ -211,15 +211,31 @@ fn a_probe_sees_the_static_schedule_and_one_end_per_tick_on_every_path_without_c
         let mut events = Events::default();
         let out = probed.tick_probed(&i, &mut events);
         assert_eq!(out, plain.tick(&i), "tick {k}");
-        let expected: &[_] = if k >= 20 { &STOPPED } else { &SCHEDULE };
-        assert_eq!(events.0, expected, "tick {k}");
+        let expected = if k >= 20 { &stopped } else { &schedule };
+        assert_eq!(&events.0, expected, "tick {k}");
         assert_eq!((out.arm.is_some(), out.phase == Phase::SafeStop), (k >= 5, k >= 20), "tick {k}");
     }
 }
 
 #[test]
-fn the_task_budgets_are_in_task_order() {
-    for (i, (task, _)) in TASK_BUDGETS_NS.iter().enumerate() {
-        assert_eq!(*task as usize, i);
-    }
+fn the_budget_and_work_tables_are_the_declarations() {
+    use Task::*;
+    assert_eq!(
+        TASK_BUDGETS_NS,
+        [(Vision, 150_000), (Estimator, 300_000), (Planner, 100_000), (Servo, 50_000)]
+    );
+    let bound = WORK_BOUNDS;
+    let tasks = SCHEDULE.tasks.iter().map(|t| t.work);
+    assert_eq!(tasks.fold(TickWork::NONE, |a, b| a.max(&b)), bound, "each count is one task's");
+    assert_eq!(
+        bound,
+        TickWork {
+            pixels: crate::vision::MAX_FRAME_SAMPLES,
+            linear_solves: 1,
+            lm_iterations: 1,
+            lm_observations: ObservationBuffer::<512>::CAPACITY,
+            candidates: crate::plan::MAX_CANDIDATES,
+            reach_steps: MAX_REACH_STEPS_PER_TICK,
+        }
+    );
 }
