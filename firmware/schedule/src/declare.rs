@@ -98,7 +98,8 @@
 /// }
 /// ```
 ///
-/// nor a state field left out of the resources:
+/// nor a state field left out of the resources (rustc's error calls it an inaccessible
+/// field: the pattern that checks the fields comes from this macro):
 ///
 /// ```compile_fail
 /// # pub struct State { image: [u8; 16], command: f64 }
