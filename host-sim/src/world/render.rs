@@ -85,6 +85,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::noise::{NoiseKey, PixelNoise, uniform};
+use super::{FieldError, require};
 
 /// A colour at full light, DN per channel: R, G, B.
 pub type Rgb = [u8; 3];
@@ -417,13 +418,9 @@ impl Roi {
 pub enum RenderError {
     /// The scene's intrinsics are invalid.
     Intrinsics(ConfigError),
-    /// A scene field is out of range.
-    Scene {
-        /// Its path, e.g. `ball.radius_m` or `distractors[2].shape`.
-        field: String,
-        /// What is required of it.
-        requirement: &'static str,
-    },
+    /// A scene field is out of range: its path (e.g. `ball.radius_m` or
+    /// `distractors[2].shape`) and what is required of it.
+    Scene(FieldError),
     /// The region of interest is empty or not inside the image.
     Roi {
         /// The region asked for.
@@ -444,7 +441,7 @@ impl fmt::Display for RenderError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::Intrinsics(e) => write!(f, "scene intrinsics: {e}"),
-            Self::Scene { field, requirement } => write!(f, "scene field `{field}`: {requirement}"),
+            Self::Scene(e) => write!(f, "scene field {e}"),
             Self::Roi { roi, width, height } => write!(
                 f,
                 "region of interest {}×{} at ({}, {}) is empty or not inside the {width}×{height} image",
@@ -461,9 +458,10 @@ impl fmt::Display for RenderError {
 
 impl std::error::Error for RenderError {}
 
-/// `Ok` if `ok`, else the error naming `field`.
-fn require(ok: bool, field: &str, requirement: &'static str) -> Result<(), RenderError> {
-    if ok { Ok(()) } else { Err(RenderError::Scene { field: field.to_owned(), requirement }) }
+impl From<FieldError> for RenderError {
+    fn from(e: FieldError) -> Self {
+        Self::Scene(e)
+    }
 }
 
 fn finite2(v: &Vector2<f64>) -> bool {

@@ -559,7 +559,7 @@ fn bad_scenes_and_regions_are_named() {
     assert_eq!(e.to_string(), "scene field `ball.radius_m`: must be finite and > 0");
     let inside = flat_scene(Intrinsics::default(), Vector3::new(0.0, 0.0, 0.03));
     assert!(
-        matches!(render_quiet_err(&inside), RenderError::Scene { field, .. } if field == "ball.centre_m")
+        matches!(render_quiet_err(&inside), RenderError::Scene(FieldError { field, .. }) if field == "ball.centre_m")
     );
     let scene = Scene {
         distractors: vec![
