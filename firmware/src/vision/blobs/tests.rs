@@ -1,4 +1,3 @@
-
 use super::*;
 
 /// The mask of the top-left `width × height` of `grid`.

@@ -1,4 +1,3 @@
-
 use super::*;
 
 /// Reference hue and lightness in floating point (Foley & van Dam), saturation d/max.

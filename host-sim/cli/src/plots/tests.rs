@@ -1,4 +1,3 @@
-
 use firmware::catcher::{CatcherConfig, Phase};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 

@@ -1,4 +1,3 @@
-
 use super::*;
 use firmware::config::EstimatorConfig;
 use firmware::config::{BallConfig, LinearInitConfig, LmConfig, RobustLoss};

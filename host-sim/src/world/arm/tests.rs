@@ -1,4 +1,3 @@
-
 use super::*;
 use firmware::robot::home;
 use rand::{RngExt, SeedableRng};

@@ -1,4 +1,3 @@
-
 use super::*;
 
 const G: Vector3<f64> = Vector3::new(0.0, -9.81, 0.0);

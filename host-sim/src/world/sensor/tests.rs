@@ -1,4 +1,3 @@
-
 use super::*;
 use crate::world::camera::look_at;
 use crate::world::render::render;

@@ -1,4 +1,3 @@
-
 use super::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
