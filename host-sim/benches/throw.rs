@@ -10,11 +10,12 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use firmware::catcher::CatcherConfig;
+use firmware::vision::Window;
 use host_sim::rig::{WorldConfig, run_throw};
 use host_sim::world::noise::NoiseKey;
 use host_sim::world::render::{
     Backdrop, Background, BallLook, DISTRACTOR_RED, DISTRACTOR_YELLOW, Distractor, GLOVE_BLUE, GloveLook,
-    Roi, Scene, Shape, render_window,
+    Scene, Shape, render_window,
 };
 use nalgebra::{Vector2, Vector3};
 
@@ -60,11 +61,11 @@ fn frames(c: &mut Criterion) {
         frame += 1;
         NoiseKey { seed: 1, frame }
     };
-    let full = Roi { x: 0, y: 0, width: w, height: h };
+    let full = Window { x: 0, y: 0, width: w, height: h };
     c.bench_function("render full frame 500x375", |b| {
         b.iter(|| black_box(render_window(black_box(&scene), &backdrop, full, key()).unwrap()))
     });
-    let roi = Roi { x: 195, y: 100, width: 150, height: 150 };
+    let roi = Window { x: 195, y: 100, width: 150, height: 150 };
     c.bench_function("render RoI frame 150x150", |b| {
         b.iter(|| black_box(render_window(black_box(&scene), &backdrop, roi, key()).unwrap()))
     });

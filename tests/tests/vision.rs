@@ -8,7 +8,7 @@ use firmware::vision::{
     Detector, FrameReport, MAX_BLOBS, MAX_RUNS, MAX_WINDOW_PIXELS, PixelFormat, Release, VisionConfig, Window,
 };
 use host_sim::world::render::{
-    self, Background, BallLook, DISTRACTOR_PRESETS, Distractor, GLOVE_BLUE, GloveLook, Roi, Scene, Shape,
+    self, Background, BallLook, DISTRACTOR_PRESETS, Distractor, GLOVE_BLUE, GloveLook, Scene, Shape,
 };
 use nalgebra::{Vector2, Vector3};
 use rand::{RngExt, SeedableRng};
@@ -28,7 +28,7 @@ fn with_frame<T>(
     f: impl FnOnce(&firmware::vision::Frame<'_>) -> T,
 ) -> T {
     let image = render::render(scene, &mut rng(seed)).expect("valid scene");
-    let encoded = render::encode(&image, format, Roi::full(&image)).expect("encodable");
+    let encoded = render::encode(&image, format, image.window()).expect("encodable");
     f(&encoded.frame(0).expect("valid frame"))
 }
 

@@ -77,6 +77,7 @@ use core::fmt;
 
 use firmware::camera::Intrinsics;
 use firmware::config::ConfigError;
+use firmware::vision::Window;
 use firmware::vision::frame::{BayerPattern, Frame, FrameError, PixelFormat};
 use std::sync::{Arc, Mutex, OnceLock, PoisonError};
 
@@ -158,6 +159,11 @@ impl RgbImage {
         }
         let i = 3 * (y as usize * self.width as usize + x as usize);
         self.data.get(i..i + 3).and_then(|p| p.try_into().ok())
+    }
+
+    /// The whole image, as a region of interest.
+    pub fn window(&self) -> Window {
+        Window { x: 0, y: 0, width: self.width, height: self.height }
     }
 
     /// The bytes of row `y` (in bounds by the callers' checks; empty otherwise).
@@ -393,26 +399,6 @@ impl Default for Scene {
     }
 }
 
-/// A region of interest: `width × height` pixels from sensor pixel (x, y).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Roi {
-    /// Left column, px.
-    pub x: u32,
-    /// Top row, px.
-    pub y: u32,
-    /// Width, px.
-    pub width: u32,
-    /// Height, px.
-    pub height: u32,
-}
-
-impl Roi {
-    /// The whole of `image`.
-    pub fn full(image: &RgbImage) -> Self {
-        Self { x: 0, y: 0, width: image.width, height: image.height }
-    }
-}
-
 /// Why a scene could not be rendered or a frame not encoded.
 #[derive(Clone, Debug, PartialEq)]
 pub enum RenderError {
@@ -424,7 +410,7 @@ pub enum RenderError {
     /// The region of interest is empty or not inside the image.
     Roi {
         /// The region asked for.
-        roi: Roi,
+        roi: Window,
         /// The image's width, px.
         width: u32,
         /// The image's height, px.
@@ -433,7 +419,7 @@ pub enum RenderError {
     /// YUYV shares chroma between pixel pairs: it needs an even x and an even width.
     OddYuyv {
         /// The region asked for.
-        roi: Roi,
+        roi: Window,
     },
 }
 
@@ -574,7 +560,7 @@ pub fn render(scene: &Scene, rng: &mut ChaCha8Rng) -> Result<RgbImage, RenderErr
     scene.validate()?;
     let backdrop = Backdrop::for_scene(scene);
     let seed = if scene.noise.is_none() { 0 } else { rng.random() };
-    let roi = Roi { x: 0, y: 0, width: scene.intrinsics.width_px, height: scene.intrinsics.height_px };
+    let roi = Window { x: 0, y: 0, width: scene.intrinsics.width_px, height: scene.intrinsics.height_px };
     render_window(scene, &backdrop, roi, NoiseKey { seed, frame: 0 })
 }
 
@@ -759,7 +745,7 @@ fn light_factor(column_term: f64, row_term: f64) -> f64 {
 pub fn render_window(
     scene: &Scene,
     backdrop: &Backdrop,
-    roi: Roi,
+    roi: Window,
     noise: NoiseKey,
 ) -> Result<RgbImage, RenderError> {
     scene.validate()?;
@@ -876,7 +862,7 @@ fn merge_boxes(mut boxes: Vec<PixelBox>) -> Vec<PixelBox> {
 fn expose(
     backdrop: &Backdrop,
     patches: &[Canvas],
-    roi: Roi,
+    roi: Window,
     lighting: &Lighting,
     noise: &SensorNoise,
     key: NoiseKey,
@@ -1914,7 +1900,7 @@ fn bayer_channel(pattern: BayerPattern, x: u32, y: u32) -> usize {
 /// RGB8, BGR8, YUYV (BT.601 limited range; the two pixels of a pair share the average of
 /// their chroma) or Bayer8, where the pattern is the sensor's at sensor pixel (0, 0), so a
 /// crop at an odd offset starts on another phase ([`BayerPattern::shifted`]).
-pub fn encode(image: &RgbImage, format: PixelFormat, roi: Roi) -> Result<EncodedFrame, RenderError> {
+pub fn encode(image: &RgbImage, format: PixelFormat, roi: Window) -> Result<EncodedFrame, RenderError> {
     let right = roi.x.checked_add(roi.width);
     let bottom = roi.y.checked_add(roi.height);
     let inside = matches!((right, bottom), (Some(r), Some(b)) if r <= image.width && b <= image.height);

@@ -70,6 +70,7 @@ use std::collections::VecDeque;
 
 use firmware::camera::Intrinsics;
 use firmware::config::ConfigError;
+use firmware::vision::Window;
 use firmware::vision::frame::{Frame, FrameError, PixelFormat};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector2, Vector3};
 use rand::{Rng, RngExt, SeedableRng};
@@ -79,7 +80,7 @@ use serde::{Deserialize, Serialize};
 use super::noise::{NoiseKey, mix64, uniform};
 use super::render::{
     BALL_ORANGE, Backdrop, Background, BallLook, BallTruth, DISTRACTOR_PRESETS, Distractor, GLOVE_BLUE,
-    GloveLook, Lighting, RenderError, Rgb, Roi, Scene, SensorNoise, Shape, encode, render_window, truth,
+    GloveLook, Lighting, RenderError, Rgb, Scene, SensorNoise, Shape, encode, render_window, truth,
 };
 
 /// The paper's ≈130 fps as an integer period: ⌊10⁹/130⌉ ns.
@@ -1147,13 +1148,13 @@ impl SimCamera {
             blur_subframes: self.blur_subframes(&ball_c, &velocity_c),
         };
         let roi = match readout {
-            Readout::Full => Roi { x: 0, y: 0, width: intrinsics.width_px, height: intrinsics.height_px },
-            Readout::Roi { x, y } => Roi { x, y, width: c.roi_width_px, height: c.roi_height_px },
+            Readout::Full => Window { x: 0, y: 0, width: intrinsics.width_px, height: intrinsics.height_px },
+            Readout::Roi { x, y } => Window { x, y, width: c.roi_width_px, height: c.roi_height_px },
         };
         let image = render_window(&scene, &self.backdrop, roi, NoiseKey { seed: self.noise_seed, frame: k })
             .map_err(SensorError::Render)?;
         // The window's own (0, 0) has the sensor's phase: offsets are aligned for the format.
-        let encoded = encode(&image, c.pixel_format, Roi::full(&image)).map_err(SensorError::Render)?;
+        let encoded = encode(&image, c.pixel_format, image.window()).map_err(SensorError::Render)?;
         let j = c.delay_jitter_ns;
         let delay = c.delay_ns - j + self.timing_rng.random_range(0..=2 * j);
         let arrival = end_ns.checked_add(delay).ok_or(SensorError::TimeOverflow)?;

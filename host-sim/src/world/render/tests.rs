@@ -458,7 +458,7 @@ fn bayer_crops_at_odd_offsets_keep_the_sensor_phase() {
     };
     for pattern in [BayerPattern::Rggb, BayerPattern::Bggr, BayerPattern::Grbg, BayerPattern::Gbrg] {
         for (ox, oy) in [(0, 0), (1, 0), (0, 1), (1, 1), (241, 170)] {
-            let roi = Roi { x: ox, y: oy, width: 9, height: 7 };
+            let roi = Window { x: ox, y: oy, width: 9, height: 7 };
             let encoded = encode(&image, PixelFormat::Bayer8(pattern), roi).unwrap();
             let frame = encoded.frame(123).unwrap();
             assert_eq!((frame.width(), frame.height(), frame.offset()), (9, 7, (ox, oy)));
@@ -483,7 +483,7 @@ fn bayer_crops_at_odd_offsets_keep_the_sensor_phase() {
 #[test]
 fn rgb_and_bgr_crops_copy_the_pixels() {
     let image = render(&Scene::default(), &mut ChaCha8Rng::seed_from_u64(2)).unwrap();
-    let roi = Roi { x: 201, y: 133, width: 150, height: 150 };
+    let roi = Window { x: 201, y: 133, width: 150, height: 150 };
     let rgb = encode(&image, PixelFormat::Rgb8, roi).unwrap();
     let bgr = encode(&image, PixelFormat::Bgr8, roi).unwrap();
     assert_eq!((rgb.stride, rgb.data.len(), rgb.sensor), (450, 450 * 150, (500, 375)));
@@ -494,7 +494,7 @@ fn rgb_and_bgr_crops_copy_the_pixels() {
         assert_eq!(bgr.data[i..i + 3], [p[2], p[1], p[0]]);
     }
     assert!(rgb.frame(0).is_ok() && bgr.frame(0).is_ok());
-    let full = encode(&image, PixelFormat::Rgb8, Roi::full(&image)).unwrap();
+    let full = encode(&image, PixelFormat::Rgb8, image.window()).unwrap();
     assert_eq!(full.data, image.data());
 }
 
@@ -513,7 +513,7 @@ fn rgb_of(y: u8, cb: u8, cr: u8) -> [f64; 3] {
 fn yuyv_is_bt601_limited_range_with_shared_chroma() {
     let pair = |a: Rgb, b: Rgb| {
         let image = RgbImage::from_raw(2, 1, [a, b].concat()).unwrap();
-        encode(&image, PixelFormat::Yuyv, Roi::full(&image)).unwrap().data
+        encode(&image, PixelFormat::Yuyv, image.window()).unwrap().data
     };
     assert_eq!(pair([255; 3], [0; 3]), [235, 128, 16, 128]);
     assert_eq!(pair([255, 0, 0], [255, 0, 0]), [81, 90, 81, 240]);
@@ -523,7 +523,7 @@ fn yuyv_is_bt601_limited_range_with_shared_chroma() {
     // A noise-free scene round-trips within rounding wherever a pair is one colour.
     let scene = Scene { noise: SensorNoise::NONE, ..Default::default() };
     let image = render_quiet(&scene);
-    let roi = Roi { x: 100, y: 80, width: 300, height: 200 };
+    let roi = Window { x: 100, y: 80, width: 300, height: 200 };
     let yuyv = encode(&image, PixelFormat::Yuyv, roi).unwrap();
     assert_eq!(yuyv.stride, 600);
     assert!(yuyv.frame(0).is_ok());
@@ -583,11 +583,11 @@ fn bad_scenes_and_regions_are_named() {
     assert!(render_quiet_err(&scene).to_string().contains("blur_subframes"));
 
     let image = RgbImage::from_raw(4, 2, vec![0; 24]).unwrap();
-    let e = encode(&image, PixelFormat::Rgb8, Roi { x: 3, y: 0, width: 2, height: 2 }).unwrap_err();
+    let e = encode(&image, PixelFormat::Rgb8, Window { x: 3, y: 0, width: 2, height: 2 }).unwrap_err();
     assert_eq!(e.to_string(), "region of interest 2×2 at (3, 0) is empty or not inside the 4×2 image");
-    assert!(encode(&image, PixelFormat::Rgb8, Roi { x: 0, y: 0, width: 0, height: 1 }).is_err());
-    assert!(encode(&image, PixelFormat::Rgb8, Roi { x: u32::MAX, y: 0, width: 2, height: 1 }).is_err());
-    let e = encode(&image, PixelFormat::Yuyv, Roi { x: 1, y: 0, width: 2, height: 2 }).unwrap_err();
+    assert!(encode(&image, PixelFormat::Rgb8, Window { x: 0, y: 0, width: 0, height: 1 }).is_err());
+    assert!(encode(&image, PixelFormat::Rgb8, Window { x: u32::MAX, y: 0, width: 2, height: 1 }).is_err());
+    let e = encode(&image, PixelFormat::Yuyv, Window { x: 1, y: 0, width: 2, height: 2 }).unwrap_err();
     assert!(matches!(e, RenderError::OddYuyv { .. }), "{e}");
     assert!(RgbImage::from_raw(4, 2, vec![0; 23]).is_none());
     assert!(RgbImage::from_raw(0, 2, vec![]).is_none());
@@ -771,7 +771,7 @@ fn the_fast_renderer_draws_what_the_reference_draws() {
     for scene in [&base, &quiet, &near] {
         let reference = reference_render(scene, key);
         let backdrop = Backdrop::for_scene(scene);
-        let full = Roi { x: 0, y: 0, width: 500, height: 375 };
+        let full = Window { x: 0, y: 0, width: 500, height: 375 };
         let image = render_window(scene, &backdrop, full, key).unwrap();
         // f32 against f64 arithmetic: a sample may round the other way at a tie.
         let (mut differ, mut worst) = (0usize, 0u8);
@@ -788,7 +788,8 @@ fn the_fast_renderer_draws_what_the_reference_draws() {
             let p = image.pixel(x.min(499), y.min(374)).unwrap();
             assert!(p[0] > p[2] + 60, "{p:?}");
         }
-        for roi in [Roi { x: 213, y: 101, width: 150, height: 150 }, Roi { x: 1, y: 2, width: 3, height: 4 }]
+        for roi in
+            [Window { x: 213, y: 101, width: 150, height: 150 }, Window { x: 1, y: 2, width: 3, height: 4 }]
         {
             let window = render_window(scene, &backdrop, roi, key).unwrap();
             assert_eq!(window.data(), &encode(&image, PixelFormat::Rgb8, roi).unwrap().data[..], "{roi:?}");
@@ -796,7 +797,7 @@ fn the_fast_renderer_draws_what_the_reference_draws() {
     }
     // The backdrop must be the scene's.
     let other = Backdrop::for_scene(&Scene { background: Background::Indoor { seed: 6 }, ..base.clone() });
-    let full = Roi { x: 0, y: 0, width: 500, height: 375 };
+    let full = Window { x: 0, y: 0, width: 500, height: 375 };
     assert!(render_window(&base, &other, full, key).unwrap_err().to_string().contains("backdrop"));
     let tilted =
         Scene { lighting: Lighting { gradient: Vector2::new(0.1, 0.0), ..base.lighting }, ..base.clone() };

@@ -598,13 +598,13 @@ fn a_rendered_window_is_the_crop_of_the_full_render() {
     let full = render(&scene, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
     let noisy = Scene { noise: SensorNoise::default(), ..scene.clone() };
     let key = NoiseKey { seed: 4, frame: 9 };
-    let full_roi = Roi { x: 0, y: 0, width: 500, height: 375 };
+    let full_roi = Window { x: 0, y: 0, width: 500, height: 375 };
     let noisy_full = render_window(&noisy, &backdrop, full_roi, key).unwrap();
     for roi in [
         full_roi,
-        Roi { x: 213, y: 101, width: 150, height: 150 },
-        Roi { x: 350, y: 225, width: 150, height: 150 },
-        Roi { x: 1, y: 2, width: 3, height: 4 },
+        Window { x: 213, y: 101, width: 150, height: 150 },
+        Window { x: 350, y: 225, width: 150, height: 150 },
+        Window { x: 1, y: 2, width: 3, height: 4 },
     ] {
         let window = render_window(&scene, &backdrop, roi, key).unwrap();
         let crop = encode(&full, PixelFormat::Rgb8, roi).unwrap();
@@ -623,7 +623,7 @@ fn a_rendered_window_is_the_crop_of_the_full_render() {
         render_window(&noisy, &backdrop, full_roi, NoiseKey { seed, frame: 0 }).unwrap(),
         render(&noisy, &mut ChaCha8Rng::seed_from_u64(4)).unwrap()
     );
-    let outside = Roi { x: 400, y: 0, width: 150, height: 150 };
+    let outside = Window { x: 400, y: 0, width: 150, height: 150 };
     assert!(matches!(render_window(&scene, &backdrop, outside, key), Err(RenderError::Roi { .. })));
     let small = Backdrop::new(
         scene.background,
