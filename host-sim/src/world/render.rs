@@ -764,7 +764,7 @@ pub fn render_window(
         return Err(RenderError::Roi { roi, width, height });
     }
     // What is drawn, in order, with the pixel box it may touch within the window.
-    let window = (roi.x, roi.y, roi.x + roi.width - 1, roi.y + roi.height - 1);
+    let window = PixelBox { x0: roi.x, y0: roi.y, x1: roi.x + roi.width - 1, y1: roi.y + roi.height - 1 };
     let painter = scene
         .ball
         .as_ref()
@@ -809,7 +809,13 @@ pub fn render_window(
 }
 
 /// Pixels [x0, x1] × [y0, y1], inclusive, sensor coordinates.
-type PixelBox = (u32, u32, u32, u32);
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct PixelBox {
+    x0: u32,
+    y0: u32,
+    x1: u32,
+    y1: u32,
+}
 
 /// One thing drawn over the background.
 enum Layer<'a> {
@@ -820,19 +826,19 @@ enum Layer<'a> {
 
 /// The pixels of `window` within a box around (min, max); `None` if there are none.
 fn clamp_box(window: PixelBox, min: Vector2<f64>, max: Vector2<f64>) -> Option<PixelBox> {
-    let x0 = libm::floor(min.x).max(window.0 as f64);
-    let y0 = libm::floor(min.y).max(window.1 as f64);
-    let x1 = libm::ceil(max.x).min(window.2 as f64);
-    let y1 = libm::ceil(max.y).min(window.3 as f64);
-    (x0 <= x1 && y0 <= y1).then_some((x0 as u32, y0 as u32, x1 as u32, y1 as u32))
+    let x0 = libm::floor(min.x).max(window.x0 as f64);
+    let y0 = libm::floor(min.y).max(window.y0 as f64);
+    let x1 = libm::ceil(max.x).min(window.x1 as f64);
+    let y1 = libm::ceil(max.y).min(window.y1 as f64);
+    (x0 <= x1 && y0 <= y1).then_some(PixelBox { x0: x0 as u32, y0: y0 as u32, x1: x1 as u32, y1: y1 as u32 })
 }
 
 fn contains(outer: PixelBox, inner: PixelBox) -> bool {
-    outer.0 <= inner.0 && outer.1 <= inner.1 && inner.2 <= outer.2 && inner.3 <= outer.3
+    outer.x0 <= inner.x0 && outer.y0 <= inner.y0 && inner.x1 <= outer.x1 && inner.y1 <= outer.y1
 }
 
 fn overlap(a: PixelBox, b: PixelBox) -> bool {
-    a.0 <= b.2 && b.0 <= a.2 && a.1 <= b.3 && b.1 <= a.3
+    a.x0 <= b.x1 && b.x0 <= a.x1 && a.y0 <= b.y1 && b.y0 <= a.y1
 }
 
 /// Boxes grown into disjoint patches: any two that overlap (directly or through others)
@@ -845,7 +851,12 @@ fn merge_boxes(mut boxes: Vec<PixelBox>) -> Vec<PixelBox> {
             for j in i + 1..boxes.len() {
                 if overlap(boxes[i], boxes[j]) {
                     let (a, b) = (boxes[i], boxes.swap_remove(j));
-                    boxes[i] = (a.0.min(b.0), a.1.min(b.1), a.2.max(b.2), a.3.max(b.3));
+                    boxes[i] = PixelBox {
+                        x0: a.x0.min(b.x0),
+                        y0: a.y0.min(b.y0),
+                        x1: a.x1.max(b.x1),
+                        y1: a.y1.max(b.y1),
+                    };
                     merged = true;
                     break 'outer;
                 }
@@ -1066,14 +1077,14 @@ impl Canvas {
     /// The pixels of `b` (sensor coordinates, inside the canvas by the callers' checks) as
     /// a canvas of their own.
     fn crop(&self, b: PixelBox) -> Self {
-        let (width, height) = (b.2 + 1 - b.0, b.3 + 1 - b.1);
+        let (width, height) = (b.x1 + 1 - b.x0, b.y1 + 1 - b.y0);
         let row_len = 3 * self.width as usize;
         let mut rgb = Vec::with_capacity(3 * width as usize * height as usize);
-        for y in b.1..=b.3 {
-            let start = (y - self.y0) as usize * row_len + 3 * (b.0 - self.x0) as usize;
+        for y in b.y0..=b.y1 {
+            let start = (y - self.y0) as usize * row_len + 3 * (b.x0 - self.x0) as usize;
             rgb.extend_from_slice(self.rgb.get(start..start + 3 * width as usize).unwrap_or(&[]));
         }
-        Self { x0: b.0, y0: b.1, width, height, rgb }
+        Self { x0: b.x0, y0: b.y0, width, height, rgb }
     }
 
     fn fill(&mut self, c: Rgb) {
@@ -1106,7 +1117,13 @@ impl Canvas {
         if self.width == 0 || self.height == 0 {
             return None;
         }
-        clamp_box((self.x0, self.y0, self.x0 + self.width - 1, self.y0 + self.height - 1), min, max)
+        let whole = PixelBox {
+            x0: self.x0,
+            y0: self.y0,
+            x1: self.x0 + self.width - 1,
+            y1: self.y0 + self.height - 1,
+        };
+        clamp_box(whole, min, max)
     }
 
     /// The indoor background: a back wall with a corner, a door with its frame, a
@@ -1178,7 +1195,7 @@ impl Canvas {
     fn paint_distractor(&mut self, d: &Distractor) {
         let colour = to_f64(d.colour);
         let (min, max) = d.bounds();
-        let Some((x0, y0, x1, y1)) = self.pixel_box(min, max) else { return };
+        let Some(PixelBox { x0, y0, x1, y1 }) = self.pixel_box(min, max) else { return };
         for y in y0..=y1 {
             for x in x0..=x1 {
                 let (xf, yf) = (x as f64, y as f64);
@@ -1207,7 +1224,7 @@ impl Canvas {
         let (a, b) = (g.semi_axes_px.x, g.semi_axes_px.y);
         let (sin, cos) = (libm::sin(g.angle_rad), libm::cos(g.angle_rad));
         let (min, max) = g.bounds();
-        let Some((x0, y0, x1, y1)) = self.pixel_box(min, max) else { return };
+        let Some(PixelBox { x0, y0, x1, y1 }) = self.pixel_box(min, max) else { return };
         for y in y0..=y1 {
             for x in x0..=x1 {
                 let (dx, dy) = (x as f64 - g.centre_px.x, y as f64 - g.centre_px.y);
@@ -1531,7 +1548,7 @@ impl BallPainter {
     fn area(&self, canvas: &Canvas, intrinsics: &Intrinsics, lens: Option<&LensMap>) -> Option<PaintArea> {
         let field = lens.map_or_else(|| lens_field(intrinsics), |l| l.field);
         let (min, max) = self.bounds(intrinsics, field)?;
-        let (x0, y0, x1, y1) = canvas.pixel_box(min, max)?;
+        let PixelBox { x0, y0, x1, y1 } = canvas.pixel_box(min, max)?;
         // Pixel corners (x − ½, y − ½), undistorted once each; `None` where the lens
         // model has no inverse (such pixels see no ball).
         let columns = (x1 - x0 + 2) as usize;

@@ -248,7 +248,7 @@ fn the_row_painter_paints_what_the_pixel_painter_paints() {
             rows_and_pixels(&painter, &mut rows, &mut pixels, &intrinsics, Some(&map));
             assert_close(&rows.rgb, &pixels.rgb, &format!("case {i}, specular {specular}"));
             assert!(rows.rgb != background.rgb, "case {i}: the ball must be in view");
-            let window = (w / 3, h / 4, w / 2, h / 2);
+            let window = PixelBox { x0: w / 3, y0: h / 4, x1: w / 2, y1: h / 2 };
             let (mut rows, mut pixels) = (background.crop(window), background.crop(window));
             rows_and_pixels(&painter, &mut rows, &mut pixels, &intrinsics, None);
             assert_close(&rows.rgb, &pixels.rgb, &format!("case {i}, specular {specular}, in a patch"));
@@ -806,9 +806,11 @@ fn the_fast_renderer_draws_what_the_reference_draws() {
 
 #[test]
 fn patches_merge_only_overlapping_boxes() {
-    let boxes = vec![(0, 0, 10, 10), (20, 20, 30, 30), (10, 10, 15, 15), (40, 0, 41, 1), (14, 15, 20, 20)];
+    let b = |x0, y0, x1, y1| PixelBox { x0, y0, x1, y1 };
+    let boxes =
+        vec![b(0, 0, 10, 10), b(20, 20, 30, 30), b(10, 10, 15, 15), b(40, 0, 41, 1), b(14, 15, 20, 20)];
     let mut merged = merge_boxes(boxes);
-    merged.sort();
-    assert_eq!(merged, vec![(0, 0, 30, 30), (40, 0, 41, 1)]);
-    assert_eq!(merge_boxes(vec![(0, 0, 1, 1), (2, 0, 3, 1)]).len(), 2);
+    merged.sort_by_key(|b| (b.x0, b.y0, b.x1, b.y1));
+    assert_eq!(merged, vec![b(0, 0, 30, 30), b(40, 0, 41, 1)]);
+    assert_eq!(merge_boxes(vec![b(0, 0, 1, 1), b(2, 0, 3, 1)]).len(), 2);
 }
