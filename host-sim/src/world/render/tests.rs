@@ -1,5 +1,13 @@
 use super::*;
-use rand::RngExt;
+use std::sync::Arc;
+
+use firmware::vision::frame::{BayerPattern, PixelFormat};
+use rand::{RngExt, SeedableRng};
+
+use super::ball::Footprint;
+use super::exposure::quantize;
+use super::lens::{LensMap, lens_corner, lens_field};
+use crate::world::noise::PixelNoise;
 
 const GREY: Rgb = [40, 40, 40];
 
