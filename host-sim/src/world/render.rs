@@ -545,7 +545,8 @@ pub fn render(scene: &Scene, rng: &mut ChaCha8Rng) -> Result<RgbImage, RenderErr
 
 /// Renders only the window `roi` of `scene` (sensor coordinates) over `backdrop`, which
 /// must have been built for the scene's background, lens and lighting gradient, with the
-/// sensor noise of frame `noise` ([`PixelNoise`](super::noise::PixelNoise); ignored if the scene has no noise).
+/// sensor noise of frame `noise` ([`PixelNoise`](super::noise::PixelNoise); ignored if the
+/// scene has no noise).
 ///
 /// Only what changes is painted: the distractors, the glove and the ball are drawn (in
 /// sensor coordinates, through the true lens) into patches of the background at full

@@ -565,9 +565,7 @@ fn bad_scenes_and_regions_are_named() {
     let e = render_quiet_err(&scene);
     assert_eq!(e.to_string(), "scene field `ball.radius_m`: must be finite and > 0");
     let inside = flat_scene(Intrinsics::default(), Vector3::new(0.0, 0.0, 0.03));
-    assert!(
-        matches!(render_quiet_err(&inside), RenderError::Scene(FieldError { field, .. }) if field == "ball.centre_m")
-    );
+    assert!(matches!(render_quiet_err(&inside), RenderError::Scene(e) if e.field == "ball.centre_m"));
     let scene = Scene {
         distractors: vec![
             Distractor {
