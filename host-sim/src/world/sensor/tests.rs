@@ -1,9 +1,12 @@
-
 use super::*;
 use crate::world::camera::look_at;
-use crate::world::render::render;
-use firmware::vision::frame::BayerPattern;
-use nalgebra::Rotation3;
+use crate::world::noise::NoiseKey;
+use crate::world::render::{
+    BALL_ORANGE, BallLook, Distractor, GLOVE_BLUE, GloveLook, Roi, Scene, SensorNoise, Shape, encode, render,
+    render_window,
+};
+use firmware::vision::frame::{BayerPattern, PixelFormat};
+use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion};
 
 const P: u64 = DEFAULT_FRAME_PERIOD_NS;
 const GREY: Rgb = [40, 40, 40];
