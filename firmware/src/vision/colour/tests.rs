@@ -1,5 +1,7 @@
-
+use super::formats::yuv_to_rgb;
 use super::*;
+use crate::vision::config::ColourClass;
+use crate::vision::frame::BayerPattern;
 
 /// Reference hue and lightness in floating point (Foley & van Dam), saturation d/max.
 fn hls(r: u8, g: u8, b: u8) -> (Option<f64>, f64, f64) {

@@ -299,7 +299,7 @@ impl Palette {
     }
 }
 
-/// Whether `rgb` is in `class`: the test of firmware/src/vision/colour.rs in floating
+/// Whether `rgb` is in `class`: the test of firmware/src/vision/colour/hls.rs in floating
 /// point (hue, S = d/max, L = (max + min)/510), at its widest (`wide`: the hue window
 /// moved as far as adaptation may, the bands widened by `EPS`) or its narrowest.
 fn admits(class: &ColourClass, rgb: [u8; 3], wide: bool) -> bool {
@@ -352,7 +352,7 @@ fn yuv([r, g, b]: [u8; 3]) -> [u8; 3] {
     [at([66, 129, 25], 16), at([-38, -74, 112], 128), at([112, -94, -18], 128)]
 }
 
-/// The detector's YUYV decoding (firmware/src/vision/colour.rs).
+/// The detector's YUYV decoding (firmware/src/vision/colour/formats.rs).
 fn rgb_of_yuv(y: u8, u: u8, v: u8) -> [u8; 3] {
     let c = 298 * (i32::from(y) - 16);
     let (d, e) = (i32::from(u) - 128, i32::from(v) - 128);
@@ -609,7 +609,7 @@ fn keep_zone(vision: &VisionConfig, recorded: &FrameRecord, d: &Detection) -> Op
 }
 
 /// The RGB the detector decodes at pixel (x, y) of `record` (frame coordinates): its
-/// YUYV decoding and bilinear demosaic (firmware/src/vision/colour.rs), the frame's
+/// YUYV decoding and bilinear demosaic (firmware/src/vision/colour/formats.rs), the frame's
 /// edges mirrored.
 fn decoded(record: &FrameRecord, x: u32, y: u32) -> [u8; 3] {
     let (w, h) = (record.width as usize, record.height as usize);
