@@ -1,4 +1,3 @@
-
 use super::*;
 
 /// What ROS's `camera_calibration` writes (`camera_calibration_parsers`), with the
