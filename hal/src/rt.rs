@@ -10,7 +10,7 @@ use std::fmt;
 use std::io;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use crate::{Clock, ErrorType};
+use crate::{Clock, Error, ErrorKind, ErrorType};
 
 /// Why the process could not enter real time, and how to grant it.
 #[derive(Debug)]
@@ -113,6 +113,22 @@ pub struct MonotonicClock;
 #[derive(Debug)]
 pub struct SleepError(pub io::Error);
 
+impl fmt::Display for SleepError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "clock: the sleep failed: {}", self.0)
+    }
+}
+
+impl std::error::Error for SleepError {}
+
+impl Error for SleepError {
+    /// The OS error's kind: signals that kept interrupting the sleep past its retries
+    /// are transient, anything else (EINVAL, ENOTSUP) other.
+    fn kind(&self) -> ErrorKind {
+        ErrorKind::from(&self.0)
+    }
+}
+
 impl ErrorType for MonotonicClock {
     type Error = SleepError;
 }
@@ -160,5 +176,14 @@ mod tests {
         // A deadline already past: no sleep, and still no error.
         let now = clock.now_ns();
         clock.wait_until(now - 1_000_000).unwrap();
+    }
+
+    // clock_nanosleep cannot be made to fail on demand: its errors as the sleep builds them.
+    #[test]
+    fn sleep_errors_have_the_kind_of_their_os_error() {
+        let interrupted = SleepError(io::Error::from(io::ErrorKind::Interrupted));
+        assert_eq!(interrupted.kind(), ErrorKind::Transient);
+        let invalid = SleepError(io::Error::from_raw_os_error(libc::EINVAL));
+        assert_eq!(invalid.kind(), ErrorKind::Other);
     }
 }

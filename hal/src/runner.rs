@@ -1,12 +1,12 @@
 //! The runner: one tick of the static schedule around the firmware's pure `tick` — wait
 //! for the period, read every device, tick, write every output. A device error never
 //! stops the loop: it becomes the input's `device_fault`, the firmware brings the arm to
-//! its safe stop, and the first failure is kept, naming the device, with each device's
-//! first error itself.
+//! its safe stop, and the first failure is kept, naming the device and the kind of error,
+//! with each device's first error itself.
 
 use firmware::catcher::{Catcher, Inputs, OracleBall, Outputs, TICK_NS, TaskProbe};
 
-use crate::{Arm, Camera, Clock, ErrorType, Hand};
+use crate::{Arm, Camera, Clock, Error, ErrorKind, ErrorType, Hand};
 
 /// Which device failed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -21,13 +21,15 @@ pub enum Device {
     Clock,
 }
 
-/// The first device failure, and at which tick.
+/// The first device failure: which device, at which tick, and what kind of error.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct DeviceFailure {
     /// The device.
     pub device: Device,
     /// The tick it failed in.
     pub tick: u64,
+    /// Its error's kind (the error itself is in [`Runner::errors`]).
+    pub kind: ErrorKind,
 }
 
 /// When a tick was due, when it started and when its outputs were ready, on the
@@ -173,12 +175,12 @@ impl<C: Camera, A: Arm, H: Hand, K: Clock> Runner<C, A, H, K> {
         self.overruns
     }
 
-    fn fail(&mut self, device: Device) {
-        self.failure.get_or_insert(DeviceFailure { device, tick: self.tick });
+    fn fail(&mut self, device: Device, kind: ErrorKind) {
+        self.failure.get_or_insert(DeviceFailure { device, tick: self.tick, kind });
     }
 
     /// A device call's value; an error fails the device and is kept if it is its first.
-    fn check<T, E>(
+    fn check<T, E: Error>(
         &mut self,
         device: Device,
         result: Result<T, E>,
@@ -187,7 +189,7 @@ impl<C: Camera, A: Arm, H: Hand, K: Clock> Runner<C, A, H, K> {
         match result {
             Ok(value) => Some(value),
             Err(e) => {
-                self.fail(device);
+                self.fail(device, e.kind());
                 first(&mut self.errors).get_or_insert(e);
                 None
             }
@@ -268,6 +270,16 @@ mod tests {
     use super::*;
     use crate::ErrorType;
 
+    /// A test device's error: the kind it was told to fail with.
+    #[derive(Debug, PartialEq)]
+    struct Failed(ErrorKind);
+
+    impl Error for Failed {
+        fn kind(&self) -> ErrorKind {
+            self.0
+        }
+    }
+
     /// Devices with nothing to say but the arm at home, and a clock that oversleeps by
     /// `late_ns` at tick `late_at`.
     struct Quiet<'a> {
@@ -278,14 +290,14 @@ mod tests {
     }
 
     impl ErrorType for Quiet<'_> {
-        type Error = ();
+        type Error = Failed;
     }
 
     impl Camera for Quiet<'_> {
-        fn poll(&mut self) -> Result<Option<Frame<'_>>, ()> {
+        fn poll(&mut self) -> Result<Option<Frame<'_>>, Failed> {
             Ok(None)
         }
-        fn request_window(&mut self, _: Window) -> Result<(), ()> {
+        fn request_window(&mut self, _: Window) -> Result<(), Failed> {
             Ok(())
         }
         fn take_dropped(&mut self) -> u32 {
@@ -294,20 +306,20 @@ mod tests {
     }
 
     impl Arm for Quiet<'_> {
-        fn read(&mut self) -> Result<Option<ArmState>, ()> {
+        fn read(&mut self) -> Result<Option<ArmState>, Failed> {
             let q = firmware::catcher::Joints::from(HOME);
             Ok(Some(ArmState { stamp_ns: self.now.get(), q, qdot: Default::default() }))
         }
-        fn send(&mut self, _: &ArmCommand) -> Result<(), ()> {
+        fn send(&mut self, _: &ArmCommand) -> Result<(), Failed> {
             Ok(())
         }
     }
 
     impl Hand for Quiet<'_> {
-        fn read(&mut self) -> Result<Option<HandState>, ()> {
+        fn read(&mut self) -> Result<Option<HandState>, Failed> {
             Ok(None)
         }
-        fn send(&mut self, _: &HandCommand) -> Result<(), ()> {
+        fn send(&mut self, _: &HandCommand) -> Result<(), Failed> {
             Ok(())
         }
     }
@@ -316,7 +328,7 @@ mod tests {
         fn now_ns(&mut self) -> u64 {
             self.now.get()
         }
-        fn wait_until(&mut self, t_ns: u64) -> Result<(), ()> {
+        fn wait_until(&mut self, t_ns: u64) -> Result<(), Failed> {
             let late = if self.waits.get() == self.late_at { self.late_ns } else { 0 };
             self.waits.set(self.waits.get() + 1);
             self.now.set(self.now.get().max(t_ns) + late);
@@ -341,5 +353,76 @@ mod tests {
         runner.step();
         assert_eq!(runner.timing().due_ns, 1_000 + 6 * TICK_NS);
         assert_eq!((runner.timing().lateness_ns(), runner.overruns(), runner.tick_index()), (0, 1, 5));
+    }
+
+    /// A camera and a hand that fail with `kind` from their `from`-th call on (polls and
+    /// reads counted).
+    struct Failing {
+        calls: u32,
+        from: u32,
+        kind: ErrorKind,
+    }
+
+    impl Failing {
+        fn call(&mut self) -> Result<(), Failed> {
+            self.calls += 1;
+            if self.calls > self.from { Err(Failed(self.kind)) } else { Ok(()) }
+        }
+    }
+
+    impl ErrorType for Failing {
+        type Error = Failed;
+    }
+
+    impl Camera for Failing {
+        fn poll(&mut self) -> Result<Option<Frame<'_>>, Failed> {
+            self.call().map(|()| None)
+        }
+        fn request_window(&mut self, _: Window) -> Result<(), Failed> {
+            Ok(())
+        }
+        fn take_dropped(&mut self) -> u32 {
+            0
+        }
+    }
+
+    impl Hand for Failing {
+        fn read(&mut self) -> Result<Option<HandState>, Failed> {
+            self.call().map(|()| None)
+        }
+        fn send(&mut self, _: &HandCommand) -> Result<(), Failed> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn the_first_failure_is_reported_with_its_device_tick_and_kind() {
+        let (now, waits) = (Cell::new(0), Cell::new(0));
+        let device = || Quiet { now: &now, waits: &waits, late_at: u32::MAX, late_ns: 0 };
+        let mut camera = Failing { calls: 0, from: 2, kind: ErrorKind::Timeout };
+        let mut hand = Failing { calls: 0, from: 4, kind: ErrorKind::Disconnected };
+        let catcher = Catcher::new(&CatcherConfig::default()).unwrap();
+        // Borrowed devices: the `&mut` impls forward every call to them.
+        let mut runner = Runner::new(&mut camera, device(), &mut hand, device(), catcher);
+        for _ in 0..2 {
+            assert_eq!(runner.step().fault, None);
+        }
+        assert_eq!(runner.failure(), None);
+        // Tick 2: the camera times out; the firmware stops the arm on the device fault.
+        let out = runner.step();
+        assert_eq!((out.phase, out.fault), (Phase::SafeStop, Some(Fault::Device)));
+        let camera_failed = DeviceFailure { device: Device::Camera, tick: 2, kind: ErrorKind::Timeout };
+        assert_eq!(runner.failure(), Some(camera_failed));
+        // Tick 4: the hand is unplugged too. The first failure stays the camera's; each
+        // device keeps its own first error, whose kind is its own.
+        runner.step();
+        runner.step();
+        assert_eq!(runner.failure(), Some(camera_failed));
+        let errors = runner.errors();
+        assert_eq!(errors.camera.as_ref().map(Error::kind), Some(ErrorKind::Timeout));
+        assert_eq!(errors.hand.as_ref().map(Error::kind), Some(ErrorKind::Disconnected));
+        assert!(errors.arm.is_none() && errors.clock.is_none());
+        drop(runner);
+        assert_eq!((camera.calls, hand.calls), (5, 5));
     }
 }

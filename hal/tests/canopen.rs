@@ -3,14 +3,16 @@
 #![cfg(feature = "canopen")]
 
 use std::cell::Cell;
+use std::collections::VecDeque;
 use std::convert::Infallible;
 use std::rc::Rc;
+use std::time::Duration;
 
 use hal::canopen::cia402::DriveState;
 use hal::canopen::sim::{AbortCause, SimBus, SimDrive, SimEvent, SimNmt, SimState};
 use hal::canopen::{ArmConfig, CanFrame, CanopenArm, CanopenError, FrameTransport};
 use hal::firmware::catcher::{ArmCommand, ArmState, Joints};
-use hal::{Arm, Clock, ErrorType};
+use hal::{Arm, Clock, Error as _, ErrorKind, ErrorType};
 
 /// Counts per m (track) and per rad.
 const SCALE: [f64; 7] = [200_000.0, 100_000.0, 100_000.0, 100_000.0, 100_000.0, 100_000.0, 100_000.0];
@@ -267,6 +269,7 @@ fn a_silent_drive_is_named_within_k_ticks_and_stops_itself() {
     // cycles are tolerated (lost frames), the (K+1)-th is the error.
     assert_eq!(ticks, k + 2);
     assert_eq!(error, CanopenError::Silent { node: 6, ticks: k + 1 });
+    assert_eq!(error.kind(), ErrorKind::Timeout);
     let text = error.to_string();
     assert!(text.contains("node 6") && text.contains("silent"), "{text}");
     // It heard nothing either: its RPDO deadline made it quick-stop by itself.
@@ -294,8 +297,11 @@ fn an_emcy_and_the_fault_are_reported_with_node_and_code_until_recovered() {
         }
         other => panic!("{other:?}"),
     }
+    // A fault the drive reports about itself: neither a timeout nor a disconnect.
+    assert_eq!(e.kind(), ErrorKind::Other);
     assert!(e.to_string().contains("node 2") && e.to_string().contains("2310"));
-    assert_eq!(rig.tick(Some(&c)), Err(CanopenError::Fault { node: 2, code: Some(0x2310) }));
+    let e = rig.tick(Some(&c)).unwrap_err();
+    assert_eq!((e, e.kind()), (CanopenError::Fault { node: 2, code: Some(0x2310) }, ErrorKind::Other));
     assert_eq!(rig.sim(2).state(), SimState::Fault);
     assert_eq!(rig.sim(2).object(0x603F, 0), Some(0x2310));
     // Left alone, it stays in Fault: no reset behind the operator's back.
@@ -321,6 +327,7 @@ fn an_sdo_abort_names_node_object_and_code() {
     b[0].drive_mut(4).unwrap().fail_sdo(0x6060, 0, 0x0609_0030);
     let Err(e) = Rig::configure(b) else { panic!("configured") };
     assert_eq!(e, CanopenError::SdoAbort { node: 4, index: 0x6060, sub: 0, code: 0x0609_0030 });
+    assert_eq!(e.kind(), ErrorKind::Other);
     let text = e.to_string();
     assert!(text.contains("node 4") && text.contains("6060") && text.contains("invalid value"), "{text}");
     // A drive that does not answer at all.
@@ -328,6 +335,7 @@ fn an_sdo_abort_names_node_object_and_code() {
     b[1].drive_mut(7).unwrap().set_silent(true);
     let Err(e) = Rig::configure(b) else { panic!("configured") };
     assert_eq!(e, CanopenError::SdoTimeout { node: 7, index: 0x1000, sub: 0 });
+    assert_eq!(e.kind(), ErrorKind::Timeout);
 }
 
 #[test]
@@ -413,10 +421,10 @@ fn a_rebooted_drive_is_named_by_its_boot_up() {
     rig.tick(Some(&c)).unwrap();
     rig.sim_mut(3).handle(&CanFrame::new(0x000, &[0x81, 3]).unwrap());
     rig.pass();
-    assert_eq!(
-        rig.tick(Some(&c)),
-        Err(CanopenError::NmtState { node: 3, state: hal::canopen::codec::NmtState::BootUp })
-    );
+    let e = rig.tick(Some(&c)).unwrap_err();
+    assert_eq!(e, CanopenError::NmtState { node: 3, state: hal::canopen::codec::NmtState::BootUp });
+    // Its setup is gone with the reboot: a reconnect's bring-up is what it needs.
+    assert_eq!(e.kind(), ErrorKind::Disconnected);
 }
 
 #[test]
@@ -427,6 +435,7 @@ fn a_command_that_does_not_fit_is_refused_and_nothing_is_sent() {
     rig.arm.transport_mut(1).unwrap().clear_sent();
     c.q[5] = f64::NAN;
     assert_eq!(rig.arm.send(&c), Err(CanopenError::Command { node: 6, joint: 5 }));
+    assert_eq!(rig.arm.send(&c).map_err(|e| e.kind()), Err(ErrorKind::Other));
     c.q[5] = 0.0;
     c.qdot[5] = 1e6; // 1e11 counts/s
     assert_eq!(rig.arm.send(&c), Err(CanopenError::Command { node: 6, joint: 5 }));
@@ -463,14 +472,14 @@ mod with_the_runner {
     struct Quiet;
 
     impl ErrorType for Quiet {
-        type Error = ();
+        type Error = Infallible;
     }
 
     impl Camera for Quiet {
-        fn poll(&mut self) -> Result<Option<Frame<'_>>, ()> {
+        fn poll(&mut self) -> Result<Option<Frame<'_>>, Infallible> {
             Ok(None)
         }
-        fn request_window(&mut self, _: Window) -> Result<(), ()> {
+        fn request_window(&mut self, _: Window) -> Result<(), Infallible> {
             Ok(())
         }
         fn take_dropped(&mut self) -> u32 {
@@ -479,10 +488,10 @@ mod with_the_runner {
     }
 
     impl Hand for Quiet {
-        fn read(&mut self) -> Result<Option<HandState>, ()> {
+        fn read(&mut self) -> Result<Option<HandState>, Infallible> {
             Ok(None)
         }
-        fn send(&mut self, _: &HandCommand) -> Result<(), ()> {
+        fn send(&mut self, _: &HandCommand) -> Result<(), Infallible> {
             Ok(())
         }
     }
@@ -534,7 +543,8 @@ mod with_the_runner {
         }
         let last = outs.last().unwrap();
         assert_eq!((last.phase, last.fault), (Phase::SafeStop, Some(Fault::Device)));
-        assert_eq!(runner.failure().map(|f| f.device), Some(Device::Arm));
+        assert_eq!(runner.failure().map(|f| (f.device, f.kind)), Some((Device::Arm, ErrorKind::Timeout)));
+        assert_eq!(runner.errors().arm, Some(CanopenError::Silent { node: 5, ticks: k as u32 + 1 }));
         // The healthy drives are still enabled, following the stop.
         assert_eq!(runner.arm.drive_state(0), Some(DriveState::OperationEnabled));
     }
@@ -546,8 +556,10 @@ fn the_paced_bring_up_enables_every_drive_or_names_the_one_that_is_not() {
     let mut rig = Rig::configure(buses()).unwrap();
     let t0 = rig.time.get();
     match rig.arm.enable(2) {
-        Err(CanopenError::NotEnabled { node: 1, state: Some(s) }) => {
-            assert_ne!(s, DriveState::OperationEnabled)
+        Err(e @ CanopenError::NotEnabled { node: 1, state: Some(s) }) => {
+            assert_ne!(s, DriveState::OperationEnabled);
+            // It answered, and is not enabled: neither a timeout nor a disconnect.
+            assert_eq!(e.kind(), ErrorKind::Other);
         }
         other => panic!("{other:?}"),
     }
@@ -584,6 +596,78 @@ fn a_drive_whose_heartbeat_stops_is_named() {
         matches!(error, CanopenError::HeartbeatLost { node: 2, ticks } if ticks == lost + 1),
         "{error:?}"
     );
+    assert_eq!(error.kind(), ErrorKind::Disconnected);
     // Its last heartbeat came up to 10 ms (5 ticks) before the write.
     assert!(ticks > lost - 5, "{ticks}");
+}
+
+/// A simulated bus whose cable can be pulled, and on which a test can put frames of its
+/// own before the drives'.
+struct Wire {
+    bus: SimBus,
+    unplugged: bool,
+    injected: VecDeque<CanFrame>,
+}
+
+/// The pulled cable.
+#[derive(Debug, PartialEq)]
+struct Unplugged;
+
+impl hal::Error for Unplugged {
+    fn kind(&self) -> ErrorKind {
+        ErrorKind::Disconnected
+    }
+}
+
+impl FrameTransport for Wire {
+    type Error = Unplugged;
+
+    fn send(&mut self, frame: &CanFrame) -> Result<(), Unplugged> {
+        if self.unplugged {
+            return Err(Unplugged);
+        }
+        self.bus.send(frame).map_err(|e| match e {})
+    }
+
+    fn receive(&mut self, timeout: Duration) -> Result<Option<CanFrame>, Unplugged> {
+        if self.unplugged {
+            return Err(Unplugged);
+        }
+        match self.injected.pop_front() {
+            Some(frame) => Ok(Some(frame)),
+            None => self.bus.receive(timeout).map_err(|e| match e {}),
+        }
+    }
+}
+
+#[test]
+fn a_garbled_frame_is_invalid_data_and_a_pulled_cable_a_disconnect_through_the_arm() {
+    let wires = buses().into_iter().map(|bus| Wire { bus, unplugged: false, injected: VecDeque::new() });
+    let time = Rc::new(Cell::new(1_000_000_000));
+    let mut arm =
+        CanopenArm::configure(wires.collect(), TickClock(time.clone()), ArmConfig::new(SCALE)).unwrap();
+    let tick = |arm: &mut CanopenArm<Wire, TickClock>| {
+        let state = arm.enable_step();
+        for b in 0..2 {
+            arm.transport_mut(b).unwrap().bus.advance(TICK_US);
+        }
+        time.set(time.get() + TICK_NS);
+        state
+    };
+    let mut enabled = None;
+    for _ in 0..10 {
+        enabled = enabled.or(tick(&mut arm).unwrap());
+    }
+    assert!(enabled.is_some() && arm.is_running());
+    // Node 2's TPDO1 (statusword + position, 6 bytes) arrives with 3.
+    let short = CanFrame::new(0x182, &[0x37, 0x06, 0x00]).unwrap();
+    arm.transport_mut(0).unwrap().injected.push_back(short);
+    let e = tick(&mut arm).unwrap_err();
+    assert_eq!(e, CanopenError::Malformed { node: 2, cob_id: 0x182, len: 3 });
+    assert_eq!(e.kind(), ErrorKind::InvalidData);
+    // Bus 1's cable is pulled: the transport's own kind comes through the arm's error.
+    arm.transport_mut(1).unwrap().unplugged = true;
+    let e = tick(&mut arm).unwrap_err();
+    assert_eq!(e, CanopenError::Transport { bus: 1, error: Unplugged });
+    assert_eq!(e.kind(), ErrorKind::Disconnected);
 }

@@ -16,11 +16,11 @@ use ax12_bus::{
     RETURN_DELAY_US, TORQUE_LIMIT, line,
 };
 use firmware::hand::{HandCommand, SERVOS};
-use hal::Hand;
 use hal::dynamixel::{
     Bus, BusOptions, DynamixelError, DynamixelHand, ErrorBits, GripConfig, Problem, Reading, SerialPort,
     default_ids,
 };
+use hal::{Error, ErrorKind, Hand};
 
 // ---- Helpers ------------------------------------------------------------------------
 
@@ -110,6 +110,43 @@ fn opening_a_missing_or_non_tty_device_names_it() {
         ("/dev/null", Problem::Os { during: "tcgetattr (not a terminal?)", errno: libc::ENOTTY })
     );
     assert_eq!(SerialPort::open("a\0b").unwrap_err().problem, Problem::InvalidPath);
+}
+
+#[test]
+fn every_fault_on_the_line_has_the_kind_a_caller_can_act_on() {
+    let (sim, path, _slave) = line();
+    let mut bus = bus(&path, 100, 1);
+    let kind = |bus: &mut Bus<SerialPort>, id| bus.read_present(id).map_err(|e| e.kind());
+    // No answer: a timeout. A corrupted answer, or an instruction the servo saw
+    // corrupted: transient.
+    sim.fault(5, Some(Fault::Silent));
+    assert_eq!(kind(&mut bus, 5), Err(ErrorKind::Timeout));
+    sim.fault(6, Some(Fault::CorruptChecksum));
+    assert_eq!(kind(&mut bus, 6), Err(ErrorKind::Transient));
+    sim.fault(7, Some(Fault::ErrorByte(ErrorBits::CHECKSUM | ErrorBits::OVERLOAD)));
+    assert_eq!(kind(&mut bus, 7), Err(ErrorKind::Transient));
+    // An answer of the wrong size: invalid data.
+    sim.fault(8, Some(Fault::Truncated));
+    let e = bus.read_present(8).unwrap_err();
+    assert_eq!((e.problem, e.kind()), (Problem::Malformed { servo: 8, params: 5 }, ErrorKind::InvalidData));
+    // A fault the servo reports about itself, with a checksum error or not: other.
+    for bits in [ErrorBits::OVERHEATING, ErrorBits::OVERHEATING | ErrorBits::CHECKSUM, ErrorBits::RANGE] {
+        sim.fault(9, Some(Fault::ErrorByte(bits)));
+        assert_eq!(kind(&mut bus, 9), Err(ErrorKind::Other), "{bits:#04x}");
+    }
+    // A command the servos cannot take is this side's mistake: other.
+    let e = bus.sync_write_hand(&default_ids(), &command(|_| 1024, |_| 0)).unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::Other);
+    // The healthy servos still answer.
+    assert!(bus.read_present(1).is_ok());
+}
+
+#[test]
+fn a_port_that_is_not_there_is_a_disconnect_and_one_that_is_no_tty_is_not() {
+    let missing = SerialPort::open("/dev/eyecatch-no-such-tty").unwrap_err();
+    assert_eq!(missing.kind(), ErrorKind::Disconnected);
+    assert_eq!(SerialPort::open("/dev/null").unwrap_err().kind(), ErrorKind::Other);
+    assert_eq!(SerialPort::open("a\0b").unwrap_err().kind(), ErrorKind::Other);
 }
 
 #[test]
@@ -345,6 +382,7 @@ fn a_vanished_device_fails_read_and_send_naming_its_path() {
     sim.vanish();
     let e = eventually("the hang-up", || hand.read().err());
     assert_eq!(e, DynamixelError { device: path.clone(), problem: Problem::Disconnected });
+    assert_eq!(e.kind(), ErrorKind::Disconnected);
     assert!(e.to_string().contains(&path), "{e}");
     assert_eq!(hand.send(&command(|_| 512, |_| 100)), Err(e));
 }

@@ -5,6 +5,7 @@
 
 mod fake_camera;
 
+use std::convert::Infallible;
 use std::time::{Duration, Instant};
 
 use fake_camera::{ADDRESS, FakeCamera, SENSOR, WATCHDOG_PERIODS as WATCHDOG};
@@ -14,7 +15,7 @@ use hal::firmware::robot::HOME;
 use hal::firmware::supervisor::Fault;
 use hal::firmware::vision::{BayerPattern, PixelFormat, Window};
 use hal::genicam::{CameraConfig, CameraId, GenicamCamera, GenicamError, Problem};
-use hal::{Arm, Camera, Clock, Device, ErrorType, Hand, Runner, TickSink};
+use hal::{Arm, Camera, Clock, Device, Error as _, ErrorKind, ErrorType, Hand, Runner, TickSink};
 
 /// The controller's clock: ns since `origin`.
 fn clock(origin: Instant) -> impl FnMut() -> u64 + Send + 'static {
@@ -169,23 +170,23 @@ impl Rest {
 }
 
 impl ErrorType for Rest {
-    type Error = ();
+    type Error = Infallible;
 }
 
 impl Arm for Rest {
-    fn read(&mut self) -> Result<Option<ArmState>, ()> {
+    fn read(&mut self) -> Result<Option<ArmState>, Infallible> {
         Ok(Some(ArmState { stamp_ns: self.now(), q: Joints::from(HOME), qdot: Default::default() }))
     }
-    fn send(&mut self, _: &ArmCommand) -> Result<(), ()> {
+    fn send(&mut self, _: &ArmCommand) -> Result<(), Infallible> {
         Ok(())
     }
 }
 
 impl Hand for Rest {
-    fn read(&mut self) -> Result<Option<HandState>, ()> {
+    fn read(&mut self) -> Result<Option<HandState>, Infallible> {
         Ok(None)
     }
-    fn send(&mut self, _: &HandCommand) -> Result<(), ()> {
+    fn send(&mut self, _: &HandCommand) -> Result<(), Infallible> {
         Ok(())
     }
 }
@@ -194,7 +195,7 @@ impl Clock for Rest {
     fn now_ns(&mut self) -> u64 {
         self.now()
     }
-    fn wait_until(&mut self, t_ns: u64) -> Result<(), ()> {
+    fn wait_until(&mut self, t_ns: u64) -> Result<(), Infallible> {
         std::thread::sleep(Duration::from_nanos(t_ns.saturating_sub(self.now())));
         Ok(())
     }
@@ -248,7 +249,8 @@ fn a_killed_camera_is_an_error_naming_it_within_bounded_ticks_and_the_firmware_s
         }
     };
     let failure = runner.failure().expect("no failure in 4 bounds' ticks after the kill");
-    assert_eq!(failure.device, Device::Camera);
+    // The watchdog's timeout, before Aravis's heartbeat would say it is gone.
+    assert_eq!((failure.device, failure.kind), (Device::Camera, ErrorKind::Timeout));
     assert!(ticks <= bound, "the camera failed {ticks} ticks after the kill");
     assert_eq!(out.phase, Phase::SafeStop);
     // An overrun on a loaded machine may have come first; otherwise the device fault.
@@ -279,12 +281,14 @@ fn a_camera_that_is_not_there_is_named() {
     let e = GenicamCamera::open(&absent, clock(Instant::now())).err().expect("opened a camera at 127.0.0.3");
     assert_eq!(e.device, "127.0.0.3");
     assert!(matches!(e.problem, Problem::Open { .. }), "{e}");
+    assert_eq!(e.kind(), ErrorKind::Disconnected);
     assert!(e.to_string().starts_with("GenICam camera 127.0.0.3: cannot open"), "{e}");
     // A bad configuration is refused before any camera is looked for.
     let e = GenicamCamera::open(&CameraConfig { buffers: 1, ..config((150, 150)) }, clock(Instant::now()))
         .err()
         .expect("one buffer accepted");
     assert_eq!(e.problem, Problem::BadConfig { field: "buffers", must: "2 to 256" });
+    assert_eq!(e.kind(), ErrorKind::Other);
 }
 
 #[test]

@@ -12,11 +12,11 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use firmware::vision::{PixelFormat, Window};
-use hal::Camera;
 use hal::v4l2::{
     CaptureSettings, CropError, FrameSource, Problem, RawFrame, SensorLayout, SequenceGaps, V4l2Camera,
     V4l2Config, V4l2Error, Watchdog, crop_into, mid_exposure_ns, place_window, timeval_ns,
 };
+use hal::{Camera, Error as _, ErrorKind};
 
 /// CLOCK_MONOTONIC, start of exposure: what uvcvideo sets.
 const MONO_SOE: u32 = 0x2000 | 0x1_0000;
@@ -42,6 +42,7 @@ fn opening_a_missing_device_names_it() {
         let err = V4l2Camera::open(&V4l2Config::yuyv(path, 640, 480, 30, (64, 64))).err();
         let err = err.expect("no device there, yet it opened");
         assert_eq!(err, V4l2Error { device: path.into(), problem: Problem::NoDevice });
+        assert_eq!(err.kind(), ErrorKind::Disconnected);
         let text = err.to_string();
         assert!(text.contains(path) && text.contains("no such device"), "{text}");
     }
@@ -336,6 +337,7 @@ fn a_disconnect_is_an_error_naming_the_device() {
     r.events.send(Event::Fail(Problem::Disconnected)).unwrap();
     let e = r.poll_until_err();
     assert_eq!(e, V4l2Error { device: "/dev/fake7".into(), problem: Problem::Disconnected });
+    assert_eq!(e.kind(), ErrorKind::Disconnected);
     assert_eq!(e.to_string(), "V4L2 camera /dev/fake7: device disconnected");
     // It stays failed, and the RoI request says so too.
     assert!(r.camera.poll().is_err());
@@ -349,7 +351,9 @@ fn a_disconnect_is_an_error_naming_the_device() {
 fn stamps_on_another_clock_stop_the_camera() {
     let mut r = rig();
     r.events.send(Event::Frame { data: vec![0; 256], sequence: 0, stamp_ns: 5, flags: COPY }).unwrap();
-    assert_eq!(r.poll_until_err().problem, Problem::ClockNotMonotonic { flags: COPY });
+    let e = r.poll_until_err();
+    assert_eq!(e.kind(), ErrorKind::InvalidData);
+    assert_eq!(e.problem, Problem::ClockNotMonotonic { flags: COPY });
 }
 
 #[test]
@@ -370,5 +374,6 @@ fn the_watchdog_fails_the_camera_when_frames_stop() {
     assert_eq!(r.camera.poll().unwrap(), None);
     r.now.store(1_030_000_002, Ordering::SeqCst);
     let e = r.camera.poll().expect_err("the watchdog");
+    assert_eq!(e.kind(), ErrorKind::Timeout);
     assert_eq!((e.device.as_str(), e.problem), ("/dev/fake7", Problem::NoFrames { silent_ns: 30_000_001 }));
 }

@@ -21,7 +21,7 @@ use firmware::hand::{HandCommand, HandState};
 use firmware::vision::{Frame, Window};
 use hal::rt::{MonotonicClock, SleepError, monotonic_ns};
 use hal::shared::{Reader, Status, Writer, latest};
-use hal::{Arm, Camera, Clock, ErrorType, Hand, Runner};
+use hal::{Arm, Camera, Clock, Error, ErrorKind, ErrorType, Hand, Runner};
 
 use crate::rig::{
     LogRequest, RealTick, RigError, SimClock, SimDeviceError, Tally, ThrowReport, World, WorldConfig,
@@ -40,7 +40,7 @@ pub const WORLD_PERIOD_NS: u64 = 500_000;
 /// sides (`hal::shared`), as on the robot: the tick may be SCHED_FIFO, the world is not.
 #[derive(Default)]
 struct Shared {
-    devices: [Status<String>; 3],
+    devices: [Status<SimDeviceError>; 3],
     dropped: AtomicU32,
 }
 
@@ -81,7 +81,7 @@ fn world_thread(
     let mut world_clock = SimClock::unpaced(&shared);
     let mut due = origin_ns;
     let status = Arc::clone(&mail.shared);
-    let fail = |device: usize, e: SimDeviceError| status.devices[device].fail(e.0);
+    let fail = |device: usize, e: SimDeviceError| status.devices[device].fail(e);
     while !status.devices[CAMERA].stopping() {
         due += WORLD_PERIOD_NS;
         // A clock that cannot sleep makes this loop spin; the world stays correct.
@@ -123,9 +123,21 @@ fn world_thread(
     Rc::try_unwrap(shared).map(RefCell::into_inner).map_err(|_| RigError::Judge(JudgeError::Empty))
 }
 
-/// A device error posted by the world thread.
+/// A device error posted by the world thread, with the kind the world gave it.
 #[derive(Debug)]
-pub struct WorldDeviceError(pub String);
+pub struct WorldDeviceError(pub SimDeviceError);
+
+impl Error for WorldDeviceError {
+    fn kind(&self) -> ErrorKind {
+        self.0.kind()
+    }
+}
+
+impl std::fmt::Display for WorldDeviceError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.fmt(f)
+    }
+}
 
 /// The controller's side of one device: the newest state `S` the world posted, and the
 /// mailbox for its newest command `C`.
@@ -167,7 +179,7 @@ impl Camera for PostedCamera {
     fn poll(&mut self) -> Result<Option<Frame<'_>>, WorldDeviceError> {
         self.check()?;
         // The frame stays in the mailbox's buffer until the next poll.
-        frame_view(self.state.take().unwrap_or(&None)).map_err(|e| WorldDeviceError(e.0))
+        frame_view(self.state.take().unwrap_or(&None)).map_err(WorldDeviceError)
     }
 
     fn request_window(&mut self, window: Window) -> Result<(), WorldDeviceError> {

@@ -16,7 +16,7 @@ use firmware::catcher::{
 };
 use firmware::hand::{HandCommand, HandState};
 use firmware::vision::{Frame, FrameError, Window};
-use hal::{Arm, Camera, Clock, ErrorType, Hand, Runner};
+use hal::{Arm, Camera, Clock, Error, ErrorKind, ErrorType, Hand, Runner};
 use nalgebra::{Isometry3, Translation3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -625,9 +625,43 @@ fn pose_at(poses: &[(u64, Isometry3<f64>, CameraVelocity)], t_ns: u64) -> (Isome
 /// A device handle on the shared world.
 pub type Shared = Rc<RefCell<World>>;
 
-/// A simulated device's error: which and why.
-#[derive(Debug)]
-pub struct SimDeviceError(pub String);
+/// A simulated device's error: which and why, and the kind a real device's would have.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SimDeviceError {
+    /// What kind of failure it stands for.
+    pub kind: ErrorKind,
+    /// The device and the problem.
+    pub message: String,
+}
+
+impl SimDeviceError {
+    fn new(kind: ErrorKind, message: impl Into<String>) -> Self {
+        Self { kind, message: message.into() }
+    }
+
+    /// The world's own errors (a time it cannot simulate, a non-finite state) and
+    /// commands it refuses: nothing a device would retry or reconnect for.
+    fn other(message: impl Into<String>) -> Self {
+        Self::new(ErrorKind::Other, message)
+    }
+
+    /// An injected failure: the device stops answering.
+    fn no_answer(device: &str) -> Self {
+        Self::new(ErrorKind::Timeout, format!("{device}: no answer (injected failure)"))
+    }
+}
+
+impl Error for SimDeviceError {
+    fn kind(&self) -> ErrorKind {
+        self.kind
+    }
+}
+
+impl std::fmt::Display for SimDeviceError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
 
 /// The camera, as the hal sees it.
 pub struct SimCameraDevice {
@@ -648,9 +682,9 @@ impl SimCameraDevice {
         let mut w = self.world.borrow_mut();
         let now = w.now_ns;
         if FaultConfig::failed(self.fails_at_s, now) {
-            return Err(SimDeviceError("camera: no answer (injected failure)".to_string()));
+            return Err(SimDeviceError::no_answer("camera"));
         }
-        w.camera.poll(now).map_err(|e| SimDeviceError(format!("camera: {e}")))
+        w.camera.poll(now).map_err(|e| SimDeviceError::other(format!("camera: {e}")))
     }
 }
 
@@ -658,7 +692,10 @@ impl SimCameraDevice {
 pub(crate) fn frame_view(frame: &Option<SimFrame>) -> Result<Option<Frame<'_>>, SimDeviceError> {
     match frame {
         Some(f) => {
-            f.frame().map(Some).map_err(|e: FrameError| SimDeviceError(format!("camera frame: {e:?}")))
+            // A frame the firmware's checks refuse: malformed, as a real camera's would be.
+            f.frame().map(Some).map_err(|e: FrameError| {
+                SimDeviceError::new(ErrorKind::InvalidData, format!("camera frame: {e:?}"))
+            })
         }
         None => Ok(None),
     }
@@ -683,7 +720,7 @@ impl Camera for SimCameraDevice {
         } else {
             w.camera.request_full_frame(now)
         };
-        result.map_err(|e| SimDeviceError(format!("camera: {e}")))
+        result.map_err(|e| SimDeviceError::other(format!("camera: {e}")))
     }
 
     fn take_dropped(&mut self) -> u32 {
@@ -709,7 +746,7 @@ impl Arm for SimArmDevice {
     fn read(&mut self) -> Result<Option<ArmState>, SimDeviceError> {
         let w = self.world.borrow();
         if FaultConfig::failed(self.fails_at_s, w.now_ns) {
-            return Err(SimDeviceError("arm: no answer (injected failure)".to_string()));
+            return Err(SimDeviceError::no_answer("arm"));
         }
         let s = w.arm.reported_state();
         drop(w);
@@ -725,9 +762,9 @@ impl Arm for SimArmDevice {
         let now = w.now_ns;
         if FaultConfig::failed(self.fails_at_s, now) {
             // A dead controller takes nothing; the drives' own watchdog stops the arm.
-            return Err(SimDeviceError("arm: no answer (injected failure)".to_string()));
+            return Err(SimDeviceError::no_answer("arm"));
         }
-        w.arm.command(now, command.q, command.qdot).map_err(|e| SimDeviceError(format!("arm: {e}")))
+        w.arm.command(now, command.q, command.qdot).map_err(|e| SimDeviceError::other(format!("arm: {e}")))
     }
 }
 
@@ -759,7 +796,9 @@ impl Hand for SimHandDevice {
     fn send(&mut self, command: &HandCommand) -> Result<(), SimDeviceError> {
         let mut w = self.world.borrow_mut();
         let now = w.now_ns;
-        w.hand.command(now, command.goals, command.speeds).map_err(|e| SimDeviceError(format!("hand: {e}")))
+        w.hand
+            .command(now, command.goals, command.speeds)
+            .map_err(|e| SimDeviceError::other(format!("hand: {e}")))
     }
 }
 
@@ -853,7 +892,7 @@ impl Clock for SimClock {
             pace.woke = std::time::Instant::now();
         }
         match w.error.take() {
-            Some(e) => Err(SimDeviceError(e.to_string())),
+            Some(e) => Err(SimDeviceError::other(e.to_string())),
             None => Ok(()),
         }
     }
@@ -1195,5 +1234,28 @@ impl Tally {
             intercept_error_m,
             joint_limit_hits: world.arm.limit_hits_by_joint(),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_simulated_error_has_the_kind_of_the_fault_it_stands_for() {
+        let mut config = WorldConfig::default();
+        config.faults.camera_fails_at_s = Some(0.0);
+        let q0 = firmware::catcher::Joints::from(firmware::robot::HOME);
+        let world: Shared = Rc::new(RefCell::new(World::new(&config, 1, 0, &q0).unwrap()));
+        let (mut camera, mut arm, mut hand) = sim_devices(&world, &config, 1);
+        // An unplugged camera no longer answers.
+        assert_eq!(camera.poll().err().map(|e| e.kind()), Some(ErrorKind::Timeout));
+        // Commands the world refuses, as the drives and the servos would: this side's.
+        let mut q = q0;
+        q[2] = f64::NAN;
+        let nan = ArmCommand { q, qdot: firmware::catcher::Joints::zeros() };
+        assert_eq!(arm.send(&nan).map_err(|e| e.kind()), Err(ErrorKind::Other));
+        let over = HandCommand { goals: [1024; firmware::hand::SERVOS], speeds: [0; firmware::hand::SERVOS] };
+        assert_eq!(hand.send(&over).map_err(|e| e.kind()), Err(ErrorKind::Other));
     }
 }

@@ -61,8 +61,9 @@ impl core::fmt::Debug for CanFrame {
 
 /// Where frames go and come from: a SocketCAN interface, or a simulated bus.
 pub trait FrameTransport {
-    /// What can go wrong; its `Debug` names the interface and the problem.
-    type Error: core::fmt::Debug;
+    /// What can go wrong; its `Debug` names the interface and the problem, its kind is
+    /// the arm's when the transport fails under it.
+    type Error: crate::Error;
 
     /// Queues one frame for transmission; must not wait for the bus.
     fn send(&mut self, frame: &CanFrame) -> Result<(), Self::Error>;

@@ -233,3 +233,33 @@ impl<E: core::fmt::Debug> core::fmt::Display for CanopenError<E> {
 }
 
 impl<E: core::fmt::Debug> std::error::Error for CanopenError<E> {}
+
+impl<E: crate::Error> crate::Error for CanopenError<E> {
+    fn kind(&self) -> crate::ErrorKind {
+        use crate::ErrorKind as K;
+        match self {
+            Self::Transport { error, .. } => error.kind(),
+            Self::SdoTimeout { .. } => K::Timeout,
+            // No process data for `silent_ticks` SYNCs: the drive no longer answers in time.
+            Self::Silent { .. } => K::Timeout,
+            // The heartbeat is how CANopen tells a node is there: without it, it is gone.
+            Self::HeartbeatLost { .. } => K::Disconnected,
+            // Rebooted or stopped: its setup is lost, it needs the bring-up again, as
+            // after a reconnect.
+            Self::NmtState { .. } => K::Disconnected,
+            // Never heard from in the bring-up: it did not answer in time.
+            Self::NotEnabled { state: None, .. } => K::Timeout,
+            Self::SdoProtocol { .. } | Self::Unexpected { .. } | Self::Malformed { .. } => K::InvalidData,
+            // Faults the drive reports (EMCY, Fault, a refused SDO, a stop of its own), a
+            // drive that answered but did not enable, and this side's configuration and
+            // commands.
+            Self::SdoAbort { .. }
+            | Self::Emergency { .. }
+            | Self::Fault { .. }
+            | Self::LeftOperation { .. }
+            | Self::NotEnabled { state: Some(_), .. }
+            | Self::Config(_)
+            | Self::Command { .. } => K::Other,
+        }
+    }
+}

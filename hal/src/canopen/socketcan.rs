@@ -34,6 +34,27 @@ impl core::fmt::Display for SocketCanError {
 
 impl std::error::Error for SocketCanError {}
 
+impl crate::Error for SocketCanError {
+    /// The OS error's kind; a missing interface (ENODEV) or one that is down (ENETDOWN) is
+    /// a disconnect, and so is a bus-off error frame.
+    fn kind(&self) -> crate::ErrorKind {
+        crate::ErrorKind::from(&self.error)
+    }
+}
+
+/// An error frame (bus-off or a transmit timeout, [`ERROR_MASK`]) as the I/O error that
+/// says what kind it is: bus-off is a link down until the controller restarts, a transmit
+/// timeout a frame the bus did not take in time.
+fn error_frame(e: &socketcan::errors::CanError) -> io::Error {
+    use socketcan::errors::CanError;
+    let kind = match e {
+        CanError::BusOff => io::ErrorKind::NotConnected,
+        CanError::TransmitTimeout => io::ErrorKind::TimedOut,
+        _ => io::ErrorKind::Other,
+    };
+    io::Error::new(kind, e.to_string())
+}
+
 /// A [`FrameTransport`] over a SocketCAN raw socket.
 pub struct SocketCanTransport {
     socket: CanSocket,
@@ -98,8 +119,7 @@ impl FrameTransport for SocketCanTransport {
                     }
                 }
                 socketcan::CanFrame::Error(e) => {
-                    let problem = io::Error::other(e.into_error().to_string());
-                    return Err(self.error("receive", problem));
+                    return Err(self.error("receive", error_frame(&e.into_error())));
                 }
                 socketcan::CanFrame::Remote(_) => {}
             }
@@ -111,6 +131,7 @@ impl FrameTransport for SocketCanTransport {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::{Error, ErrorKind};
     use std::format;
 
     #[test]
@@ -121,5 +142,23 @@ mod tests {
         assert_eq!((e.interface.as_str(), e.operation), (name, "open"));
         let text = format!("{e}");
         assert!(text.contains(name) && text.contains("open"), "{text}");
+        // No such interface: nothing to talk to until it is plugged in and up.
+        assert_eq!(e.kind(), ErrorKind::Disconnected, "{e:?}");
+    }
+
+    // Error frames need a CAN controller: the ones the filter lets through, as `receive`
+    // turns them into errors.
+    #[test]
+    fn bus_off_is_a_disconnect_and_a_transmit_timeout_a_timeout() {
+        use socketcan::errors::CanError;
+        let error = |e: CanError| SocketCanError {
+            interface: "can0".to_string(),
+            operation: "receive",
+            error: error_frame(&e),
+        };
+        assert_eq!(error(CanError::BusOff).kind(), ErrorKind::Disconnected);
+        assert_eq!(error(CanError::TransmitTimeout).kind(), ErrorKind::Timeout);
+        assert_eq!(error(CanError::NoAck).kind(), ErrorKind::Other);
+        assert!(format!("{}", error(CanError::BusOff)).contains("bus off"));
     }
 }

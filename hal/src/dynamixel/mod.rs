@@ -168,6 +168,35 @@ impl core::fmt::Display for DynamixelError {
 
 impl std::error::Error for DynamixelError {}
 
+impl crate::Error for DynamixelError {
+    fn kind(&self) -> crate::ErrorKind {
+        use crate::ErrorKind as K;
+        match self.problem {
+            // The errno as the OS sees it (the port already makes EIO, ENXIO and ENODEV a
+            // disconnect).
+            Problem::Os { errno, .. } => K::from(&std::io::Error::from_raw_os_error(errno)),
+            Problem::Disconnected => K::Disconnected,
+            Problem::WriteTimeout | Problem::Timeout { .. } => K::Timeout,
+            // Corrupted on the line: the next exchange may well get through.
+            Problem::BadChecksum { .. } => K::Transient,
+            // The servo saw our instruction corrupted, and nothing else went wrong.
+            Problem::ServoError { bits, .. } if bits.0 & !ErrorBits::OVERLOAD == ErrorBits::CHECKSUM => {
+                K::Transient
+            }
+            Problem::Malformed { .. } => K::InvalidData,
+            // A fault the servo reports about itself (overheating, voltage...), a servo
+            // that does not keep its settings, or a mistake on this side.
+            Problem::ServoError { .. }
+            | Problem::NotKept { .. }
+            | Problem::InvalidPath
+            | Problem::PacketTooLong { .. }
+            | Problem::CommandOutOfRange { .. }
+            | Problem::InvalidGrip { .. }
+            | Problem::PollerGone => K::Other,
+        }
+    }
+}
+
 /// A byte line to the servos: a serial port, or a test double.
 pub trait Port {
     /// The device's name for errors (its path).

@@ -248,3 +248,54 @@ impl core::fmt::Display for GenicamError {
 }
 
 impl std::error::Error for GenicamError {}
+
+impl crate::Error for GenicamError {
+    fn kind(&self) -> crate::ErrorKind {
+        use crate::ErrorKind as K;
+        match &self.problem {
+            // Not found or not reachable, or its control channel's heartbeat lost.
+            Problem::Open { .. } | Problem::ControlLost => K::Disconnected,
+            // The watchdog: no complete frame within its periods.
+            Problem::NoFrames { .. } => K::Timeout,
+            // A frame that is not what the camera was set up to send.
+            Problem::UnexpectedSize { .. }
+            | Problem::UnknownPixelFormat { .. }
+            | Problem::WrongPixelFormat { .. }
+            | Problem::NotAnImage
+            | Problem::BadFrame(_) => K::InvalidData,
+            // Aravis's feature and stream errors come as messages only; the rest is the
+            // configuration, what the camera does not offer, or this side.
+            Problem::BadConfig { .. }
+            | Problem::Feature { .. }
+            | Problem::PixelFormatUnavailable { .. }
+            | Problem::RoiTooLarge { .. }
+            | Problem::RoiSizeRejected { .. }
+            | Problem::Stream { .. }
+            | Problem::ControlThread
+            | Problem::ForeignBuffer => K::Other,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Error, ErrorKind};
+
+    #[test]
+    fn each_problem_has_the_kind_a_caller_can_act_on() {
+        let kind = |problem| GenicamError { device: "127.0.0.1".into(), problem }.kind();
+        assert_eq!(kind(Problem::Open { message: "not found".into() }), ErrorKind::Disconnected);
+        assert_eq!(kind(Problem::ControlLost), ErrorKind::Disconnected);
+        assert_eq!(kind(Problem::NoFrames { periods: 5, silent_ms: 25 }), ErrorKind::Timeout);
+        assert_eq!(kind(Problem::UnexpectedSize { got: (64, 64), roi: (150, 150) }), ErrorKind::InvalidData);
+        assert_eq!(kind(Problem::UnknownPixelFormat { pfnc: 0x0101_0001 }), ErrorKind::InvalidData);
+        assert_eq!(kind(Problem::NotAnImage), ErrorKind::InvalidData);
+        let frame = firmware::vision::FrameError::BadSize { width: 0, height: 0 };
+        assert_eq!(kind(Problem::BadFrame(frame)), ErrorKind::InvalidData);
+        assert_eq!(kind(Problem::BadConfig { field: "buffers", must: "2 to 256" }), ErrorKind::Other);
+        let feature = Problem::Feature { during: "write OffsetX", message: "timeout".into() };
+        assert_eq!(kind(feature), ErrorKind::Other);
+        assert_eq!(kind(Problem::ControlThread), ErrorKind::Other);
+    }
+}

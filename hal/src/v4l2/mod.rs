@@ -159,6 +159,34 @@ impl core::fmt::Display for V4l2Error {
 
 impl std::error::Error for V4l2Error {}
 
+impl crate::Error for V4l2Error {
+    fn kind(&self) -> crate::ErrorKind {
+        use crate::ErrorKind as K;
+        match &self.problem {
+            // Nothing plugged in at that path, or it went away.
+            Problem::NoDevice | Problem::Disconnected => K::Disconnected,
+            // The errno as the OS sees it (EIO, ENXIO and ENODEV are already a disconnect).
+            Problem::Os { errno, .. } | Problem::Control { errno, .. } => {
+                K::from(&std::io::Error::from_raw_os_error(*errno))
+            }
+            // The watchdog: no frame within its periods.
+            Problem::NoFrames { .. } => K::Timeout,
+            // Buffers whose stamps cannot be used.
+            Problem::ClockNotMonotonic { .. } => K::InvalidData,
+            // A device that does not offer what was asked, a bad setting, or a fault on
+            // this side (the crop the firmware refused is ours, not the device's).
+            Problem::InvalidPath
+            | Problem::NotCapture
+            | Problem::FormatUnavailable { .. }
+            | Problem::FormatRefused { .. }
+            | Problem::UnreadableFormat { .. }
+            | Problem::BadConfig { .. }
+            | Problem::CaptureGone
+            | Problem::Frame(_) => K::Other,
+        }
+    }
+}
+
 /// How to open a V4L2 camera.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct V4l2Config {
@@ -198,5 +226,30 @@ impl V4l2Config {
             watchdog_periods: 5,
             exposure_us: 1000,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Error, ErrorKind};
+
+    #[test]
+    fn each_problem_has_the_kind_a_caller_can_act_on() {
+        let kind = |problem| V4l2Error { device: "/dev/video0".into(), problem }.kind();
+        let os = |errno| Problem::Os { during: "VIDIOC_DQBUF", errno };
+        assert_eq!(kind(Problem::NoDevice), ErrorKind::Disconnected);
+        assert_eq!(kind(Problem::Disconnected), ErrorKind::Disconnected);
+        // ENODEV from a call the ioctl edge did not map itself; ETIMEDOUT; EINTR; EINVAL.
+        assert_eq!(kind(os(19)), ErrorKind::Disconnected);
+        assert_eq!(kind(os(110)), ErrorKind::Timeout);
+        assert_eq!(kind(os(4)), ErrorKind::Transient);
+        assert_eq!(kind(os(22)), ErrorKind::Other);
+        assert_eq!(kind(Problem::Control { name: "exposure", errno: 34 }), ErrorKind::Other);
+        assert_eq!(kind(Problem::NoFrames { silent_ns: 1 }), ErrorKind::Timeout);
+        assert_eq!(kind(Problem::ClockNotMonotonic { flags: 0 }), ErrorKind::InvalidData);
+        assert_eq!(kind(Problem::UnreadableFormat { fourcc: *b"MJPG" }), ErrorKind::Other);
+        assert_eq!(kind(Problem::CaptureGone), ErrorKind::Other);
+        assert_eq!(kind(Problem::Frame(FrameError::BadSize { width: 0, height: 0 })), ErrorKind::Other);
     }
 }

@@ -55,6 +55,8 @@ pub enum Fault {
     RefusesWrites(u8),
     /// Answers every WRITE_DATA without error, and keeps its table (a locked EEPROM).
     IgnoresWrites,
+    /// Answers every READ_DATA with a well-formed status one parameter short.
+    Truncated,
 }
 
 pub struct Servo {
@@ -198,6 +200,17 @@ fn status_packet(id: u8, error: u8, params: &[u8]) -> Vec<u8> {
     p
 }
 
+/// A status packet with its last parameter cut off (its length and checksum made good).
+fn truncated(mut packet: Vec<u8>) -> Vec<u8> {
+    if packet.len() > 6 {
+        packet.remove(packet.len() - 2);
+        packet[3] -= 1;
+        let sum: u32 = packet[2..packet.len() - 1].iter().map(|&b| u32::from(b)).sum();
+        *packet.last_mut().unwrap() = !sum as u8;
+    }
+    packet
+}
+
 /// A status packet with its error byte replaced.
 fn with_error(mut packet: Vec<u8>, bits: u8) -> Vec<u8> {
     packet[4] = bits;
@@ -265,6 +278,8 @@ impl BusState {
                 Some(r)
             }
             (Some(r), Some(Fault::ErrorByte(bits))) => Some(with_error(r, bits)),
+            (Some(r), Some(Fault::Truncated)) if instruction == 0x02 => Some(truncated(r)),
+            (r, Some(Fault::Truncated)) => r,
             (Some(r), Some(Fault::GarbageFirst)) => {
                 let mut g = vec![0x00, 0xFF, 0x13, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0x03, 0x02, 0x00, 0x00];
                 g.extend_from_slice(&r);

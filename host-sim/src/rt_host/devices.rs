@@ -14,7 +14,7 @@ use hal::canopen::socketcan::{SocketCanError, SocketCanTransport};
 use hal::canopen::{CanFrame, CanopenArm, CanopenError, DriveConfig, FrameTransport};
 use hal::dynamixel::{BusOptions, DynamixelError, GripConfig};
 use hal::rt::{MonotonicClock, monotonic_ns};
-use hal::{Arm, Camera, ErrorType, Hand};
+use hal::{Arm, Camera, Error, ErrorKind, ErrorType, Hand};
 
 use super::config::{ArmConfig, CameraConfig, DEFAULT_BUSES, HandConfig};
 
@@ -106,6 +106,17 @@ impl fmt::Display for CameraError {
             Self::Genicam(ref e) => write!(f, "{e}"),
             #[cfg(feature = "v4l2")]
             Self::V4l2(ref e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl Error for CameraError {
+    fn kind(&self) -> ErrorKind {
+        match *self {
+            #[cfg(feature = "genicam")]
+            Self::Genicam(ref e) => e.kind(),
+            #[cfg(feature = "v4l2")]
+            Self::V4l2(ref e) => e.kind(),
         }
     }
 }
@@ -292,6 +303,15 @@ impl fmt::Display for ArmError {
     }
 }
 
+impl Error for ArmError {
+    fn kind(&self) -> ErrorKind {
+        match self {
+            Self::Canopen(e) => e.kind(),
+            Self::Simulated(e) => e.kind(),
+        }
+    }
+}
+
 impl RobotArm {
     /// Configures every drive and brings it to Operation enabled; `home` is where the
     /// simulated drives stand. Blocks (SDOs, the bring-up): before the ticks start.
@@ -417,6 +437,16 @@ impl fmt::Display for HandError {
                     "Dynamixel hand on {device}: its newest state is {age_ms} ms old (the poller stalled)"
                 )
             }
+        }
+    }
+}
+
+impl Error for HandError {
+    fn kind(&self) -> ErrorKind {
+        match self {
+            Self::Dynamixel(e) => e.kind(),
+            // No new state within its age limit: the poller's answers stopped coming.
+            Self::Stale { .. } => ErrorKind::Timeout,
         }
     }
 }
