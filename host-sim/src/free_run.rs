@@ -24,8 +24,8 @@ use hal::shared::{Reader, Status, Writer, latest};
 use hal::{Arm, Camera, Clock, Error, ErrorKind, ErrorType, Hand, Runner};
 
 use crate::rig::{
-    LogRequest, RealTick, RigError, SimClock, SimDeviceError, Tally, ThrowReport, World, WorldConfig,
-    frame_view, sim_devices,
+    FailedDevice, LogRequest, RealTick, RigError, SimClock, SimDeviceError, Tally, ThrowReport, World,
+    WorldConfig, frame_view, sim_devices,
 };
 use crate::world::judge::JudgeError;
 use crate::world::sensor::SimFrame;
@@ -291,6 +291,7 @@ pub fn run_throw(
         }
     }
     let ticks_run = runner.tick_index();
+    let failure = FailedDevice::of(&runner);
     drop(runner);
     shared.devices[CAMERA].stop();
     let mut world = world.join().map_err(|_| RigError::WorldThread("the world thread panicked".into()))??;
@@ -298,5 +299,25 @@ pub fn run_throw(
     if let Some(recorder) = recorder {
         crate::sim_log::finish(recorder, world.truth(), world.scene()).map_err(RigError::Record)?;
     }
-    tally.report(&world, world_config, index, ticks_run)
+    tally.report(&world, world_config, index, ticks_run, failure)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_camera_that_stops_answering_reaches_the_runner_as_a_timeout_through_the_mailboxes() {
+        let mut world = WorldConfig::default();
+        // Early, and the run goes on 0.3 s after the safe stop (the default): time enough
+        // for the world thread's error to reach the runner even if an overrun on a loaded
+        // machine stopped the arm first.
+        world.faults.camera_fails_at_s = Some(0.02);
+        let report = run_throw(&world, &CatcherConfig::default(), (1, 0), None, &mut Vec::new()).unwrap();
+        let failure = report.device_failure.expect("no device failure");
+        // The tick it reached the runner at depends on this machine's timing (a late tick
+        // skips periods); which device, what kind and what error do not.
+        assert_eq!((failure.device.as_str(), failure.kind.as_str()), ("camera", "timeout"));
+        assert_eq!(failure.error, "camera: no answer (injected failure)");
+    }
 }

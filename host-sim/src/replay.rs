@@ -205,6 +205,7 @@ fn plot(path: &Path, log: &Log, dir: &Path) -> Result<Vec<PathBuf>, CliError> {
         final_interception_error_m: None,
         joint_limit_hits: [0; 7],
         intercept_error_m: None,
+        device_failure: None,
     };
     std::fs::create_dir_all(dir).map_err(|error| CliError::Write { path: dir.to_path_buf(), error })?;
     crate::plots::write_throw_plots(dir, &report, &trace).map_err(CliError::Plot)

@@ -16,7 +16,7 @@ use firmware::catcher::{
 };
 use firmware::hand::{HandCommand, HandState};
 use firmware::vision::{Frame, FrameError, Window};
-use hal::{Arm, Camera, Clock, Error, ErrorKind, ErrorType, Hand, Runner};
+use hal::{Arm, Camera, Clock, Device, Error, ErrorKind, ErrorType, Hand, Runner};
 use nalgebra::{Isometry3, Translation3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -971,6 +971,49 @@ pub struct ThrowReport {
     /// The intercept error: distance between the catch point committed to and the
     /// ball's true free flight at the committed contact time, m (`None`: never committed).
     pub intercept_error_m: Option<f64>,
+    /// The first device that failed, if one did (left out of the JSON when none did).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub device_failure: Option<FailedDevice>,
+}
+
+/// The runner's first device failure and that device's first error.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct FailedDevice {
+    /// `camera`, `arm`, `hand` or `clock`.
+    pub device: String,
+    /// The tick it failed in.
+    pub tick: u64,
+    /// Its error's kind: `disconnected`, `timeout`, `transient`, `invalid data` or
+    /// `other` ([`hal::ErrorKind`]).
+    pub kind: String,
+    /// The error.
+    pub error: String,
+}
+
+impl FailedDevice {
+    /// `runner`'s first failure, if any.
+    pub(crate) fn of<C, A, H, K>(runner: &Runner<C, A, H, K>) -> Option<Self>
+    where
+        C: Camera<Error: std::fmt::Display>,
+        A: Arm<Error: std::fmt::Display>,
+        H: Hand<Error: std::fmt::Display>,
+        K: Clock<Error: std::fmt::Display>,
+    {
+        let failure = runner.failure()?;
+        let errors = runner.errors();
+        let error = match failure.device {
+            Device::Camera => errors.camera.as_ref().map(ToString::to_string),
+            Device::Arm => errors.arm.as_ref().map(ToString::to_string),
+            Device::Hand => errors.hand.as_ref().map(ToString::to_string),
+            Device::Clock => errors.clock.as_ref().map(ToString::to_string),
+        };
+        Some(Self {
+            device: format!("{:?}", failure.device).to_lowercase(),
+            tick: failure.tick,
+            kind: failure.kind.to_string(),
+            error: error.unwrap_or_default(),
+        })
+    }
 }
 
 /// Everything one tick wrote, for plots and logs.
@@ -1061,13 +1104,14 @@ pub fn run_throw_recorded(
         }
     }
     let ticks = runner.tick_index();
+    let failure = FailedDevice::of(&runner);
     drop(runner);
     let mut world = Rc::try_unwrap(shared).map_err(|_| RigError::Judge(JudgeError::Empty))?.into_inner();
     tally.check_move(&mut world);
     if let Some(recorder) = recorder {
         crate::sim_log::finish(recorder, world.truth(), world.scene()).map_err(RigError::Record)?;
     }
-    tally.report(&world, world_config, index, ticks)
+    tally.report(&world, world_config, index, ticks, failure)
 }
 
 type SimRunner = Runner<SimCameraDevice, SimArmDevice, SimHandDevice, SimClock>;
@@ -1175,13 +1219,15 @@ impl Tally {
         }
     }
 
-    /// The throw's report: the judge's verdict on the world's truth, and why not caught.
+    /// The throw's report: the judge's verdict on the world's truth, why not caught, and
+    /// the device that failed first, if one did.
     pub(crate) fn report(
         self,
         world: &World,
         world_config: &WorldConfig,
         index: u64,
         ticks: u64,
+        device_failure: Option<FailedDevice>,
     ) -> Result<ThrowReport, RigError> {
         let verdict = judge(&world_config.judge, world.truth()).map_err(RigError::Judge)?;
         let miss = if verdict.caught {
@@ -1233,6 +1279,7 @@ impl Tally {
             final_interception_error_m,
             intercept_error_m,
             joint_limit_hits: world.arm.limit_hits_by_joint(),
+            device_failure,
         })
     }
 }
@@ -1240,6 +1287,23 @@ impl Tally {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_arm_that_stops_answering_is_reported_as_a_timeout_at_its_tick() {
+        let mut world = WorldConfig::default();
+        world.faults.arm_fails_at_s = Some(0.1);
+        let report = run_throw(&world, &CatcherConfig::default(), 1, 0).unwrap();
+        assert_eq!(report.miss, Some(Miss::Fault));
+        let failure = report.device_failure.clone().expect("no device failure");
+        // 0.1 s is tick 50: the first read there finds the arm silent.
+        assert_eq!((failure.device.as_str(), failure.tick, failure.kind.as_str()), ("arm", 50, "timeout"));
+        assert_eq!(failure.error, "arm: no answer (injected failure)");
+        let json = serde_json::to_value(&report).unwrap();
+        assert_eq!(json["device_failure"]["kind"], "timeout");
+        // A run without one leaves it out of the JSON.
+        let json = serde_json::to_value(ThrowReport { device_failure: None, ..report }).unwrap();
+        assert!(json.get("device_failure").is_none(), "{json}");
+    }
 
     #[test]
     fn each_simulated_error_has_the_kind_of_the_fault_it_stands_for() {

@@ -1,7 +1,8 @@
 //! `eyecatch-rt --config robot.toml` end to end: a dry run on simulated CiA 402 drives
 //! records a log that replays bit for bit, a signal ends the run once the arm is at rest,
-//! a Dynamixel hand on a simulated AX-12 bus reports its stalled fingers' overloads, and
-//! every device that cannot be opened is named.
+//! a Dynamixel hand on a simulated AX-12 bus reports its stalled fingers' overloads and,
+//! when a servo goes silent, the failure with its kind, and every device that cannot be
+//! opened is named.
 
 // The rest of it (servo faults, wire costs) is for hal's tests.
 #[allow(dead_code)]
@@ -12,7 +13,7 @@ mod robot_run;
 
 use std::process::Output;
 
-use ax12_bus::Event;
+use ax12_bus::{Event, Fault};
 use common::TempDir;
 use firmware::hand::SERVOS;
 use firmware::robot::HOME;
@@ -119,6 +120,33 @@ fn a_dynamixel_hand_with_fingers_stalled_on_a_ball_runs_and_reports_their_overlo
         let id = joint as u8 + 1;
         assert_eq!(*n > 0, stalled.contains(&id), "servo {id}: {counts:?}");
     }
+}
+
+#[test]
+fn a_servo_that_goes_silent_mid_run_is_reported_as_the_hands_timeout() {
+    let (sim, port, _slave) = ax12_bus::line();
+    let dir = TempDir::new("silent-servo");
+    let robot = dir.path("robot.toml");
+    let hand = format!(
+        "[hand]\nkind = \"dynamixel\"\nport = \"{port}\"\nreply_timeout_ms = 200\nretries = 1\nmax_state_age_ms = 10000\n"
+    );
+    std::fs::write(&robot, dry_run().replace("[hand]\nkind = \"absent\"\n", &hand)).unwrap();
+    let mut command = eyecatch_rt();
+    // 3 s: the poller gives up on the servo within 0.5 s of the silence.
+    command.args(["--config", robot.to_str().unwrap(), "--ticks", "1500"]);
+    let run = Running::start(command);
+    sim.fault(7, Some(Fault::Silent));
+    let out = run.finish();
+    let r = report(&out);
+    // The hand failed, the firmware stopped the arm: exit 1.
+    assert_eq!(out.status.code(), Some(1), "{r}");
+    assert_eq!(r["first_failure"]["device"].as_str(), Some("hand"), "{r}");
+    assert_eq!(r["first_failure"]["kind"].as_str(), Some("timeout"), "{r}");
+    let errors = robot_run::device_errors(&r);
+    assert_eq!(errors.len(), 1, "{r}");
+    // Servo 7, or on a loaded machine one before it that missed its deadline: a timeout.
+    let named = format!("[timeout] Dynamixel hand on {port}: servo ");
+    assert!(errors[0].starts_with(&named) && errors[0].ends_with("did not answer"), "{r}");
 }
 
 #[test]

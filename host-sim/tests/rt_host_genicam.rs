@@ -148,9 +148,11 @@ fn a_camera_killed_mid_run_is_a_safe_stop_and_the_report_names_it() {
     assert_eq!((r["ending"].as_str(), r["phase"].as_str()), (Some("signal"), Some("SafeStop")), "{r}");
     // The camera's error, named, and nothing else failed.
     assert_eq!(r["first_failure"]["device"].as_str(), Some("camera"), "{r}");
+    // Its watchdog's timeout, before Aravis's heartbeat would call it gone.
+    assert_eq!(r["first_failure"]["kind"].as_str(), Some("timeout"), "{r}");
     let errors = device_errors(&r);
     assert_eq!(errors.len(), 1, "{r}");
-    assert!(is_camera_error(errors[0]), "{r}");
+    assert!(is_camera_error(errors[0]) && errors[0].starts_with("[timeout] "), "{r}");
     assert!(errors[0].contains(&format!("no frame for {WATCHDOG} frame periods")), "{r}");
     // The camera's loss stopped the arm, or a tick a whole period late before it did (the
     // fault latches the first cause).

@@ -111,6 +111,9 @@ fn a_camera_unplugged_mid_throw_brings_the_arm_to_a_safe_stop() {
     world.timing.after_done_s = 0.6; // watch the arm come to rest
     let report = host_sim::rig::run_throw(&world, &CatcherConfig::default(), 1, 0).expect("runs");
     assert_eq!(report.miss, Some(Miss::Fault));
+    // The runner names the camera, and its error is the one an unplugged camera gives.
+    let failure = report.device_failure.as_ref().expect("no device failure");
+    assert_eq!((failure.device.as_str(), failure.kind.as_str()), ("camera", "timeout"));
     let stop = report.phases.iter().find(|(_, p)| p == "SafeStop").expect("a safe stop");
     let stop_s = stop.0 as f64 * firmware::catcher::TICK_S;
     assert!((fail_s..fail_s + 0.01).contains(&stop_s), "stopped at {stop_s} s");

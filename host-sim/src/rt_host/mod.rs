@@ -28,7 +28,7 @@ use firmware::catcher::{Catcher, Outputs, Phase, TASK_BUDGETS_NS};
 use firmware::hand::SERVOS;
 use hal::recording::{RecordError, Recorder, RecorderOptions};
 use hal::rt::{MonotonicClock, RtError};
-use hal::{Runner, TickTiming};
+use hal::{Error, Runner, TickTiming};
 use serde::Serialize;
 
 use crate::config_file::{ConfigFileError, load_or_default, toml_or_note};
@@ -137,9 +137,9 @@ pub struct RunReport {
     pub phase: String,
     /// Its fault, if it stopped the arm.
     pub fault: Option<String>,
-    /// The device that failed first, and at which tick.
+    /// The device that failed first, at which tick, and the kind of its error.
     pub first_failure: Option<FirstFailure>,
-    /// Each failed device's first error.
+    /// Each failed device's first error, after its kind in brackets.
     pub device_errors: Vec<String>,
     /// Per servo of a Dynamixel hand, the readings that came with the overload bit: a
     /// finger stalled on the ball, expected while it grips, so counted, not a fault. None
@@ -166,6 +166,9 @@ pub struct FirstFailure {
     pub device: String,
     /// The tick it failed in.
     pub tick: u64,
+    /// Its error's kind: `disconnected`, `timeout`, `transient`, `invalid data` or
+    /// `other` ([`hal::ErrorKind`]).
+    pub kind: String,
 }
 
 /// One task's time per tick.
@@ -254,18 +257,20 @@ pub fn run(request: &RunRequest, ready: impl FnOnce(Option<i32>)) -> Result<RunR
     };
     let errors = runner.errors();
     let device_errors = [
-        errors.camera.as_ref().map(|e| e.to_string()),
-        errors.arm.as_ref().map(|e| e.to_string()),
-        errors.hand.as_ref().map(|e| e.to_string()),
-        errors.clock.as_ref().map(|e| format!("clock: {:?}", e.0)),
+        errors.camera.as_ref().map(|e| format!("[{}] {e}", e.kind())),
+        errors.arm.as_ref().map(|e| format!("[{}] {e}", e.kind())),
+        errors.hand.as_ref().map(|e| format!("[{}] {e}", e.kind())),
+        errors.clock.as_ref().map(|e| format!("[{}] clock: {:?}", e.kind(), e.0)),
     ]
     .into_iter()
     .flatten()
     .collect();
     let (ticks, overruns) = (runner.tick_index(), runner.overruns());
-    let first_failure = runner
-        .failure()
-        .map(|f| FirstFailure { device: format!("{:?}", f.device).to_lowercase(), tick: f.tick });
+    let first_failure = runner.failure().map(|f| FirstFailure {
+        device: format!("{:?}", f.device).to_lowercase(),
+        tick: f.tick,
+        kind: f.kind.to_string(),
+    });
     let hand_overloads = runner.hand.overloads();
     drop(runner);
     let log = match (recorder, &request.record) {
