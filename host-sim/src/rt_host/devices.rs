@@ -511,7 +511,7 @@ impl Hand for RobotHand {
 
 #[cfg(test)]
 mod tests {
-    use super::Freshness;
+    use super::*;
 
     #[test]
     fn a_state_older_than_its_age_limit_is_a_failure_and_a_new_one_clears_it() {
@@ -526,5 +526,19 @@ mod tests {
         assert_eq!(f.check(None, 1591 * ms), Err(301 * ms));
         // An older stamp arriving late does not make the hand younger.
         assert_eq!(f.check(Some(1000 * ms), 1591 * ms), Err(301 * ms));
+    }
+
+    // The robot's device errors keep their backend's kind; a stale hand is a timeout.
+    #[test]
+    fn the_robot_devices_errors_have_their_backends_kinds() {
+        let stale = HandError::Stale { device: "/dev/ttyUSB0".into(), age_ms: 301 };
+        assert_eq!(stale.kind(), ErrorKind::Timeout);
+        let gone =
+            DynamixelError { device: "/dev/ttyUSB0".into(), problem: hal::dynamixel::Problem::Disconnected };
+        assert_eq!(HandError::Dynamixel(gone).kind(), ErrorKind::Disconnected);
+        let silent = ArmError::Simulated(CanopenError::Silent { node: 3, ticks: 4 });
+        assert_eq!(silent.kind(), ErrorKind::Timeout);
+        let malformed = ArmError::Canopen(CanopenError::Malformed { node: 2, cob_id: 0x182, len: 3 });
+        assert_eq!(malformed.kind(), ErrorKind::InvalidData);
     }
 }
