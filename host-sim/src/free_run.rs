@@ -21,11 +21,11 @@ use firmware::hand::{HandCommand, HandState};
 use firmware::vision::{Frame, Window};
 use hal::rt::{MonotonicClock, SleepError, monotonic_ns};
 use hal::shared::{Reader, Status, Writer, latest};
-use hal::{Arm, Camera, Clock, ErrorType, Hand, Runner};
+use hal::{Arm, Camera, Clock, Error, ErrorKind, ErrorType, Hand, Runner};
 
 use crate::rig::{
-    LogRequest, RealTick, RigError, SimClock, SimDeviceError, Tally, ThrowReport, World, frame_view,
-    sim_devices,
+    FailedDevice, LogRequest, RealTick, RigError, SimClock, SimDeviceError, Tally, ThrowReport, World,
+    frame_view, sim_devices,
 };
 use crate::world::config::WorldConfig;
 use crate::world::judge::JudgeError;
@@ -41,7 +41,7 @@ pub const WORLD_PERIOD_NS: u64 = 500_000;
 /// sides (`hal::shared`), as on the robot: the tick may be SCHED_FIFO, the world is not.
 #[derive(Default)]
 struct Shared {
-    devices: [Status<String>; 3],
+    devices: [Status<SimDeviceError>; 3],
     dropped: AtomicU32,
 }
 
@@ -82,7 +82,7 @@ fn world_thread(
     let mut world_clock = SimClock::unpaced(&shared);
     let mut due = origin_ns;
     let status = Arc::clone(&mail.shared);
-    let fail = |device: usize, e: SimDeviceError| status.devices[device].fail(e.0);
+    let fail = |device: usize, e: SimDeviceError| status.devices[device].fail(e);
     while !status.devices[CAMERA].stopping() {
         due += WORLD_PERIOD_NS;
         // A clock that cannot sleep makes this loop spin; the world stays correct.
@@ -124,9 +124,21 @@ fn world_thread(
     Rc::try_unwrap(shared).map(RefCell::into_inner).map_err(|_| RigError::Judge(JudgeError::Empty))
 }
 
-/// A device error posted by the world thread.
+/// A device error posted by the world thread, with the kind the world gave it.
 #[derive(Debug)]
-pub struct WorldDeviceError(pub String);
+pub struct WorldDeviceError(pub SimDeviceError);
+
+impl Error for WorldDeviceError {
+    fn kind(&self) -> ErrorKind {
+        self.0.kind()
+    }
+}
+
+impl std::fmt::Display for WorldDeviceError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.fmt(f)
+    }
+}
 
 /// The controller's side of one device: the newest state `S` the world posted, and the
 /// mailbox for its newest command `C`.
@@ -168,7 +180,7 @@ impl Camera for PostedCamera {
     fn poll(&mut self) -> Result<Option<Frame<'_>>, WorldDeviceError> {
         self.check()?;
         // The frame stays in the mailbox's buffer until the next poll.
-        frame_view(self.state.take().unwrap_or(&None)).map_err(|e| WorldDeviceError(e.0))
+        frame_view(self.state.take().unwrap_or(&None)).map_err(WorldDeviceError)
     }
 
     fn request_window(&mut self, window: Window) -> Result<(), WorldDeviceError> {
@@ -280,6 +292,7 @@ pub fn run_throw(
         }
     }
     let ticks_run = runner.tick_index();
+    let failure = FailedDevice::of(&runner);
     drop(runner);
     shared.devices[CAMERA].stop();
     let mut world = world.join().map_err(|_| RigError::WorldThread("the world thread panicked".into()))??;
@@ -287,5 +300,25 @@ pub fn run_throw(
     if let Some(recorder) = recorder {
         crate::sim_log::finish(recorder, world.truth(), world.scene()).map_err(RigError::Record)?;
     }
-    tally.report(&world, world_config, index, ticks_run)
+    tally.report(&world, world_config, index, ticks_run, failure)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_camera_that_stops_answering_reaches_the_runner_as_a_timeout_through_the_mailboxes() {
+        let mut world = WorldConfig::default();
+        // Early, and the run goes on 0.3 s after the safe stop (the default): time enough
+        // for the world thread's error to reach the runner even if an overrun on a loaded
+        // machine stopped the arm first.
+        world.faults.camera_fails_at_s = Some(0.02);
+        let report = run_throw(&world, &CatcherConfig::default(), (1, 0), None, &mut Vec::new()).unwrap();
+        let failure = report.device_failure.expect("no device failure");
+        // The tick it reached the runner at depends on this machine's timing (a late tick
+        // skips periods); which device, what kind and what error do not.
+        assert_eq!((failure.device.as_str(), failure.kind.as_str()), ("camera", "timeout"));
+        assert_eq!(failure.error, "camera: no answer (injected failure)");
+    }
 }

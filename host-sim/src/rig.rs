@@ -16,7 +16,7 @@ use firmware::catcher::{
 };
 use firmware::hand::{HandCommand, HandState};
 use firmware::vision::{Frame, FrameError, Window};
-use hal::{Arm, Camera, Clock, ErrorType, Hand, Runner};
+use hal::{Arm, Camera, Clock, Device, Error, ErrorKind, ErrorType, Hand, Runner};
 use nalgebra::{Isometry3, Translation3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -507,9 +507,43 @@ fn pose_at(poses: &[(u64, Isometry3<f64>, CameraVelocity)], t_ns: u64) -> (Isome
 /// A device handle on the shared world.
 pub type Shared = Rc<RefCell<World>>;
 
-/// A simulated device's error: which and why.
-#[derive(Debug)]
-pub struct SimDeviceError(pub String);
+/// A simulated device's error: which and why, and the kind a real device's would have.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SimDeviceError {
+    /// What kind of failure it stands for.
+    pub kind: ErrorKind,
+    /// The device and the problem.
+    pub message: String,
+}
+
+impl SimDeviceError {
+    fn new(kind: ErrorKind, message: impl Into<String>) -> Self {
+        Self { kind, message: message.into() }
+    }
+
+    /// The world's own errors (a time it cannot simulate, a non-finite state) and
+    /// commands it refuses: nothing a device would retry or reconnect for.
+    fn other(message: impl Into<String>) -> Self {
+        Self::new(ErrorKind::Other, message)
+    }
+
+    /// An injected failure: the device stops answering.
+    fn no_answer(device: &str) -> Self {
+        Self::new(ErrorKind::Timeout, format!("{device}: no answer (injected failure)"))
+    }
+}
+
+impl Error for SimDeviceError {
+    fn kind(&self) -> ErrorKind {
+        self.kind
+    }
+}
+
+impl std::fmt::Display for SimDeviceError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
 
 /// The camera, as the hal sees it.
 pub struct SimCameraDevice {
@@ -530,9 +564,9 @@ impl SimCameraDevice {
         let mut w = self.world.borrow_mut();
         let now = w.now_ns;
         if FaultConfig::failed(self.fails_at_s, now) {
-            return Err(SimDeviceError("camera: no answer (injected failure)".to_string()));
+            return Err(SimDeviceError::no_answer("camera"));
         }
-        w.camera.poll(now).map_err(|e| SimDeviceError(format!("camera: {e}")))
+        w.camera.poll(now).map_err(|e| SimDeviceError::other(format!("camera: {e}")))
     }
 }
 
@@ -540,7 +574,10 @@ impl SimCameraDevice {
 pub(crate) fn frame_view(frame: &Option<SimFrame>) -> Result<Option<Frame<'_>>, SimDeviceError> {
     match frame {
         Some(f) => {
-            f.frame().map(Some).map_err(|e: FrameError| SimDeviceError(format!("camera frame: {e:?}")))
+            // A frame the firmware's checks refuse: malformed, as a real camera's would be.
+            f.frame().map(Some).map_err(|e: FrameError| {
+                SimDeviceError::new(ErrorKind::InvalidData, format!("camera frame: {e:?}"))
+            })
         }
         None => Ok(None),
     }
@@ -565,7 +602,7 @@ impl Camera for SimCameraDevice {
         } else {
             w.camera.request_full_frame(now)
         };
-        result.map_err(|e| SimDeviceError(format!("camera: {e}")))
+        result.map_err(|e| SimDeviceError::other(format!("camera: {e}")))
     }
 
     fn take_dropped(&mut self) -> u32 {
@@ -591,7 +628,7 @@ impl Arm for SimArmDevice {
     fn read(&mut self) -> Result<Option<ArmState>, SimDeviceError> {
         let w = self.world.borrow();
         if FaultConfig::failed(self.fails_at_s, w.now_ns) {
-            return Err(SimDeviceError("arm: no answer (injected failure)".to_string()));
+            return Err(SimDeviceError::no_answer("arm"));
         }
         let s = w.arm.reported_state();
         drop(w);
@@ -607,9 +644,9 @@ impl Arm for SimArmDevice {
         let now = w.now_ns;
         if FaultConfig::failed(self.fails_at_s, now) {
             // A dead controller takes nothing; the drives' own watchdog stops the arm.
-            return Err(SimDeviceError("arm: no answer (injected failure)".to_string()));
+            return Err(SimDeviceError::no_answer("arm"));
         }
-        w.arm.command(now, command.q, command.qdot).map_err(|e| SimDeviceError(format!("arm: {e}")))
+        w.arm.command(now, command.q, command.qdot).map_err(|e| SimDeviceError::other(format!("arm: {e}")))
     }
 }
 
@@ -641,7 +678,9 @@ impl Hand for SimHandDevice {
     fn send(&mut self, command: &HandCommand) -> Result<(), SimDeviceError> {
         let mut w = self.world.borrow_mut();
         let now = w.now_ns;
-        w.hand.command(now, command.goals, command.speeds).map_err(|e| SimDeviceError(format!("hand: {e}")))
+        w.hand
+            .command(now, command.goals, command.speeds)
+            .map_err(|e| SimDeviceError::other(format!("hand: {e}")))
     }
 }
 
@@ -735,7 +774,7 @@ impl Clock for SimClock {
             pace.woke = std::time::Instant::now();
         }
         match w.error.take() {
-            Some(e) => Err(SimDeviceError(e.to_string())),
+            Some(e) => Err(SimDeviceError::other(e.to_string())),
             None => Ok(()),
         }
     }
@@ -814,6 +853,49 @@ pub struct ThrowReport {
     /// The intercept error: distance between the catch point committed to and the
     /// ball's true free flight at the committed contact time, m (`None`: never committed).
     pub intercept_error_m: Option<f64>,
+    /// The first device that failed, if one did (left out of the JSON when none did).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub device_failure: Option<FailedDevice>,
+}
+
+/// The runner's first device failure and that device's first error.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct FailedDevice {
+    /// `camera`, `arm`, `hand` or `clock`.
+    pub device: String,
+    /// The tick it failed in.
+    pub tick: u64,
+    /// Its error's kind: `disconnected`, `timeout`, `transient`, `invalid data` or
+    /// `other` ([`hal::ErrorKind`]).
+    pub kind: String,
+    /// The error.
+    pub error: String,
+}
+
+impl FailedDevice {
+    /// `runner`'s first failure, if any.
+    pub(crate) fn of<C, A, H, K>(runner: &Runner<C, A, H, K>) -> Option<Self>
+    where
+        C: Camera<Error: std::fmt::Display>,
+        A: Arm<Error: std::fmt::Display>,
+        H: Hand<Error: std::fmt::Display>,
+        K: Clock<Error: std::fmt::Display>,
+    {
+        let failure = runner.failure()?;
+        let errors = runner.errors();
+        let error = match failure.device {
+            Device::Camera => errors.camera.as_ref().map(ToString::to_string),
+            Device::Arm => errors.arm.as_ref().map(ToString::to_string),
+            Device::Hand => errors.hand.as_ref().map(ToString::to_string),
+            Device::Clock => errors.clock.as_ref().map(ToString::to_string),
+        };
+        Some(Self {
+            device: format!("{:?}", failure.device).to_lowercase(),
+            tick: failure.tick,
+            kind: failure.kind.to_string(),
+            error: error.unwrap_or_default(),
+        })
+    }
 }
 
 /// Everything one tick wrote, for plots and logs.
@@ -904,13 +986,14 @@ pub fn run_throw_recorded(
         }
     }
     let ticks = runner.tick_index();
+    let failure = FailedDevice::of(&runner);
     drop(runner);
     let mut world = Rc::try_unwrap(shared).map_err(|_| RigError::Judge(JudgeError::Empty))?.into_inner();
     tally.check_move(&mut world);
     if let Some(recorder) = recorder {
         crate::sim_log::finish(recorder, world.truth(), world.scene()).map_err(RigError::Record)?;
     }
-    tally.report(&world, world_config, index, ticks)
+    tally.report(&world, world_config, index, ticks, failure)
 }
 
 type SimRunner = Runner<SimCameraDevice, SimArmDevice, SimHandDevice, SimClock>;
@@ -1018,13 +1101,15 @@ impl Tally {
         }
     }
 
-    /// The throw's report: the judge's verdict on the world's truth, and why not caught.
+    /// The throw's report: the judge's verdict on the world's truth, why not caught, and
+    /// the device that failed first, if one did.
     pub(crate) fn report(
         self,
         world: &World,
         world_config: &WorldConfig,
         index: u64,
         ticks: u64,
+        device_failure: Option<FailedDevice>,
     ) -> Result<ThrowReport, RigError> {
         let verdict = judge(&world_config.judge, world.truth()).map_err(RigError::Judge)?;
         let miss = if verdict.caught {
@@ -1076,6 +1161,47 @@ impl Tally {
             final_interception_error_m,
             intercept_error_m,
             joint_limit_hits: world.arm.limit_hits_by_joint(),
+            device_failure,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_arm_that_stops_answering_is_reported_as_a_timeout_at_its_tick() {
+        let mut world = WorldConfig::default();
+        world.faults.arm_fails_at_s = Some(0.1);
+        let report = run_throw(&world, &CatcherConfig::default(), 1, 0).unwrap();
+        assert_eq!(report.miss, Some(Miss::Fault));
+        let failure = report.device_failure.clone().expect("no device failure");
+        // 0.1 s is tick 50: the first read there finds the arm silent.
+        assert_eq!((failure.device.as_str(), failure.tick, failure.kind.as_str()), ("arm", 50, "timeout"));
+        assert_eq!(failure.error, "arm: no answer (injected failure)");
+        let json = serde_json::to_value(&report).unwrap();
+        assert_eq!(json["device_failure"]["kind"], "timeout");
+        // A run without one leaves it out of the JSON.
+        let json = serde_json::to_value(ThrowReport { device_failure: None, ..report }).unwrap();
+        assert!(json.get("device_failure").is_none(), "{json}");
+    }
+
+    #[test]
+    fn each_simulated_error_has_the_kind_of_the_fault_it_stands_for() {
+        let mut config = WorldConfig::default();
+        config.faults.camera_fails_at_s = Some(0.0);
+        let q0 = firmware::catcher::Joints::from(firmware::robot::HOME);
+        let world: Shared = Rc::new(RefCell::new(World::new(&config, 1, 0, &q0).unwrap()));
+        let (mut camera, mut arm, mut hand) = sim_devices(&world, &config, 1);
+        // An unplugged camera no longer answers.
+        assert_eq!(camera.poll().err().map(|e| e.kind()), Some(ErrorKind::Timeout));
+        // Commands the world refuses, as the drives and the servos would: this side's.
+        let mut q = q0;
+        q[2] = f64::NAN;
+        let nan = ArmCommand { q, qdot: firmware::catcher::Joints::zeros() };
+        assert_eq!(arm.send(&nan).map_err(|e| e.kind()), Err(ErrorKind::Other));
+        let over = HandCommand { goals: [1024; firmware::hand::SERVOS], speeds: [0; firmware::hand::SERVOS] };
+        assert_eq!(hand.send(&over).map_err(|e| e.kind()), Err(ErrorKind::Other));
     }
 }

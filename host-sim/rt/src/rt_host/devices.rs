@@ -14,7 +14,7 @@ use hal::canopen::socketcan::{SocketCanError, SocketCanTransport};
 use hal::canopen::{CanFrame, CanopenArm, CanopenError, DriveConfig, FrameTransport};
 use hal::dynamixel::{BusOptions, DynamixelError, GripConfig};
 use hal::rt::{MonotonicClock, monotonic_ns};
-use hal::{Arm, Camera, ErrorType, Hand};
+use hal::{Arm, Camera, Error, ErrorKind, ErrorType, Hand};
 
 use super::config::{ArmConfig, CameraConfig, DEFAULT_BUSES, HandConfig};
 
@@ -106,6 +106,17 @@ impl fmt::Display for CameraError {
             Self::Genicam(ref e) => write!(f, "{e}"),
             #[cfg(feature = "v4l2")]
             Self::V4l2(ref e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl Error for CameraError {
+    fn kind(&self) -> ErrorKind {
+        match *self {
+            #[cfg(feature = "genicam")]
+            Self::Genicam(ref e) => e.kind(),
+            #[cfg(feature = "v4l2")]
+            Self::V4l2(ref e) => e.kind(),
         }
     }
 }
@@ -292,6 +303,15 @@ impl fmt::Display for ArmError {
     }
 }
 
+impl Error for ArmError {
+    fn kind(&self) -> ErrorKind {
+        match self {
+            Self::Canopen(e) => e.kind(),
+            Self::Simulated(e) => e.kind(),
+        }
+    }
+}
+
 impl RobotArm {
     /// Configures every drive and brings it to Operation enabled; `home` is where the
     /// simulated drives stand. Blocks (SDOs, the bring-up): before the ticks start.
@@ -421,6 +441,16 @@ impl fmt::Display for HandError {
     }
 }
 
+impl Error for HandError {
+    fn kind(&self) -> ErrorKind {
+        match self {
+            Self::Dynamixel(e) => e.kind(),
+            // No new state within its age limit: the poller's answers stopped coming.
+            Self::Stale { .. } => ErrorKind::Timeout,
+        }
+    }
+}
+
 impl RobotHand {
     /// Opens the port and starts the poller.
     pub fn open(config: &HandConfig) -> Result<Self, OpenError> {
@@ -481,7 +511,7 @@ impl Hand for RobotHand {
 
 #[cfg(test)]
 mod tests {
-    use super::Freshness;
+    use super::*;
 
     #[test]
     fn a_state_older_than_its_age_limit_is_a_failure_and_a_new_one_clears_it() {
@@ -496,5 +526,19 @@ mod tests {
         assert_eq!(f.check(None, 1591 * ms), Err(301 * ms));
         // An older stamp arriving late does not make the hand younger.
         assert_eq!(f.check(Some(1000 * ms), 1591 * ms), Err(301 * ms));
+    }
+
+    // The robot's device errors keep their backend's kind; a stale hand is a timeout.
+    #[test]
+    fn the_robot_devices_errors_have_their_backends_kinds() {
+        let stale = HandError::Stale { device: "/dev/ttyUSB0".into(), age_ms: 301 };
+        assert_eq!(stale.kind(), ErrorKind::Timeout);
+        let gone =
+            DynamixelError { device: "/dev/ttyUSB0".into(), problem: hal::dynamixel::Problem::Disconnected };
+        assert_eq!(HandError::Dynamixel(gone).kind(), ErrorKind::Disconnected);
+        let silent = ArmError::Simulated(CanopenError::Silent { node: 3, ticks: 4 });
+        assert_eq!(silent.kind(), ErrorKind::Timeout);
+        let malformed = ArmError::Canopen(CanopenError::Malformed { node: 2, cob_id: 0x182, len: 3 });
+        assert_eq!(malformed.kind(), ErrorKind::InvalidData);
     }
 }
