@@ -47,3 +47,8 @@ pub(crate) fn require(ok: bool, field: &str, requirement: &'static str) -> Resul
 pub(crate) fn within(x: f64, lo: f64, hi: f64) -> bool {
     x.is_finite() && (lo..=hi).contains(&x)
 }
+
+/// Every component of `v` finite.
+pub(crate) fn finite3(v: &nalgebra::Vector3<f64>) -> bool {
+    v.iter().all(|c| c.is_finite())
+}

@@ -63,13 +63,14 @@ use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 
 use super::noise::NoiseKey;
-use super::{FieldError, require};
+use super::{FieldError, finite3, require};
 use ball::BallPainter;
 use canvas::{Canvas, PixelBox, clamp_box, contains, merge_boxes};
 use exposure::expose;
 
 pub use backdrop::Backdrop;
 pub use encoding::{EncodedFrame, encode};
+pub(crate) use lens::lens_field;
 
 /// A colour at full light, DN per channel: R, G, B.
 pub type Rgb = [u8; 3];
@@ -431,10 +432,6 @@ impl From<FieldError> for RenderError {
 
 fn finite2(v: &Vector2<f64>) -> bool {
     v.x.is_finite() && v.y.is_finite()
-}
-
-fn finite3(v: &Vector3<f64>) -> bool {
-    v.x.is_finite() && v.y.is_finite() && v.z.is_finite()
 }
 
 impl Scene {

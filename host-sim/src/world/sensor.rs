@@ -20,15 +20,14 @@
 use core::fmt;
 use std::collections::VecDeque;
 
-use firmware::camera::Intrinsics;
 use firmware::config::ConfigError;
 use nalgebra::{Vector2, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::noise::{mix64, uniform};
-use super::render::{Backdrop, Background, DISTRACTOR_PRESETS, RenderError, Rgb};
-use super::{FieldError, require};
+use super::render::{Backdrop, Background, DISTRACTOR_PRESETS, RenderError, Rgb, lens_field};
+use super::{FieldError, finite3, require};
 
 mod calibration;
 mod capture;
@@ -145,31 +144,6 @@ pub struct SimCamera {
     dropped: u64,
 }
 
-/// The largest normalized radius over the sensor's border (64 points per side), the
-/// pinhole radius where the lens has no inverse.
-fn field_radius(intrinsics: &Intrinsics) -> f64 {
-    let (w, h) = (intrinsics.width_px as f64, intrinsics.height_px as f64);
-    let mut field: f64 = 0.0;
-    for k in 0..=64 {
-        let t = k as f64 / 64.0;
-        for (u, v) in
-            [(t * w - 0.5, -0.5), (t * w - 0.5, h - 0.5), (-0.5, t * h - 0.5), (w - 0.5, t * h - 0.5)]
-        {
-            let pinhole = Vector2::new(
-                (u - intrinsics.cx_px) / intrinsics.fx_px,
-                (v - intrinsics.cy_px) / intrinsics.fy_px,
-            );
-            let s = intrinsics.undistort(&Vector2::new(u, v)).unwrap_or(pinhole);
-            field = field.max(libm::sqrt(s.norm_squared())).max(libm::sqrt(pinhole.norm_squared()));
-        }
-    }
-    field
-}
-
-fn finite3(v: &Vector3<f64>) -> bool {
-    v.iter().all(|c| c.is_finite())
-}
-
 impl SimCamera {
     /// A camera at t = 0 (no exposure taken yet), reading the full image. `rng` is the
     /// camera's stream of this throw (see the module doc for its use).
@@ -216,7 +190,7 @@ impl SimCamera {
             distractors,
             backdrop: Backdrop::new(background, *i, Vector2::from(config.lighting.gradient)),
             background,
-            field: field_radius(i),
+            field: lens_field(i),
             timing_rng,
             noise_seed,
             now_ns: 0,

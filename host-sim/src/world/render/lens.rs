@@ -103,7 +103,7 @@ pub(super) fn shared_lens_map(intrinsics: Intrinsics) -> Arc<LensMap> {
 
 /// The largest normalized radius the sensor sees: its border's pixels undistorted (the
 /// pinhole radius where the lens has no inverse), the maximum over 64 points per side.
-pub(super) fn lens_field(intrinsics: &Intrinsics) -> f64 {
+pub(crate) fn lens_field(intrinsics: &Intrinsics) -> f64 {
     let (w, h) = (intrinsics.width_px as f64, intrinsics.height_px as f64);
     let mut field: f64 = 0.0;
     for k in 0..=64 {

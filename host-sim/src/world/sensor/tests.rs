@@ -5,6 +5,7 @@ use crate::world::render::{
     BALL_ORANGE, BallLook, Distractor, GLOVE_BLUE, GloveLook, Scene, SensorNoise, Shape, encode, render,
     render_window,
 };
+use firmware::camera::Intrinsics;
 use firmware::vision::Window;
 use firmware::vision::frame::{BayerPattern, PixelFormat};
 use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion};
