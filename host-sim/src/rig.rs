@@ -46,6 +46,10 @@ pub enum RigError {
     Arm(FieldError),
     /// The hand's.
     Hand(FieldError),
+    /// The run's timing.
+    Timing(FieldError),
+    /// The injected faults'.
+    Faults(FieldError),
     /// The judge's.
     Judge(JudgeError),
     /// The contact physics'.
@@ -68,6 +72,8 @@ impl std::fmt::Display for RigError {
             Self::Camera(e) => write!(f, "world.camera: {e}"),
             Self::Arm(e) => write!(f, "world.arm: {e}"),
             Self::Hand(e) => write!(f, "world.hand: {e}"),
+            Self::Timing(e) => write!(f, "world.timing: {e}"),
+            Self::Faults(e) => write!(f, "world.faults: {e}"),
             Self::Judge(e) => write!(f, "world.judge: {e}"),
             Self::Contact(e) => write!(f, "world.{e}"),
             Self::Parameter(e) => write!(f, "world: {e}"),
@@ -237,6 +243,45 @@ mod tests {
     use hal::{Arm, Camera, Error, ErrorKind, Hand};
 
     use super::*;
+
+    /// The world's `[timing]` and `[faults]` are checked like its other tables: a value no
+    /// run can have is refused before the throw, naming its field.
+    #[test]
+    fn timing_and_faults_out_of_range_are_refused_naming_the_field() {
+        let refused = |edit: &dyn Fn(&mut WorldConfig)| {
+            let mut world = WorldConfig::default();
+            edit(&mut world);
+            run_throw(&world, &CatcherConfig::default(), 1, 0).err().map(|e| e.to_string())
+        };
+        let said = |s: &str| Some(s.to_string());
+        assert_eq!(
+            refused(&|w| w.timing.hand_poll_ticks = 0),
+            said("world.timing: `hand_poll_ticks`: must be in 1..=500 ticks")
+        );
+        assert_eq!(
+            refused(&|w| w.timing.hold_s = f64::NAN),
+            said("world.timing: `hold_s`: must be in [0, 10] s")
+        );
+        assert_eq!(
+            refused(&|w| w.timing.after_done_s = -0.1),
+            said("world.timing: `after_done_s`: must be in [0, 10] s")
+        );
+        assert_eq!(
+            refused(&|w| w.timing.max_after_release_s = 1e300),
+            said("world.timing: `max_after_release_s`: must be in [0.1, 60] s")
+        );
+        assert_eq!(
+            refused(&|w| w.faults.camera_fails_at_s = Some(-1.0)),
+            said("world.faults: `camera_fails_at_s`: must be in [0, 3600] s")
+        );
+        assert_eq!(
+            refused(&|w| w.faults.ball_occluded_from_s = Some(f64::INFINITY)),
+            said("world.faults: `ball_occluded_from_s`: must be in [0, 3600] s")
+        );
+        // The bounds themselves are values a run can have.
+        assert_eq!(refused(&|w| w.timing.hand_poll_ticks = 500), None);
+        assert_eq!(refused(&|w| w.faults.arm_fails_at_s = Some(0.0)), None);
+    }
 
     #[test]
     fn an_arm_that_stops_answering_is_reported_as_a_timeout_at_its_tick() {

@@ -82,6 +82,8 @@ impl World {
         q0: &firmware::catcher::Joints,
     ) -> Result<Self, RigError> {
         config.throw.validate().map_err(RigError::Throw)?;
+        config.timing.validate().map_err(RigError::Timing)?;
+        config.faults.validate().map_err(RigError::Faults)?;
         // A scripted throw (a scenario file's) replaces the draw, with its own seed if given.
         let (throw, seed) = match config.scripted.get(index as usize) {
             Some(s) => (s.throw, s.seed.unwrap_or(seed)),

@@ -4,6 +4,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::{FieldError, require, within};
+
 use super::arm::ArmWorldConfig;
 use super::contact::ContactConfig;
 use super::hand::HandWorldConfig;
@@ -54,7 +56,22 @@ pub struct FaultConfig {
     pub ball_occluded_from_s: Option<f64>,
 }
 
+/// The latest time a fault may be set for, s: an hour, far past any throw.
+const LATEST_FAULT_S: f64 = 3600.0;
+
 impl FaultConfig {
+    /// Every time set is finite and in [0, an hour].
+    pub fn validate(&self) -> Result<(), FieldError> {
+        for (at_s, field) in [
+            (self.camera_fails_at_s, "camera_fails_at_s"),
+            (self.arm_fails_at_s, "arm_fails_at_s"),
+            (self.ball_occluded_from_s, "ball_occluded_from_s"),
+        ] {
+            require(at_s.is_none_or(|t| within(t, 0.0, LATEST_FAULT_S)), field, "must be in [0, 3600] s")?;
+        }
+        Ok(())
+    }
+
     /// Whether a device set to fail at `at_s` has failed by `now_ns`.
     pub fn failed(at_s: Option<f64>, now_ns: u64) -> bool {
         at_s.is_some_and(|t| now_ns as f64 * 1e-9 >= t)
@@ -74,6 +91,20 @@ pub struct TimingConfig {
     pub max_after_release_s: f64,
     /// Ticks between two finger-state readings (16 servos polled one by one, ≈10 ms).
     pub hand_poll_ticks: u64,
+}
+
+impl TimingConfig {
+    /// Times a throw's run can have, and a hand polled at least once a second.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        require(within(self.hold_s, 0.0, 10.0), "hold_s", "must be in [0, 10] s")?;
+        require(within(self.after_done_s, 0.0, 10.0), "after_done_s", "must be in [0, 10] s")?;
+        require(
+            within(self.max_after_release_s, 0.1, 60.0),
+            "max_after_release_s",
+            "must be in [0.1, 60] s",
+        )?;
+        require((1..=500).contains(&self.hand_poll_ticks), "hand_poll_ticks", "must be in 1..=500 ticks")
+    }
 }
 
 impl Default for TimingConfig {
