@@ -328,3 +328,14 @@ fn a_file_on_disk_is_named_in_its_errors() {
     assert!(e.to_string().starts_with(&format!("{}:8: key `distortion_model`", bad.display())), "{e}");
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// 30 000 nested `[` in a 60 KB file overflowed the reader's stack (the process aborted):
+/// nesting is bounded, and the error names the line.
+#[test]
+fn deep_nesting_is_an_error_naming_its_line_not_a_crash() {
+    let deep = |n: usize| ROS.replace("data: [503.2119,", &format!("data: {}503.2119,", "[".repeat(n)));
+    assert_eq!(message(&deep(30_000)), "cal.yaml:7: collections nested more than 16 deep");
+    assert_eq!(message(&deep(17)), "cal.yaml:7: collections nested more than 16 deep");
+    // Within the bound the reader goes on, to the next problem: the brackets left open.
+    assert_eq!(message(&deep(16)), "cal.yaml:7: unclosed `[` or `{`");
+}

@@ -293,12 +293,16 @@ fn parse_flow<'a>(
     let tokens = tokenize(pieces)?;
     let last_line = tokens.last().map_or(line, |&(l, _)| l);
     let mut parser = FlowParser { tokens: tokens.into_iter().peekable(), last_line };
-    let value = parser.value()?;
+    let value = parser.value(1)?;
     match parser.tokens.next() {
         None => Ok(value),
         Some((l, _)) => Err(syntax(l, "unexpected text after the end of the collection")),
     }
 }
+
+/// How deep flow collections may nest: calibration files nest two levels; the bound keeps the
+/// recursive descent off the end of the stack on a hostile file.
+const MAX_FLOW_DEPTH: usize = 16;
 
 /// Recursive descent over flow tokens: value := `[` (value `,`)* `]` | `{` (key `:` value `,`)* `}` | scalar.
 struct FlowParser<'a> {
@@ -327,13 +331,17 @@ impl<'a> FlowParser<'a> {
         self.tokens.next_if(|(_, t)| *t == Token::Punct(close)).is_some()
     }
 
-    fn value(&mut self) -> Result<Value<'a>, ParseError> {
+    /// A value at nesting `depth` (1 for the outermost collection).
+    fn value(&mut self, depth: usize) -> Result<Value<'a>, ParseError> {
         match self.next()? {
             (line, Token::Scalar(text)) => Ok(Value::Scalar { text, line }),
+            (line, Token::Punct('[' | '{')) if depth > MAX_FLOW_DEPTH => {
+                Err(syntax(line, "collections nested more than 16 deep"))
+            }
             (line, Token::Punct('[')) => {
                 let mut items = Vec::new();
                 while !self.closes(']') {
-                    items.push(self.value()?);
+                    items.push(self.value(depth + 1)?);
                     if self.separator(']')? {
                         break;
                     }
@@ -351,7 +359,7 @@ impl<'a> FlowParser<'a> {
                         (_, Token::Punct(':')) => {}
                         (l, _) => return Err(syntax(l, "expected `:` after the key")),
                     }
-                    entries.push((key, self.value()?));
+                    entries.push((key, self.value(depth + 1)?));
                     if self.separator('}')? {
                         break;
                     }
