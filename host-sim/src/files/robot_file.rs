@@ -313,8 +313,66 @@ pub fn chain_from_urdf(robot: &urdf_rs::Robot, tip: &str) -> Result<RobotChain, 
     Ok(RobotChain { base: Isometry3::identity(), joints, tool: pending })
 }
 
+/// How deep a URDF's elements may nest: a real one nests about five (robot, link, visual,
+/// geometry, mesh). The XML reader recurses per level, so a hostile file is refused first.
+const MAX_URDF_DEPTH: usize = 32;
+
+/// Refuses elements nested deeper than [`MAX_URDF_DEPTH`], naming where: one pass over the
+/// text, skipping comments, CDATA, declarations and quoted attribute values.
+fn check_nesting(text: &str) -> Result<(), ChainFileErrorKind> {
+    let bytes = text.as_bytes();
+    let skip_past =
+        |from: usize, end: &str| text.get(from..).and_then(|t| t.find(end)).map(|i| from + i + end.len());
+    let (mut i, mut depth) = (0, 0usize);
+    while let Some(open) = text.get(i..).and_then(|t| t.find('<')).map(|k| i + k) {
+        let rest = text.get(open..).unwrap_or_default();
+        let end = if rest.starts_with("<!--") {
+            skip_past(open, "-->")
+        } else if rest.starts_with("<![CDATA[") {
+            skip_past(open, "]]>")
+        } else if rest.starts_with("<?") || rest.starts_with("<!") {
+            skip_past(open, ">")
+        } else if rest.starts_with("</") {
+            depth = depth.saturating_sub(1);
+            skip_past(open, ">")
+        } else {
+            // An element's start tag: its `>` is the first outside a quoted value.
+            let mut quote = None;
+            let close = (open + 1..bytes.len()).find(|&k| match (quote, bytes[k]) {
+                (None, b'"' | b'\'') => {
+                    quote = Some(bytes[k]);
+                    false
+                }
+                (Some(q), c) if c == q => {
+                    quote = None;
+                    false
+                }
+                (None, b'>') => true,
+                _ => false,
+            });
+            if close.is_some_and(|k| bytes[k - 1] != b'/') {
+                depth += 1;
+                if depth > MAX_URDF_DEPTH {
+                    let before = text.get(..open).unwrap_or_default();
+                    let line = before.matches('\n').count() + 1;
+                    let column = before.rfind('\n').map_or(open, |n| open - n - 1) + 1;
+                    return Err(invalid(Some((line, column)), "element", "nested more than 32 deep"));
+                }
+            }
+            close.map(|k| k + 1)
+        };
+        // An unterminated construct is left for the XML reader to name.
+        match end {
+            Some(e) => i = e,
+            None => break,
+        }
+    }
+    Ok(())
+}
+
 /// Parses URDF text and extracts the chain root → `tip`.
 pub fn parse_urdf(text: &str, tip: &str) -> Result<RobotChain, ChainFileErrorKind> {
+    check_nesting(text)?;
     let robot = urdf_rs::read_from_string(text).map_err(ChainFileErrorKind::Urdf)?;
     chain_from_urdf(&robot, tip)
 }

@@ -224,3 +224,29 @@ fn the_smart_six_written_as_toml_moves_as_the_firmware_chain() {
         assert!(got.rotation.angle_to(&want.rotation) <= 1e-12, "{q:?}");
     }
 }
+
+/// A URDF nested 20 000 elements deep overflowed the XML reader's stack (the process
+/// aborted): nesting is bounded before the reader sees it, and the error says where.
+#[test]
+fn deep_nesting_is_an_error_naming_where_not_a_crash() {
+    // `<robot>` is level 1, so the 32nd `<x>` of line 2 is the 33rd level.
+    let nested = |n: usize| {
+        format!(
+            "<?xml version=\"1.0\"?><robot name=\"arm\">\n{}{}</robot>",
+            "<x>".repeat(n),
+            "</x>".repeat(n)
+        )
+    };
+    let expected = "line 2, column 94: element: nested more than 32 deep";
+    assert_eq!(problem(parse_urdf(&nested(20_000), "hand").unwrap_err()), expected);
+    assert_eq!(problem(parse_urdf(&nested(32), "hand").unwrap_err()), expected);
+    // Comments, quoted `>` and self-closed elements do not count as levels.
+    let tricky = format!(
+        "<robot name=\"a>b\"><!-- <x><x> -->{}{}</robot>",
+        "<x/>".repeat(100),
+        "<x><y a='>'/></x>".repeat(100)
+    );
+    assert!(!problem(parse_urdf(&tricky, "hand").unwrap_err()).contains("nested"));
+    // A real one still reads.
+    assert_tip(&parse_urdf(&planar_urdf(), "hand").unwrap());
+}
