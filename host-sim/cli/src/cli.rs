@@ -397,6 +397,9 @@ fn sim_configs(args: &SimArgs) -> Result<(host_sim::world::config::WorldConfig, 
 
 fn campaign(args: &CampaignArgs, stdout: &mut impl Write) -> Result<(), CliError> {
     let (world, firmware) = sim_configs(&args.sim)?;
+    if let Some(path) = &args.json {
+        crate::output::check_file_target(path)?;
+    }
     let scripted = world.scripted.len() as u64;
     let throws = args.throws.unwrap_or(if args.sim.scenarios.is_some() { scripted } else { 50 });
     // `firmware.…` sweeps the catcher's config, anything else the world's.

@@ -20,6 +20,29 @@ pub fn write_json_line(out: &mut impl Write, value: &impl Serialize) -> io::Resu
     writeln!(out)
 }
 
+/// Whether a file can be made at `path`, checked before the work that fills it: its
+/// directory exists and it is not itself a directory. A campaign that would fail to write
+/// its result at the end fails at the start instead.
+pub fn check_file_target(path: &Path) -> Result<(), CliError> {
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let problem = if path.is_dir() {
+        Some("it is a directory")
+    } else if !dir.is_dir() {
+        Some("its directory does not exist")
+    } else {
+        None
+    };
+    match problem {
+        Some(p) => Err(CliError::Write { path: path.to_path_buf(), error: io::Error::other(p) }),
+        None => Ok(()),
+    }
+}
+
+/// Creates the directory `dir` (and its parents) before the work whose files go there.
+pub fn make_dir(dir: &Path) -> Result<(), CliError> {
+    std::fs::create_dir_all(dir).map_err(|error| CliError::Write { path: dir.to_path_buf(), error })
+}
+
 /// Creates the file at `path` and fills it with `write`.
 pub fn write_file(
     path: &Path,

@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use firmware::catcher::{CatcherConfig, TICK_S};
 
 use crate::error::CliError;
-use crate::output::{write_file, write_json};
+use crate::output::{check_file_target, make_dir, write_file, write_json};
 use host_sim::rig::{LogRequest, Recorders, ThrowReport, Trace, run_throw_recorded};
 use host_sim::world::config::WorldConfig;
 
@@ -41,12 +41,14 @@ pub fn run(
     out: &mut impl Write,
 ) -> Result<ThrowReport, CliError> {
     let &ThrowRun { seed, index, record, without_frames } = run;
+    make_dir(out_dir)?;
+    if let Some(path) = record {
+        check_file_target(path)?;
+    }
     let mut trace = Trace::new();
     let log = record.map(|path| LogRequest { path, frames: !without_frames });
     let recorders = Recorders { trace: Some(&mut trace), log, ..Default::default() };
     let report = run_throw_recorded(world, firmware, seed, index, recorders).map_err(CliError::Rig)?;
-    std::fs::create_dir_all(out_dir)
-        .map_err(|error| CliError::Write { path: out_dir.to_path_buf(), error })?;
     let mut files =
         vec![out_dir.join("throw.json"), out_dir.join("throw_ticks.csv"), out_dir.join("throw_truth.csv")];
     write_file(&files[0], |w| write_json(w, &report))?;

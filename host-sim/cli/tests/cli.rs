@@ -479,3 +479,29 @@ fn fk_moves_a_users_arm_from_a_toml_robot_file_or_a_urdf() {
     fails(&["fk", "--urdf", "float.urdf", "--tip", "hand", "--q", "1,2"], "joint \"shoulder\"");
     fails(&["fk", "--robot", "missing.toml", "--q", "1"], "missing.toml: cannot read");
 }
+
+/// An output that cannot be written fails before the work, not after it: a campaign into a
+/// missing directory, a throw whose `--out` is a file or whose `--record` has no directory.
+/// Nothing ran, so nothing was printed.
+#[test]
+fn outputs_that_cannot_be_written_fail_before_the_work() {
+    let dir = TempDir::new("outputs");
+    fs::write(dir.path("a_file"), "").unwrap();
+    let cases: [(&[&str], &str); 3] = [
+        (
+            &["campaign", "--throws", "100", "--json", "missing/x.json"],
+            "cannot write missing/x.json: its directory does not exist",
+        ),
+        (&["throw", "--out", "a_file"], "cannot write a_file: File exists"),
+        (
+            &["throw", "--out", "out", "--record", "missing/t.mcap"],
+            "cannot write missing/t.mcap: its directory does not exist",
+        ),
+    ];
+    for (args, said) in cases {
+        let out = eyecatch(args, &dir.0);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {}", stderr(&out));
+        assert!(stderr(&out).contains(said), "{args:?}: {}", stderr(&out));
+        assert!(out.stdout.is_empty(), "{args:?} ran: {}", String::from_utf8_lossy(&out.stdout));
+    }
+}
