@@ -55,10 +55,10 @@ enum Command {
     /// SCHED_FIFO only (the budgets over budget are named on stderr either way).
     Wcet {
         /// Ticks to time, of each kind of input (recorded, and each adversarial variant).
-        #[arg(long, value_name = "N", default_value_t = 5000)]
+        #[arg(long, value_name = "N", default_value_t = 5000, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
         ticks: usize,
         /// Runs of each tick.
-        #[arg(long, value_name = "R", default_value_t = 5)]
+        #[arg(long, value_name = "R", default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..))]
         repeats: u32,
         /// Campaign seed of the simulated throws.
         #[arg(long, value_name = "S", default_value_t = 1)]

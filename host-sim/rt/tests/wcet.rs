@@ -326,3 +326,20 @@ fn adversarial_ball_is_found_in_a_stripe_then_kept_in_the_roi_at_the_labellers_b
         assert!(kept > 100 && kept == searched.len() - to_ring, "{format:?}: {kept} of {}", searched.len());
     }
 }
+
+/// A timing gate that timed nothing must not pass: `--ticks 0` and `--repeats 0` are
+/// refused (`--repeats 0` silently ran once), and `--only-tick` of a tick the log does not
+/// have is an error (it printed `"ticks":0` and exited 0).
+#[test]
+fn empty_evidence_is_refused_not_passed() {
+    let refused = |args: &[&str], said: &str| {
+        let out = Command::new(env!("CARGO_BIN_EXE_eyecatch-rt")).arg("wcet").args(args).output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(said), "{args:?}: {stderr}");
+        assert!(out.stdout.is_empty(), "{args:?} reported: {}", String::from_utf8_lossy(&out.stdout));
+    };
+    refused(&["--no-rt", "--ticks", "0"], "--ticks");
+    refused(&["--no-rt", "--repeats", "0"], "--repeats");
+    refused(&["--no-rt", "--only-tick", "0:99999"], "--only-tick 0:99999: log 0 has no tick 99999");
+}

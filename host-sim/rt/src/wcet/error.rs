@@ -21,6 +21,22 @@ pub enum WcetError {
     },
     /// A simulated throw could not run.
     Rig(RigError),
+    /// `--only-tick K:T` names a log the run does not have.
+    NoSuchLog {
+        /// K.
+        log: usize,
+        /// The logs the run has, times their variants.
+        logs: usize,
+    },
+    /// `--only-tick K:T` names a tick log K does not reach.
+    NoSuchTick {
+        /// K.
+        log: usize,
+        /// T.
+        tick: u64,
+    },
+    /// Nothing was timed: a timing gate passes only on evidence.
+    NothingTimed,
 }
 
 impl fmt::Display for WcetError {
@@ -29,6 +45,13 @@ impl fmt::Display for WcetError {
             Self::Firmware(e) => write!(f, "{e}"),
             Self::Log { path, error } => write!(f, "{}: {error}", path.display()),
             Self::Rig(e) => write!(f, "{e}"),
+            Self::NoSuchLog { log, logs } => {
+                write!(f, "--only-tick {log}:…: there are {logs} logs (their variants), numbered from 0")
+            }
+            Self::NoSuchTick { log, tick } => {
+                write!(f, "--only-tick {log}:{tick}: log {log} has no tick {tick}")
+            }
+            Self::NothingTimed => write!(f, "no tick was timed: the logs hold no ticks to time"),
         }
     }
 }

@@ -323,9 +323,10 @@ pub fn run(
     let kinds = InputKind::variants(!request.logs.is_empty());
     let sources = sources(request, only_tick.map(|(k, _)| k / VARIANTS))?;
     if let Some((k, tick)) = only_tick {
-        if let Some((_, log)) = sources.first() {
-            run_alone(log, kinds[k % VARIANTS], tick)?;
-        }
+        let (_, log) =
+            sources.first().ok_or(WcetError::NoSuchLog { log: k, logs: VARIANTS * request.logs.len() })?;
+        run_alone(log, kinds[k % VARIANTS], tick)
+            .and_then(|found| if found { Ok(()) } else { Err(WcetError::NoSuchTick { log: k, tick }) })?;
         return Ok(report(request, fifo, Tally::default()));
     }
     let mut tally = Tally::default();
@@ -342,21 +343,25 @@ pub fn run(
             });
         }
     }
+    if timed.iter().all(|&t| t == 0) {
+        return Err(WcetError::NothingTimed);
+    }
     Ok(report(request, fifo, tally))
 }
 
-/// Replays `log` as `kind` gives it up to `tick`, uncounted, and runs that tick once.
-fn run_alone(log: &Log, kind: InputKind, tick: u64) -> Result<(), WcetError> {
+/// Replays `log` as `kind` gives it up to `tick`, uncounted, and runs that tick once;
+/// false if the log has no such tick.
+fn run_alone(log: &Log, kind: InputKind, tick: u64) -> Result<bool, WcetError> {
     let mut replay = Replay::new(log, kind)?;
     while let Some(input) = replay.next_input() {
         if input.tick == tick {
             let mut catcher = replay.catcher().clone();
             std::hint::black_box(measured_tick(&mut catcher, &input, replay.sensor(), &mut ()));
-            break;
+            return Ok(true);
         }
         replay.tick(&input);
     }
-    Ok(())
+    Ok(false)
 }
 
 /// Times up to `budget` ticks of `log` as `kind` gives them (log index `k`) into `tally`;
@@ -387,7 +392,7 @@ fn time_log(
         && let Some(input) = replay.next_input()
     {
         let (mut low, mut high, mut tasks) = (u64::MAX, 0u64, [u64::MAX; TASKS]);
-        for _ in 0..request.repeats.max(1) {
+        for _ in 0..request.repeats {
             let mut copy = replay.catcher().clone();
             let mut watch = Stopwatch::start();
             let start = Instant::now();
@@ -453,7 +458,7 @@ fn report(request: &WcetRequest, fifo: Option<i32>, tally: Tally) -> WcetReport 
     let kinds = InputKind::variants(!request.logs.is_empty());
     WcetReport {
         ticks: slowest.len(),
-        repeats: request.repeats.max(1),
+        repeats: request.repeats,
         fifo_priority: fifo,
         slowest: Spread::of(slowest),
         tasks,
