@@ -11,6 +11,8 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
+pub mod exact;
+
 /// Standard gravity, m/s².
 pub const STANDARD_GRAVITY_M_S2: f64 = 9.81;
 
@@ -134,6 +136,7 @@ pub struct EstimatorConfig {
     /// The ball, for the drag model (10).
     pub ball: BallConfig,
     /// Gravity in the world frame (y up), m/s².
+    #[serde(deserialize_with = "exact::vector")]
     pub gravity_m_s2: Vector3<f64>,
     /// Fixed integration step h of the flight model, s.
     pub integration_step_s: f64,

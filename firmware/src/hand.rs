@@ -66,8 +66,10 @@ pub fn load_fraction(raw: u16) -> Result<f64, BadLoad> {
 #[serde(default, deny_unknown_fields)]
 pub struct HandConfig {
     /// Goals of the open hand.
+    #[serde(deserialize_with = "crate::config::exact::array")]
     pub open: [u16; SERVOS],
     /// Goals of the closed hand.
+    #[serde(deserialize_with = "crate::config::exact::array")]
     pub closed: [u16; SERVOS],
     /// Moving speed of a close, AX-12 units.
     pub close_speed: u16,

@@ -86,11 +86,13 @@ pub struct CatchConfig {
     pub null_space_gain: f64,
     /// Weight of each joint's distance from its limits in q̇_r's cost (the track's is
     /// high: it is the slowest axis).
+    #[serde(deserialize_with = "crate::config::exact::array")]
     pub joint_weights: [f64; 7],
     /// Weight of the manipulability term of q̇_r's cost.
     pub singularity_weight: f64,
     /// Metric of the least-norm task solution, per joint (all 1: the paper's plain J⁺; a
     /// heavier track hands its share to the arm's joints).
+    #[serde(deserialize_with = "crate::config::exact::array")]
     pub joint_metric: [f64; 7],
 }
 

@@ -24,8 +24,10 @@ pub const MIN_PRIOR_DEPTH_M: f64 = 0.3;
 #[serde(default, deny_unknown_fields)]
 pub struct ThrowPrior {
     /// Mean (p, v) at release.
+    #[serde(deserialize_with = "crate::config::exact::array")]
     pub mean: [f64; 6],
     /// Covariance of (p, v) at release, row by row.
+    #[serde(deserialize_with = "crate::config::exact::matrix")]
     pub covariance: [[f64; 6]; 6],
 }
 

@@ -47,8 +47,10 @@ pub struct InterceptionConfig {
     pub arrival_joint_speed_fraction: f64,
     /// The catch region, a world-frame box (m): lower corner. Kinematic reach alone
     /// would accept catches at the floor or inside the robot's own links.
+    #[serde(deserialize_with = "crate::config::exact::array")]
     pub region_min_m: [f64; 3],
     /// Its upper corner.
+    #[serde(deserialize_with = "crate::config::exact::array")]
     pub region_max_m: [f64; 3],
 }
 

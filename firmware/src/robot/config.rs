@@ -14,16 +14,21 @@ use crate::config::{ConfigError, require};
 #[serde(default, deny_unknown_fields)]
 pub struct RobotConfig {
     /// Rest pose: track (m) and joints 1–6 (rad).
+    #[serde(deserialize_with = "crate::config::exact::array")]
     pub home: [f64; 7],
     /// Camera (palm centre) distance along the flange's z, m.
     pub camera_offset_m: f64,
     /// Lower position limits.
+    #[serde(deserialize_with = "crate::config::exact::array")]
     pub position_min: [f64; 7],
     /// Upper position limits.
+    #[serde(deserialize_with = "crate::config::exact::array")]
     pub position_max: [f64; 7],
     /// Speed limits, per second.
+    #[serde(deserialize_with = "crate::config::exact::array")]
     pub velocity_max: [f64; 7],
     /// Acceleration limits, per second².
+    #[serde(deserialize_with = "crate::config::exact::array")]
     pub acceleration_max: [f64; 7],
     /// Command-to-motion response of the arm, s (reserved when braking toward a limit).
     pub response_s: f64,

@@ -18,6 +18,9 @@ pub mod obs_csv;
 pub mod robot_file;
 pub mod scenario_file;
 
+#[cfg(test)]
+mod tests;
+
 /// A problem with a named input file; shown as `FILE: problem`.
 #[derive(Debug)]
 pub struct FileError<K> {

@@ -19,6 +19,7 @@ use std::collections::HashMap;
 use std::fmt;
 use std::path::Path;
 
+use firmware::config::exact::Exact;
 use firmware::robot::{Chain, Joint, JointKind};
 use nalgebra::{Isometry3, SVector, Translation3, Unit, UnitQuaternion, Vector3};
 use serde::Deserialize;
@@ -148,8 +149,8 @@ fn unit_axis(axis: [f64; 3]) -> Result<Unit<Vector3<f64>>, String> {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct PoseToml {
-    xyz: Option<Spanned<[f64; 3]>>,
-    rpy: Option<Spanned<[f64; 3]>>,
+    xyz: Option<Spanned<Exact<f64, 3>>>,
+    rpy: Option<Spanned<Exact<f64, 3>>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -165,9 +166,9 @@ struct JointToml {
     name: Option<String>,
     #[serde(rename = "type")]
     kind: KindToml,
-    xyz: Option<Spanned<[f64; 3]>>,
-    rpy: Option<Spanned<[f64; 3]>>,
-    axis: Spanned<[f64; 3]>,
+    xyz: Option<Spanned<Exact<f64, 3>>>,
+    rpy: Option<Spanned<Exact<f64, 3>>>,
+    axis: Spanned<Exact<f64, 3>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -180,14 +181,18 @@ struct RobotToml {
 }
 
 /// A finite `[x, y, z]` (zeros if absent), or an error at its place in `text`.
-fn finite(text: &str, value: Option<&Spanned<[f64; 3]>>, key: &str) -> Result<[f64; 3], ChainFileErrorKind> {
+fn finite(
+    text: &str,
+    value: Option<&Spanned<Exact<f64, 3>>>,
+    key: &str,
+) -> Result<[f64; 3], ChainFileErrorKind> {
     match value {
         None => Ok([0.0; 3]),
-        Some(v) if v.get_ref().iter().all(|x| x.is_finite()) => Ok(*v.get_ref()),
+        Some(v) if v.get_ref().0.iter().all(|x| x.is_finite()) => Ok(v.get_ref().0),
         Some(v) => Err(invalid(
             Some(line_column(text, v.span().start)),
             key,
-            format!("not finite: {:?}", v.get_ref()),
+            format!("not finite: {:?}", v.get_ref().0),
         )),
     }
 }
@@ -213,7 +218,7 @@ pub fn parse_robot_toml(text: &str) -> Result<RobotChain, ChainFileErrorKind> {
         };
         let xyz = finite(text, joint.xyz.as_ref(), &format!("{key} xyz"))?;
         let rpy = finite(text, joint.rpy.as_ref(), &format!("{key} rpy"))?;
-        let axis = unit_axis(*joint.axis.get_ref()).map_err(|problem| {
+        let axis = unit_axis(joint.axis.get_ref().0).map_err(|problem| {
             invalid(Some(line_column(text, joint.axis.span().start)), format!("{key} axis"), problem)
         })?;
         let kind = match joint.kind {

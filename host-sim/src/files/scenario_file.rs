@@ -26,11 +26,13 @@ use crate::world::throw::{NOMINAL_DRAG_COEFFICIENT, Scripted, Throw, Windup};
 #[serde(deny_unknown_fields)]
 pub struct ScenarioThrow {
     /// Release position, m (world).
+    #[serde(deserialize_with = "firmware::config::exact::array")]
     pub release_position: [f64; 3],
     /// Release velocity, m/s (world).
+    #[serde(deserialize_with = "firmware::config::exact::array")]
     pub release_velocity: [f64; 3],
     /// Spin, rad/s (world).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "firmware::config::exact::option_array")]
     pub spin: Option<[f64; 3]>,
     /// Seed of this throw's world (camera noise, arm, hand, calibration).
     #[serde(default)]

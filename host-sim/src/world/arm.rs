@@ -60,12 +60,16 @@ pub struct ArmWorldConfig {
     /// A drive without a command for this long brakes to rest, s.
     pub watchdog_s: f64,
     /// Lower position limits (hard stops).
+    #[serde(deserialize_with = "firmware::config::exact::array")]
     pub position_min: [f64; JOINTS],
     /// Upper position limits (hard stops).
+    #[serde(deserialize_with = "firmware::config::exact::array")]
     pub position_max: [f64; JOINTS],
     /// Speed limits, per second.
+    #[serde(deserialize_with = "firmware::config::exact::array")]
     pub velocity_max: [f64; JOINTS],
     /// Acceleration limits, per second².
+    #[serde(deserialize_with = "firmware::config::exact::array")]
     pub acceleration_max: [f64; JOINTS],
 }
 

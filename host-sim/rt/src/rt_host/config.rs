@@ -79,7 +79,7 @@ pub struct GenicamCamera {
     #[serde(default = "frame_rate_hz")]
     pub frame_rate_hz: f64,
     /// The RoI's fixed size, px.
-    #[serde(default = "roi")]
+    #[serde(default = "roi", deserialize_with = "firmware::config::exact::array")]
     pub roi: [u32; 2],
     /// Stream buffers.
     #[serde(default = "buffers")]
@@ -122,7 +122,7 @@ pub struct V4l2Camera {
     /// Frames per second.
     pub fps: u32,
     /// The RoI's size, px.
-    #[serde(default = "roi")]
+    #[serde(default = "roi", deserialize_with = "firmware::config::exact::array")]
     pub roi: [u32; 2],
     /// Driver buffers.
     #[serde(default = "v4l2_buffers")]
@@ -153,15 +153,16 @@ pub struct CanopenArm {
     /// The CAN interfaces, bus 0 first (`ip link set can0 up type can bitrate 1000000`).
     pub interfaces: Vec<String>,
     /// Position counts per joint unit (per m for the track, per rad for the others).
+    #[serde(deserialize_with = "firmware::config::exact::array")]
     pub counts_per_unit: [f64; 7],
     /// The count at joint value zero.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "firmware::config::exact::array")]
     pub zero_counts: [i32; 7],
     /// Node ids of joints 0 to 6 (default 1 to 7).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "firmware::config::exact::option_array")]
     pub nodes: Option<[u8; 7]>,
     /// Bus index of each joint (default joints 0–3 on bus 0, 4–6 on bus 1).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "firmware::config::exact::option_array")]
     pub buses: Option<[usize; 7]>,
     /// The bring-up's limit, ticks: every drive enabled by then or an error naming it.
     #[serde(default = "enable_ticks")]
@@ -175,7 +176,7 @@ pub struct CanopenArm {
 #[serde(deny_unknown_fields)]
 pub struct SimulatedArm {
     /// Counts per joint unit of the simulated encoders.
-    #[serde(default = "sim_counts")]
+    #[serde(default = "sim_counts", deserialize_with = "firmware::config::exact::array")]
     pub counts_per_unit: [f64; 7],
     /// How long a drive waits for an RPDO before it quick-stops (0x1400 sub 5), ms.
     #[serde(default = "rpdo_deadline_ms")]
@@ -214,7 +215,7 @@ pub struct DynamixelHand {
     /// The serial port, e.g. `/dev/ttyUSB0`.
     pub port: String,
     /// Servo ids of finger joints 0 to 15 (default 1 to 16).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "firmware::config::exact::option_array")]
     pub ids: Option<[u8; SERVOS]>,
     /// How long a servo may take to answer, ms (the USB adapter's latency timer included).
     #[serde(default = "reply_timeout_ms")]
@@ -445,5 +446,28 @@ mod tests {
         assert_eq!(message(&one_cycle), "arm: rpdo_deadline_ms: more than one 2 ms cycle");
         let under_heartbeat = DRY_RUN.replace("\"simulated\"", "\"simulated\"\nconsumer_timeout_ms = 10");
         assert!(message(&under_heartbeat).starts_with("arm: consumer_timeout_ms:"));
+    }
+
+    #[test]
+    fn fixed_length_arrays_refuse_extra_elements() {
+        // serde's own arrays took the first 7 and dropped the rest (issue 16, defect 3).
+        let arm = |values: &str| {
+            let text = DRY_RUN.replace(
+                "kind = \"simulated\"",
+                &format!(
+                    "kind = \"canopen\"\ninterfaces = [\"can0\", \"can1\"]\ncounts_per_unit = [{values}]"
+                ),
+            );
+            CellConfig::parse(&text).map(|_| ()).map_err(|e| e.to_string())
+        };
+        assert_eq!(arm("1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0"), Ok(()));
+        let e = arm("1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 99.0, \"junk\"").unwrap_err();
+        assert!(e.contains("invalid length 9, expected an array of length 7"), "{e}");
+        let genicam = DRY_RUN.replace(
+            "kind = \"absent\"\n[arm]",
+            "kind = \"genicam\"\naddress = \"a\"\nroi = [160, 160, 160]\n[arm]",
+        );
+        let e = CellConfig::parse(&genicam).unwrap_err().to_string();
+        assert!(e.contains("invalid length 3, expected an array of length 2"), "{e}");
     }
 }

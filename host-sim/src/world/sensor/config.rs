@@ -36,10 +36,12 @@ pub struct LightingConfig {
     /// Highest frequency of a sinusoid, Hz (bounds the rate: |ġ| ≤ 2π A f_max).
     pub gain_max_frequency_hz: f64,
     /// The renderer's gradient across the image (see [`Lighting::gradient`]).
+    #[serde(deserialize_with = "firmware::config::exact::array")]
     pub gradient: [f64; 2],
     /// Fraction of full light on the ball's unlit side.
     pub ambient: f64,
     /// Direction toward the light, world frame (need not be unit).
+    #[serde(deserialize_with = "firmware::config::exact::array")]
     pub towards_light_world: [f64; 3],
 }
 
@@ -97,8 +99,10 @@ pub struct DistractorConfig {
     /// How many.
     pub count: u32,
     /// Corner of the box their centres are drawn in, world, m.
+    #[serde(deserialize_with = "firmware::config::exact::array")]
     pub region_min_m: [f64; 3],
     /// Opposite corner, world, m.
+    #[serde(deserialize_with = "firmware::config::exact::array")]
     pub region_max_m: [f64; 3],
     /// Smallest radius, m.
     pub radius_min_m: f64,
@@ -179,12 +183,15 @@ pub struct CameraWorldConfig {
     /// The ball's radius, m.
     pub ball_radius_m: f64,
     /// The ball's colour at full light.
+    #[serde(deserialize_with = "firmware::config::exact::array")]
     pub ball_colour: Rgb,
     /// Peak of the ball's specular highlight, fraction of 255 DN (0: matte).
     pub ball_specular: f64,
     /// The glove's semi-axes (across, along image y), m.
+    #[serde(deserialize_with = "firmware::config::exact::array")]
     pub glove_semi_axes_m: [f64; 2],
     /// The glove's colour at full light.
+    #[serde(deserialize_with = "firmware::config::exact::array")]
     pub glove_colour: Rgb,
     /// Illumination.
     pub lighting: LightingConfig,
