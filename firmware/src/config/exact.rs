@@ -21,7 +21,8 @@ where
     D: Deserializer<'de>,
     T: Deserialize<'de> + Copy + Default,
 {
-    deserializer.deserialize_seq(ExactVisitor::<T, N>(PhantomData))
+    // A tuple, as serde's own arrays: binary formats (the logs' postcard) write no length.
+    deserializer.deserialize_tuple(N, ExactVisitor::<T, N>(PhantomData))
 }
 
 /// `Option<[T; N]>`: absent is `None`, present must have exactly N elements.
