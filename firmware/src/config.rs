@@ -9,6 +9,8 @@
 //! bad file never reaches the solver.
 
 use nalgebra::Vector3;
+
+use crate::estimate::ObservationBuffer;
 use serde::{Deserialize, Serialize};
 
 pub mod exact;
@@ -198,27 +200,37 @@ fn positive(x: f64) -> bool {
     x.is_finite() && x > 0.0
 }
 
+/// `lo <= x <= hi` (false for NaN): a range a real cell can have, not only finiteness.
+pub(crate) fn within(x: f64, lo: f64, hi: f64) -> bool {
+    lo <= x && x <= hi
+}
+
+/// `lo < x <= hi` (false for NaN).
+pub(crate) fn above_up_to(x: f64, lo: f64, hi: f64) -> bool {
+    lo < x && x <= hi
+}
+
 impl EstimatorConfig {
     /// Checks every field; the first violation is returned.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        const POS: &str = "must be finite and > 0";
+        const SCALE: &str = "must be in (0, 1] (normalized units)";
         let b = &self.ball;
-        require(positive(b.radius_m), "estimator.ball.radius_m", POS)?;
-        require(positive(b.mass_kg), "estimator.ball.mass_kg", POS)?;
+        require(within(b.radius_m, 0.005, 0.25), "estimator.ball.radius_m", "must be in [0.005, 0.25] m")?;
+        require(within(b.mass_kg, 0.001, 5.0), "estimator.ball.mass_kg", "must be in [0.001, 5] kg")?;
         require(
-            b.drag_coefficient.is_finite() && b.drag_coefficient >= 0.0,
+            within(b.drag_coefficient, 0.0, 2.0),
             "estimator.ball.drag_coefficient",
-            "must be finite and >= 0",
+            "must be in [0, 2]",
         )?;
         require(
-            b.air_density_kg_m3.is_finite() && b.air_density_kg_m3 >= 0.0,
+            within(b.air_density_kg_m3, 0.0, 2.0),
             "estimator.ball.air_density_kg_m3",
-            "must be finite and >= 0",
+            "must be in [0, 2] kg/m³ (1.2 at sea level)",
         )?;
         require(
-            self.gravity_m_s2.iter().all(|g| g.is_finite()) && self.gravity_m_s2.norm() > 0.0,
+            within(self.gravity_m_s2.norm(), 9.7, 9.9),
             "estimator.gravity_m_s2",
-            "must be finite and non-zero (gravity is what makes a monocular trajectory observable)",
+            "must be Earth's, 9.7 to 9.9 m/s² in magnitude (gravity is what makes a monocular trajectory observable)",
         )?;
         require(
             positive(self.integration_step_s) && self.integration_step_s <= 0.05,
@@ -231,13 +243,17 @@ impl EstimatorConfig {
             "must be > 0 and at most 100000 integration steps",
         )?;
         require(
-            self.min_observations >= 3,
+            (3..=<ObservationBuffer>::CAPACITY).contains(&self.min_observations),
             "estimator.min_observations",
-            "must be >= 3 (6 unknowns, 2 equations each)",
+            "must be in 3..=512 (6 unknowns, 2 equations each; the buffer holds 512)",
         )?;
-        require(positive(self.min_depth_m), "estimator.min_depth_m", POS)?;
-        require(positive(self.max_speed_m_s), "estimator.max_speed_m_s", POS)?;
-        require(positive(self.max_range_m), "estimator.max_range_m", POS)?;
+        require(above_up_to(self.min_depth_m, 0.0, 1.0), "estimator.min_depth_m", "must be in (0, 1] m")?;
+        require(
+            above_up_to(self.max_speed_m_s, 0.0, 100.0),
+            "estimator.max_speed_m_s",
+            "must be in (0, 100] m/s",
+        )?;
+        require(above_up_to(self.max_range_m, 0.0, 100.0), "estimator.max_range_m", "must be in (0, 100] m")?;
         require(
             self.linear.recency_weight_ratio.is_finite() && self.linear.recency_weight_ratio >= 1.0,
             "estimator.linear.recency_weight_ratio",
@@ -266,13 +282,21 @@ impl EstimatorConfig {
         ] {
             require(x.is_finite() && x >= 0.0, field, "must be finite and >= 0")?;
         }
-        require(positive(lm.initial_damping), "estimator.lm.initial_damping", POS)?;
+        require(
+            above_up_to(lm.initial_damping, 0.0, 1e3),
+            "estimator.lm.initial_damping",
+            "must be in (0, 1000]",
+        )?;
         require(
             !lm.drag_prior_relative_sigma.is_nan() && lm.drag_prior_relative_sigma > 0.0,
             "estimator.lm.drag_prior_relative_sigma",
             "must be > 0 (inf: no prior)",
         )?;
-        require(positive(lm.measurement_sigma), "estimator.lm.measurement_sigma", POS)?;
+        require(
+            above_up_to(lm.measurement_sigma, 0.0, 0.1),
+            "estimator.lm.measurement_sigma",
+            "must be in (0, 0.1] (normalized units: 0.1 is 40 px at f = 400 px)",
+        )?;
         require(
             !(lm.estimate_drag && lm.drag_prior_relative_sigma.is_finite()) || b.drag_factor_per_m() > 0.0,
             "estimator.lm.drag_prior_relative_sigma",
@@ -281,10 +305,10 @@ impl EstimatorConfig {
         match lm.robust_loss {
             RobustLoss::Squared => Ok(()),
             RobustLoss::Huber { scale } => {
-                require(positive(scale), "estimator.lm.robust_loss.huber.scale", POS)
+                require(above_up_to(scale, 0.0, 1.0), "estimator.lm.robust_loss.huber.scale", SCALE)
             }
             RobustLoss::Cauchy { scale } => {
-                require(positive(scale), "estimator.lm.robust_loss.cauchy.scale", POS)
+                require(above_up_to(scale, 0.0, 1.0), "estimator.lm.robust_loss.cauchy.scale", SCALE)
             }
         }
     }

@@ -12,7 +12,7 @@ use serde::Serialize;
 
 use crate::files::FileError;
 use crate::files::config_file::ConfigFileErrorKind;
-use crate::rig::{LogRequest, Recorders, RigError, ThrowReport, run_throw_recorded};
+use crate::rig::{CameraCalibration, LogRequest, Recorders, RigError, ThrowReport, run_throw_recorded};
 use crate::world::config::WorldConfig;
 use crate::world::sensor::CameraWorldConfig;
 
@@ -70,6 +70,8 @@ pub struct Summary {
     pub misses: BTreeMap<String, u64>,
     /// Every tick of every throw within the declared work bounds.
     pub within_bounds: bool,
+    /// The intrinsics the firmware was given (the same for every throw of a campaign).
+    pub camera_calibration: Option<CameraCalibration>,
 }
 
 impl Summary {
@@ -107,7 +109,9 @@ impl Summary {
             facing_angle_deg,
             hold_load,
             misses,
-            within_bounds: reports.iter().all(|r| r.within_bounds),
+            // No throw is no evidence that the work stayed within its bounds.
+            within_bounds: !reports.is_empty() && reports.iter().all(|r| r.within_bounds),
+            camera_calibration: reports.first().map(|r| r.camera_calibration),
         }
     }
 

@@ -30,7 +30,7 @@ use devices::Pace;
 pub use devices::{RealTick, Shared, SimArmDevice, SimCameraDevice, SimClock, SimDeviceError, SimHandDevice};
 pub(crate) use devices::{frame_view, sim_devices};
 pub(crate) use report::Tally;
-pub use report::{FailedDevice, Miss, ThrowReport};
+pub use report::{CameraCalibration, FailedDevice, Miss, ThrowReport};
 pub use world::{WORLD_STEP_NS, World, draw_throw};
 
 /// What can stop a simulated throw from running.

@@ -12,7 +12,7 @@
 use nalgebra::{Matrix2, Vector2};
 use serde::{Deserialize, Serialize};
 
-use crate::config::{ConfigError, require};
+use crate::config::{ConfigError, require, within};
 
 /// Newton steps allowed to [`Intrinsics::undistort`] (it needs 3–5 on real lenses).
 const UNDISTORT_ITERATIONS: u32 = 20;
@@ -83,25 +83,38 @@ pub enum LensError {
 }
 
 impl Intrinsics {
-    /// Checks every field; the first violation is returned.
+    /// Checks every field against what a real camera can have; the first violation is
+    /// returned. Focal lengths span a 170° to a 0.6° field of view; the principal point
+    /// lies on the sensor; the distortion is bounded far beyond real lenses (|k1| < 1 and
+    /// |p| < 0.01 are typical) and must map every corner of the image back.
     pub fn validate(&self) -> Result<(), ConfigError> {
         require(self.width_px > 0 && self.width_px <= 8192, "camera.width_px", "must be in 1..=8192")?;
         require(self.height_px > 0 && self.height_px <= 8192, "camera.height_px", "must be in 1..=8192")?;
-        for (x, field) in [(self.fx_px, "camera.fx_px"), (self.fy_px, "camera.fy_px")] {
-            require(x.is_finite() && x > 0.0, field, "must be finite and > 0")?;
+        let (w, h) = (f64::from(self.width_px), f64::from(self.height_px));
+        require(
+            within(self.fx_px, 0.04 * w, 100.0 * w),
+            "camera.fx_px",
+            "must be in [0.04, 100] × width_px (a 170° to 0.6° field of view)",
+        )?;
+        require(
+            within(self.fy_px / self.fx_px, 0.5, 2.0),
+            "camera.fy_px",
+            "must be within a factor 2 of fx_px (pixels are near square)",
+        )?;
+        require(within(self.cx_px, 0.0, w), "camera.cx_px", "must be on the sensor, in [0, width_px]")?;
+        require(within(self.cy_px, 0.0, h), "camera.cy_px", "must be on the sensor, in [0, height_px]")?;
+        for (x, field) in [(self.k1, "camera.k1"), (self.k2, "camera.k2"), (self.k3, "camera.k3")] {
+            require(within(x, -100.0, 100.0), field, "must be in [-100, 100]")?;
         }
-        for (x, field) in [
-            (self.cx_px, "camera.cx_px"),
-            (self.cy_px, "camera.cy_px"),
-            (self.k1, "camera.k1"),
-            (self.k2, "camera.k2"),
-            (self.p1, "camera.p1"),
-            (self.p2, "camera.p2"),
-            (self.k3, "camera.k3"),
-        ] {
-            require(x.is_finite(), field, "must be finite")?;
+        for (x, field) in [(self.p1, "camera.p1"), (self.p2, "camera.p2")] {
+            require(within(x, -1.0, 1.0), field, "must be in [-1, 1]")?;
         }
-        Ok(())
+        let corners = [(0.0, 0.0), (w, 0.0), (0.0, h), (w, h)];
+        require(
+            corners.iter().all(|&(u, v)| self.undistort(&Vector2::new(u, v)).is_ok()),
+            "camera.k1",
+            "the distortion (k1, k2, k3, p1, p2) must be invertible out to the image corners",
+        )
     }
 
     /// Normalized coordinates → distorted normalized coordinates, with the Jacobian.

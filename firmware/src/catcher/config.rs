@@ -3,9 +3,9 @@
 use serde::{Deserialize, Serialize};
 
 use crate::camera::Intrinsics;
-use crate::config::{ConfigError, EstimatorConfig, require};
+use crate::config::{ConfigError, EstimatorConfig, above_up_to, require, within};
 use crate::control::ServoConfig;
-use crate::estimate::ThrowPrior;
+use crate::estimate::{ObservationBuffer, ThrowPrior};
 use crate::hand::HandConfig;
 use crate::plan::InterceptionConfig;
 use crate::robot::RobotConfig;
@@ -129,11 +129,12 @@ impl Default for CatchConfig {
 impl CatchConfig {
     /// Checks every field.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let pos = |x: f64| x.is_finite() && x > 0.0;
-        require(pos(self.baseline_length_m), "catch.baseline_length_m", "must be finite and > 0")?;
-        require(pos(self.baseline_duration_s), "catch.baseline_duration_s", "must be finite and > 0")?;
+        // Each range is what a real arm catching a thrown ball can use, not only finite.
+        let s = |x: f64, hi: f64| above_up_to(x, 0.0, hi);
+        require(s(self.baseline_length_m, 1.0), "catch.baseline_length_m", "must be in (0, 1] m")?;
+        require(s(self.baseline_duration_s, 2.0), "catch.baseline_duration_s", "must be in (0, 2] s")?;
         require(
-            (6..=512).contains(&self.linear_after_observations),
+            (6..=<ObservationBuffer>::CAPACITY).contains(&self.linear_after_observations),
             "catch.linear_after_observations",
             "must be in 6..=512",
         )?;
@@ -147,48 +148,55 @@ impl CatchConfig {
             "catch.reach_steps_per_tick",
             "must be in 1..=64",
         )?;
+        for (x, field) in [
+            (self.camera_time_offset_ns, "catch.camera_time_offset_ns"),
+            (self.arm_time_offset_ns, "catch.arm_time_offset_ns"),
+        ] {
+            require(x.unsigned_abs() <= 1_000_000_000, field, "must be within ±1 s")?;
+        }
         require(
-            pos(self.release_lead_s) || self.release_lead_s == 0.0,
-            "catch.release_lead_s",
-            "must be >= 0",
+            self.max_pose_extrapolation_ns <= 100_000_000,
+            "catch.max_pose_extrapolation_ns",
+            "must be at most 100 ms",
         )?;
-        require(pos(self.lost_track_s), "catch.lost_track_s", "must be finite and > 0")?;
-        require(pos(self.stable_three_sigma_m), "catch.stable_three_sigma_m", "must be finite and > 0")?;
-        require(pos(self.stable_motion_m), "catch.stable_motion_m", "must be finite and > 0")?;
-        require(pos(self.stable_window_s), "catch.stable_window_s", "must be finite and > 0")?;
-        require(pos(self.commit_before_s), "catch.commit_before_s", "must be finite and > 0")?;
+        require(within(self.release_lead_s, 0.0, 1.0), "catch.release_lead_s", "must be in [0, 1] s")?;
+        require(s(self.lost_track_s, 2.0), "catch.lost_track_s", "must be in (0, 2] s")?;
+        require(s(self.stable_three_sigma_m, 1.0), "catch.stable_three_sigma_m", "must be in (0, 1] m")?;
+        require(s(self.stable_motion_m, 1.0), "catch.stable_motion_m", "must be in (0, 1] m")?;
+        require(s(self.stable_window_s, 2.0), "catch.stable_window_s", "must be in (0, 2] s")?;
+        require(s(self.commit_before_s, 2.0), "catch.commit_before_s", "must be in (0, 2] s")?;
+        require(within(self.freeze_rotation_s, 0.0, 2.0), "catch.freeze_rotation_s", "must be in [0, 2] s")?;
+        require(s(self.stop_s, 5.0), "catch.stop_s", "must be in (0, 5] s")?;
         require(
-            self.freeze_rotation_s.is_finite() && self.freeze_rotation_s >= 0.0,
-            "catch.freeze_rotation_s",
-            "must be finite and >= 0",
+            (1..=1000).contains(&self.out_of_reach_searches),
+            "catch.out_of_reach_searches",
+            "must be in 1..=1000",
         )?;
-        require(pos(self.stop_s), "catch.stop_s", "must be finite and > 0")?;
-        require(self.out_of_reach_searches >= 1, "catch.out_of_reach_searches", "must be >= 1")?;
-        require(self.arm_timeout_ns >= 2_000_000, "catch.arm_timeout_ns", "must be at least one tick")?;
         require(
-            self.joint_limit_margin.is_finite() && self.joint_limit_margin >= 0.0,
+            (2_000_000..=1_000_000_000).contains(&self.arm_timeout_ns),
+            "catch.arm_timeout_ns",
+            "must be from one tick (2 ms) to 1 s",
+        )?;
+        require(
+            within(self.joint_limit_margin, 0.0, 0.5),
             "catch.joint_limit_margin",
-            "must be finite and >= 0",
+            "must be in [0, 0.5] m or rad",
         )?;
+        require(within(self.null_space_gain, 0.0, 100.0), "catch.null_space_gain", "must be in [0, 100]")?;
         require(
-            self.null_space_gain.is_finite() && self.null_space_gain >= 0.0,
-            "catch.null_space_gain",
-            "must be finite and >= 0",
-        )?;
-        require(
-            self.joint_weights.iter().all(|w| w.is_finite() && *w >= 0.0),
+            self.joint_weights.iter().all(|&w| within(w, 0.0, 1e3)),
             "catch.joint_weights",
-            "must be finite and >= 0",
+            "must be in [0, 1000]",
         )?;
         require(
-            self.singularity_weight.is_finite() && self.singularity_weight >= 0.0,
+            within(self.singularity_weight, 0.0, 1e3),
             "catch.singularity_weight",
-            "must be finite and >= 0",
+            "must be in [0, 1000]",
         )?;
         require(
-            self.joint_metric.iter().all(|m| m.is_finite() && *m > 0.0),
+            self.joint_metric.iter().all(|&m| above_up_to(m, 0.0, 1e3)),
             "catch.joint_metric",
-            "must be finite and > 0",
+            "must be in (0, 1000]",
         )
     }
 }
@@ -205,5 +213,40 @@ impl CatcherConfig {
         self.hand.validate()?;
         self.prior.validate()?;
         self.catch.validate()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Values that are finite but no real cell can have (issue 16, defect 6), each refused
+    /// with its field named.
+    #[test]
+    fn implausible_values_are_refused_by_name() {
+        type Breaker = fn(&mut CatcherConfig);
+        let cases: [(Breaker, &str); 14] = [
+            (|c| c.camera.fx_px = 1e-300, "camera.fx_px"),
+            (|c| c.camera.fx_px = 1e300, "camera.fx_px"),
+            (|c| c.camera.fy_px = 4.0 * c.camera.fx_px, "camera.fy_px"),
+            (|c| c.camera.cx_px = -1e300, "camera.cx_px"),
+            (|c| c.camera.cy_px = 376.0, "camera.cy_px"),
+            (|c| c.camera.k1 = 1e300, "camera.k1"),
+            (|c| c.camera.k1 = -1e300, "camera.k1"),
+            // Within the coarse bound, but it folds the image: not invertible at the corners.
+            (|c| c.camera.k1 = -20.0, "camera.k1"),
+            (|c| c.estimator.min_observations = usize::MAX, "estimator.min_observations"),
+            (|c| c.estimator.gravity_m_s2.y = -1.62, "estimator.gravity_m_s2"),
+            (|c| c.prior.mean[2] = -1e300, "prior.mean"),
+            (|c| c.prior.covariance[0][0] = 1e300, "prior.covariance"),
+            (|c| c.catch.baseline_length_m = 1e300, "catch.baseline_length_m"),
+            (|c| c.catch.arm_timeout_ns = u64::MAX, "catch.arm_timeout_ns"),
+        ];
+        assert_eq!(CatcherConfig::default().validate(), Ok(()));
+        for (breaker, field) in cases {
+            let mut c = CatcherConfig::default();
+            breaker(&mut c);
+            assert_eq!(c.validate().map_err(|e| e.field), Err(field));
+        }
     }
 }

@@ -78,14 +78,26 @@ impl ThrowPrior {
         Self { mean: (*mean).into(), covariance: c }
     }
 
-    /// Checks that the mean is finite and the covariance symmetric positive definite.
+    /// Checks that the mean is a release a cell can have (within 100 m, slower than
+    /// 100 m/s) and the covariance symmetric positive definite, with σ under 100 m and m/s.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        require(self.mean.iter().all(|x| x.is_finite()), "prior.mean", "must be finite")?;
+        let [px, py, pz, vx, vy, vz] = self.mean;
+        require(
+            libm::sqrt(px * px + py * py + pz * pz) <= 100.0
+                && libm::sqrt(vx * vx + vy * vy + vz * vz) <= 100.0,
+            "prior.mean",
+            "must be a release within 100 m at under 100 m/s",
+        )?;
         let c = self.covariance_matrix();
         require(
             c.iter().all(|x| x.is_finite()) && (c - c.transpose()).amax() <= 1e-12 * c.amax(),
             "prior.covariance",
             "must be finite and symmetric",
+        )?;
+        require(
+            (0..6).all(|i| c[(i, i)] <= 1e4),
+            "prior.covariance",
+            "must have σ at most 100 m or m/s on its diagonal",
         )?;
         require(Cholesky::new(c).is_some(), "prior.covariance", "must be positive definite")
     }

@@ -10,7 +10,7 @@ use clap::{Args, Parser, Subcommand};
 use crate::error::CliError;
 use crate::estimate::{EstimateJson, timed_solve};
 use crate::output::write_json_line;
-use host_sim::files::config_file::{ConfigFile, load_or_default, to_toml};
+use host_sim::files::config_file::{ConfigFile, load_or_default, load_with_camera, to_toml};
 use host_sim::files::obs_csv::read_observations;
 
 /// Seed of the throw when none is given.
@@ -83,7 +83,7 @@ pub enum Command {
         #[command(flatten)]
         sim: SimArgs,
         /// Throws.
-        #[arg(long, value_name = "N", default_value_t = 1)]
+        #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
         throws: u64,
         /// Run under SCHED_FIFO at this priority (1–99; needs root or CAP_SYS_NICE), with
         /// the memory locked.
@@ -211,10 +211,11 @@ pub struct CampaignArgs {
     #[command(flatten)]
     pub sim: SimArgs,
     /// Throws [default: 50, or all of `--scenarios`].
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
     pub throws: Option<u64>,
-    /// Worker threads (results do not depend on it).
-    #[arg(long, value_name = "N", default_value_t = 2)]
+    /// Worker threads, 1–256 (results do not depend on it).
+    #[arg(long, value_name = "N", default_value_t = 2,
+          value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=256))]
     pub threads: usize,
     /// Write the summary as JSON here (with a sweep: one summary per value, as an array).
     #[arg(long, value_name = "OUT.json")]
@@ -392,7 +393,11 @@ fn sim_configs(args: &SimArgs) -> Result<(host_sim::world::config::WorldConfig, 
     if let Some(path) = &args.scenarios {
         world.scripted = host_sim::files::scenario_file::load_scenarios(path).map_err(CliError::Scenarios)?;
     }
-    Ok((world, load_or_default(args.config.as_deref())?))
+    let (firmware, camera) = load_with_camera(args.config.as_deref())?;
+    if camera.is_some() {
+        world.camera.firmware_camera = camera;
+    }
+    Ok((world, firmware))
 }
 
 fn campaign(args: &CampaignArgs, stdout: &mut impl Write) -> Result<(), CliError> {

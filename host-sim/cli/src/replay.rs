@@ -200,6 +200,7 @@ fn plot(path: &Path, log: &Log, dir: &Path) -> Result<Vec<PathBuf>, CliError> {
         estimates: trace.iter().filter(|o| o.telemetry.estimate.is_some()).count() as u32,
         max_work: Default::default(),
         within_bounds: trace.iter().all(|o| o.work.within(&firmware::catcher::WORK_BOUNDS)),
+        camera_calibration: host_sim::rig::CameraCalibration::of(&world),
         truth,
         phases,
         final_interception_error_m: None,

@@ -16,7 +16,7 @@ use firmware::catcher::{CatcherConfig, TICK_S};
 
 use crate::error::CliError;
 use crate::output::{check_file_target, make_dir, write_file, write_json};
-use host_sim::rig::{LogRequest, Recorders, ThrowReport, Trace, run_throw_recorded};
+use host_sim::rig::{CameraCalibration, LogRequest, Recorders, ThrowReport, Trace, run_throw_recorded};
 use host_sim::world::config::WorldConfig;
 
 /// Which throw, and whether to record it.
@@ -73,6 +73,15 @@ fn summary(out: &mut impl Write, seed: u64, r: &ThrowReport, files: &[PathBuf]) 
         out,
         "  estimates published: {}; every tick within its work bounds: {}",
         r.estimates, r.within_bounds
+    )?;
+    writeln!(
+        out,
+        "  camera calibration given to the firmware: {}",
+        match r.camera_calibration {
+            CameraCalibration::Config => "the config's [camera]",
+            CameraCalibration::Drawn =>
+                "the world's draw (its true camera with [camera.calibration]'s error)",
+        }
     )?;
     if let Some(e) = r.final_interception_error_m {
         writeln!(out, "  final interception point: {:.1} cm from the ball's true path", e * 100.0)?;

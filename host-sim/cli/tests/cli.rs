@@ -505,3 +505,50 @@ fn outputs_that_cannot_be_written_fail_before_the_work() {
         assert!(out.stdout.is_empty(), "{args:?} ran: {}", String::from_utf8_lossy(&out.stdout));
     }
 }
+
+#[test]
+fn counts_that_would_run_nothing_are_refused_before_any_work() {
+    // `--throws 0` reported "within_bounds": true over no evidence; `--threads 0` ran no
+    // worker (issue 16, defect 6).
+    let dir = TempDir::new("zero-counts");
+    for args in [
+        &["campaign", "--throws", "0"][..],
+        &["campaign", "--throws", "2", "--threads", "0"],
+        &["campaign", "--throws", "2", "--threads", "100000"],
+        &["rt-sim", "--throws", "0"],
+    ] {
+        let out = eyecatch(args, &dir.0);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        assert!(stderr(&out).contains("invalid value"), "{args:?}: {}", stderr(&out));
+    }
+}
+
+#[test]
+fn a_configs_camera_is_what_the_simulated_firmware_is_given_and_the_report_says_so() {
+    let dir = TempDir::new("given-camera");
+    let calibration = dir.path("calibrated.toml");
+    fs::write(&calibration, "[camera]\nfx_px = 404.0\nfy_px = 403.0\n").unwrap();
+    let plain = dir.path("plain.toml");
+    fs::write(&plain, "[catch]\nstop_s = 0.3\n").unwrap();
+    for (config, said, json) in
+        [(&calibration, "the config's [camera]", "config"), (&plain, "the world's draw", "drawn")]
+    {
+        let out_dir = dir.path(json);
+        let out = eyecatch(
+            &[
+                "throw",
+                "--seed",
+                "2",
+                "--config",
+                config.to_str().unwrap(),
+                "--out",
+                out_dir.to_str().unwrap(),
+            ],
+            &dir.0,
+        );
+        assert!(out.status.success(), "{}", stderr(&out));
+        let report = String::from_utf8(out.stdout).unwrap();
+        assert!(report.contains(&format!("camera calibration given to the firmware: {said}")), "{report}");
+        assert_eq!(json_file(&out_dir.join("throw.json"))["camera_calibration"], json);
+    }
+}

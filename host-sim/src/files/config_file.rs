@@ -7,6 +7,7 @@
 use std::fmt;
 use std::path::Path;
 
+use firmware::camera::Intrinsics;
 use firmware::catcher::CatcherConfig;
 use firmware::config::ConfigError;
 
@@ -50,6 +51,17 @@ pub fn load_config(path: &Path) -> Result<ConfigFile, ConfigFileError> {
     let error = |kind| ConfigFileError { path: path.to_path_buf(), kind };
     let text = std::fs::read_to_string(path).map_err(|e| error(ConfigFileErrorKind::Read(e)))?;
     parse_config(&text).map_err(error)
+}
+
+/// The config of `--config FILE` (or the defaults without one), and its `[camera]` if it
+/// has that table: the calibration a user hands the simulated firmware.
+pub fn load_with_camera(path: Option<&Path>) -> Result<(ConfigFile, Option<Intrinsics>), ConfigFileError> {
+    let Some(path) = path else { return Ok((ConfigFile::default(), None)) };
+    let error = |kind| ConfigFileError { path: path.to_path_buf(), kind };
+    let text = std::fs::read_to_string(path).map_err(|e| error(ConfigFileErrorKind::Read(e)))?;
+    let config = parse_config(&text).map_err(error)?;
+    let table: toml::Table = toml::from_str(&text).map_err(|e| error(ConfigFileErrorKind::Parse(e)))?;
+    Ok((config, table.contains_key("camera").then_some(config.camera)))
 }
 
 /// The config of `--config FILE`, or the defaults without one.

@@ -47,6 +47,23 @@ impl Miss {
     }
 }
 
+/// Where the intrinsics the firmware was given came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CameraCalibration {
+    /// The world's draw: its true camera with the `[camera.calibration]` error.
+    Drawn,
+    /// The firmware config's own `[camera]`.
+    Config,
+}
+
+impl CameraCalibration {
+    /// Of a world.
+    pub fn of(world_config: &WorldConfig) -> Self {
+        if world_config.camera.firmware_camera.is_some() { Self::Config } else { Self::Drawn }
+    }
+}
+
 /// One simulated throw, end to end.
 #[derive(Clone, Debug, Serialize)]
 pub struct ThrowReport {
@@ -72,6 +89,8 @@ pub struct ThrowReport {
     pub max_work: TickWork,
     /// Every tick within the declared bounds.
     pub within_bounds: bool,
+    /// The intrinsics the firmware was given.
+    pub camera_calibration: CameraCalibration,
     /// Ground truth, every world step (for plots; not serialized).
     #[serde(skip)]
     pub truth: Vec<TruthSample>,
@@ -238,6 +257,7 @@ impl Tally {
             estimates: self.estimates,
             max_work: self.max_work,
             within_bounds: !self.outside_bounds,
+            camera_calibration: CameraCalibration::of(world_config),
             truth: world.truth().to_vec(),
             phases: self.phases,
             final_interception_error_m,

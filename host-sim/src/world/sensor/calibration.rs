@@ -31,7 +31,10 @@ pub struct GivenCalibration {
 }
 
 impl GivenCalibration {
-    /// One draw for one campaign throw, from `config.calibration`.
+    /// One draw for one campaign throw, from `config.calibration`; where the firmware's
+    /// config gives its own `[camera]` (`config.firmware_camera`), that is what it is
+    /// given instead of the drawn intrinsics. The mount error is drawn either way, from
+    /// the same numbers.
     pub fn draw(config: &CameraWorldConfig, rng: &mut impl Rng) -> Result<Self, SensorError> {
         config.validate()?;
         let c = &config.calibration;
@@ -42,6 +45,7 @@ impl GivenCalibration {
         given.cx_px = t.cx_px + uniform(rng, -c.principal_point_px, c.principal_point_px);
         given.cy_px = t.cy_px + uniform(rng, -c.principal_point_px, c.principal_point_px);
         given.k1 = t.k1 * (1.0 + uniform(rng, -c.k1_relative, c.k1_relative));
+        let given = config.firmware_camera.unwrap_or(given);
         let translation = uniform_in_ball(rng, c.offset_m);
         let rotation = UnitQuaternion::from_scaled_axis(uniform_in_ball(rng, c.offset_angle_rad));
         Ok(Self {

@@ -159,6 +159,11 @@ impl Default for CalibrationErrorConfig {
 pub struct CameraWorldConfig {
     /// The *true* lens and sensor (the firmware is given a perturbed copy).
     pub intrinsics: Intrinsics,
+    /// The calibration the firmware is given instead of a drawn one: what `--config`'s
+    /// `[camera]` table says, when it has one (logs record it here). The firmware believes
+    /// it, and no intrinsics error is drawn.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub firmware_camera: Option<Intrinsics>,
     /// Time between exposure starts, ns.
     pub frame_period_ns: u64,
     /// Exposure time, ns (global shutter; stamped at its middle).
@@ -214,6 +219,7 @@ impl Default for CameraWorldConfig {
     fn default() -> Self {
         Self {
             intrinsics: Intrinsics { k1: -0.05, ..Default::default() },
+            firmware_camera: None,
             frame_period_ns: DEFAULT_FRAME_PERIOD_NS,
             exposure_ns: 2_000_000,
             delay_ns: 6_000_000,
@@ -242,6 +248,16 @@ impl CameraWorldConfig {
     /// Checks every field; the first violation is returned.
     pub fn validate(&self) -> Result<(), SensorError> {
         self.intrinsics.validate().map_err(SensorError::Intrinsics)?;
+        if let Some(given) = &self.firmware_camera {
+            given.validate().map_err(SensorError::Intrinsics)?;
+            let (i, g) = (&self.intrinsics, given);
+            if (g.width_px, g.height_px) != (i.width_px, i.height_px) {
+                return Err(SensorError::Config(FieldError {
+                    field: "camera.width_px, camera.height_px of --config".into(),
+                    requirement: "must be the world camera's sensor size (a calibration of another camera)",
+                }));
+            }
+        }
         self.validate_fields().map_err(SensorError::Config)
     }
 

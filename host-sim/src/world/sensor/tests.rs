@@ -682,3 +682,25 @@ fn an_roi_frame_holds_only_its_window() {
     let bytes = |fs: &[SimFrame]| fs[0].pixels.len();
     assert!(bytes(&roi) * 8 < bytes(&full), "{} vs {}", bytes(&roi), bytes(&full));
 }
+
+/// A config's own `[camera]` is what the firmware is given, in place of the drawn
+/// intrinsics (issue 16, defect 4); the mount error is the same draw either way, and a
+/// calibration of another sensor size is refused by name.
+#[test]
+fn a_calibration_the_config_gives_replaces_the_drawn_intrinsics_only() {
+    let drawn_config = CameraWorldConfig::default();
+    let mut told = drawn_config.intrinsics;
+    told.fx_px += 7.0;
+    told.cx_px -= 3.0;
+    let config = CameraWorldConfig { firmware_camera: Some(told), ..drawn_config.clone() };
+    let drawn = GivenCalibration::draw(&drawn_config, &mut ChaCha8Rng::seed_from_u64(4)).unwrap();
+    let given = GivenCalibration::draw(&config, &mut ChaCha8Rng::seed_from_u64(4)).unwrap();
+    assert_ne!(drawn.given_intrinsics, drawn_config.intrinsics);
+    assert_eq!(given.given_intrinsics, told);
+    assert_eq!(given.hand_camera_error, drawn.hand_camera_error);
+    told.width_px = 640;
+    told.cx_px = 320.0;
+    let other_sensor = CameraWorldConfig { firmware_camera: Some(told), ..drawn_config };
+    let e = GivenCalibration::draw(&other_sensor, &mut ChaCha8Rng::seed_from_u64(4)).unwrap_err().to_string();
+    assert!(e.contains("camera.width_px, camera.height_px of --config"), "{e}");
+}
