@@ -7,6 +7,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::robot::JointLimits;
 
+pub mod gate;
+
+pub use gate::{CommandGate, Quantity, Violation};
+
 /// Why the arm is in a safe stop.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Fault {
@@ -28,6 +32,8 @@ pub enum Fault {
     /// A hand reading outside the AX-12's registers (a position > 1023, a load > 2047), or
     /// stamped in the future.
     HandStateInvalid,
+    /// The command gate refused a command: the joint and the limit it broke.
+    Command(Violation),
 }
 
 /// The safe stop: from the last commanded velocity to rest, the whole vector scaled down

@@ -43,7 +43,7 @@ use crate::estimate::{
 use crate::hand::{AX12_MAX, HandCommand, HandConfig, HandState, load_fraction};
 use crate::plan::{InterceptionSearch, Quintic, QuinticPath, SearchStatus, State, baseline, catch_path};
 use crate::robot::{Chain, JointLimits, NullSpaceCost, joint_velocities_within};
-use crate::supervisor::{Fault, safe_stop};
+use crate::supervisor::{CommandGate, Fault, Violation, safe_stop};
 use crate::vision::{Detection, Detector, Release};
 
 /// The state machine's phases.
@@ -161,7 +161,9 @@ pub struct Catcher {
     phase: Phase,
     fault: Option<Fault>,
     arm: Option<ArmState>,
+    /// The last command that left for the arm (through the gate).
     command: Option<ArmCommand>,
+    gate: CommandGate<JOINTS>,
     path: Option<ActivePath>,
     joint_move: Option<JointMove>,
     commit: Option<Commit>,
@@ -214,6 +216,7 @@ impl Catcher {
             fault: None,
             arm: None,
             command: None,
+            gate: CommandGate::new(),
             path: None,
             joint_move: None,
             commit: None,
@@ -239,6 +242,11 @@ impl Catcher {
     /// Frames that failed vision's checks, and sightings the buffer refused, so far.
     pub fn rejected(&self) -> (u32, u32) {
         (self.frame_errors, self.observation_errors)
+    }
+
+    /// Command values the gate clamped onto a limit so far (within its tolerance).
+    pub fn gate_clamped(&self) -> u32 {
+        self.gate.clamped()
     }
 
     /// Clears a latched fault: the arm waits at rest for the next throw (it is not moved
@@ -373,13 +381,14 @@ impl Catcher {
             let roi = self.detector.next_window();
             return Outputs { arm: None, hand: None, roi, phase: self.phase, fault: None, work, telemetry };
         }
-        let command = match self.servo(now, &mut telemetry) {
-            Ok(c) => c,
-            Err(f) => {
-                self.fault = Some(f);
-                return self.stopped(work, telemetry);
-            }
-        };
+        let command =
+            match self.servo(now, &mut telemetry).and_then(|c| self.gated(&c).map_err(Fault::Command)) {
+                Ok(c) => c,
+                Err(f) => {
+                    self.fault = Some(f);
+                    return self.stopped(work, telemetry);
+                }
+            };
         self.command = Some(command);
         let hand = self.hand(now);
         telemetry.planned_position = self.path.map_or(Vector3::zeros(), |p| p.state(now).p);
@@ -393,6 +402,14 @@ impl Catcher {
             work,
             telemetry,
         }
+    }
+
+    /// `command` through the gate: what may leave for the arm.
+    fn gated(&mut self, command: &ArmCommand) -> Result<ArmCommand, Violation> {
+        let start = self.arm.map_or((command.q, command.qdot), |a| (a.q, a.qdot));
+        let (q, qdot) =
+            self.gate.pass(&self.limits, (&start.0, &start.1), &command.q, &command.qdot, TICK_S)?;
+        Ok(ArmCommand { q, qdot })
     }
 
     /// Validates the arm state and records it; the fault, if any.
@@ -452,11 +469,14 @@ impl Catcher {
     /// The safe stop's outputs.
     fn stopped(&mut self, work: TickWork, telemetry: Telemetry) -> Outputs {
         self.phase = Phase::SafeStop;
-        let command = self.command.or(self.arm.map(|a| ArmCommand { q: a.q, qdot: a.qdot })).map(|c| {
+        let stop = self.command.or(self.arm.map(|a| ArmCommand { q: a.q, qdot: a.qdot })).map(|c| {
             let (q, qdot) = safe_stop(&self.limits, &c.q, &c.qdot, TICK_S);
             ArmCommand { q, qdot }
         });
-        self.command = command;
+        // The safe stop passes the gate too. Should even it be refused, nothing is sent,
+        // and the drives' own command timeout stops them (docs/safety.md).
+        let command = stop.and_then(|c| self.gated(&c).ok());
+        self.command = command.or(self.command);
         Outputs {
             arm: command,
             hand: None,

@@ -159,6 +159,7 @@ schedule::declare! {
             history: Servo with [Estimator],
             arm: Servo with [Estimator, Planner],
             command: Servo with [Estimator, Planner],
+            gate: Servo,
             path: Servo with [Estimator, Planner],
             joint_move: Servo with [Estimator],
             first_tick_ns: Servo,
