@@ -290,6 +290,10 @@ pub fn parse_sweep(text: &str) -> Result<Sweep, SweepParseError> {
     Ok(Sweep { name: name.to_string(), values })
 }
 
+/// The largest world file read (the complete default is about 4 KiB).
+pub const MAX_WORLD_FILE: crate::files::SizeLimit =
+    crate::files::SizeLimit { kind: "a world file", bytes: 1 << 20 };
+
 /// A bad world file: `FILE: problem`.
 pub type WorldFileError = FileError<ConfigFileErrorKind>;
 
@@ -297,7 +301,8 @@ pub type WorldFileError = FileError<ConfigFileErrorKind>;
 pub fn load_world(path: Option<&Path>) -> Result<WorldConfig, WorldFileError> {
     let Some(path) = path else { return Ok(WorldConfig::default()) };
     let error = |kind| FileError { path: path.to_path_buf(), kind };
-    let text = std::fs::read_to_string(path).map_err(|e| error(ConfigFileErrorKind::Read(e)))?;
+    let text = crate::files::read_text_bounded(path, MAX_WORLD_FILE)
+        .map_err(|e| error(ConfigFileErrorKind::Read(e)))?;
     toml::from_str(&text).map_err(|e| error(ConfigFileErrorKind::Parse(e)))
 }
 

@@ -29,10 +29,15 @@ use firmware::camera::Intrinsics;
 use firmware::config::ConfigError;
 use serde::Serialize;
 
+use crate::files::{ReadError, SizeLimit, read_text_bounded};
+
 mod model;
 mod yaml;
 
 pub use model::parse_calibration;
+
+/// The largest calibration file read (a real one is under 2 KiB).
+pub const MAX_FILE: SizeLimit = SizeLimit { kind: "a calibration file", bytes: 1 << 20 };
 
 /// What is wrong at a place in a calibration file.
 #[derive(Clone, Debug, PartialEq)]
@@ -152,7 +157,7 @@ impl std::error::Error for ParseError {}
 #[derive(Debug)]
 pub enum CalibrationErrorKind {
     /// The file could not be read.
-    Read(std::io::Error),
+    Read(ReadError),
     /// Its content is malformed or unsupported.
     Parse(ParseError),
 }
@@ -170,7 +175,7 @@ impl fmt::Display for CalibrationError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "{}", self.path.display())?;
         match &self.kind {
-            CalibrationErrorKind::Read(e) => write!(f, ": cannot read: {e}"),
+            CalibrationErrorKind::Read(e) => write!(f, ": {e}"),
             CalibrationErrorKind::Parse(e) => {
                 if let Some(line) = e.line {
                     write!(f, ":{line}")?;
@@ -189,7 +194,7 @@ impl std::error::Error for CalibrationError {}
 /// Reads, parses and validates the calibration file at `path`.
 pub fn load_calibration(path: &Path) -> Result<Intrinsics, CalibrationError> {
     let error = |kind| CalibrationError { path: path.to_path_buf(), kind };
-    let text = std::fs::read_to_string(path).map_err(|e| error(CalibrationErrorKind::Read(e)))?;
+    let text = read_text_bounded(path, MAX_FILE).map_err(|e| error(CalibrationErrorKind::Read(e)))?;
     parse_calibration(&text).map_err(|e| error(CalibrationErrorKind::Parse(e)))
 }
 

@@ -10,14 +10,19 @@ use std::path::Path;
 use firmware::catcher::CatcherConfig;
 use firmware::config::ConfigError;
 
+use crate::files::{ReadError, SizeLimit, read_text_bounded};
+
+/// The largest firmware config file read (the complete default is about 10 KiB).
+pub const MAX_FILE: SizeLimit = SizeLimit { kind: "a config file", bytes: 1 << 20 };
+
 /// A whole config file: the firmware's own [`CatcherConfig`], one table per part.
 pub type ConfigFile = CatcherConfig;
 
 /// What went wrong with a config file.
 #[derive(Debug)]
 pub enum ConfigFileErrorKind {
-    /// The file could not be read.
-    Read(std::io::Error),
+    /// The file could not be read, or is larger than its kind's limit.
+    Read(ReadError),
     /// Not TOML, or not our fields and types (the message has line and column).
     Parse(toml::de::Error),
     /// A value out of its valid range.
@@ -30,7 +35,7 @@ pub type ConfigFileError = crate::files::FileError<ConfigFileErrorKind>;
 impl fmt::Display for ConfigFileErrorKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Self::Read(e) => write!(f, "cannot read: {e}"),
+            Self::Read(e) => write!(f, "{e}"),
             // toml's message spans lines and ends with a newline of its own.
             Self::Parse(e) => write!(f, "{}", e.to_string().trim_end()),
             Self::Invalid(e) => write!(f, "{e}"),
@@ -48,7 +53,7 @@ pub fn parse_config(text: &str) -> Result<ConfigFile, ConfigFileErrorKind> {
 /// Reads, parses and validates the config file at `path`.
 pub fn load_config(path: &Path) -> Result<ConfigFile, ConfigFileError> {
     let error = |kind| ConfigFileError { path: path.to_path_buf(), kind };
-    let text = std::fs::read_to_string(path).map_err(|e| error(ConfigFileErrorKind::Read(e)))?;
+    let text = read_text_bounded(path, MAX_FILE).map_err(|e| error(ConfigFileErrorKind::Read(e)))?;
     parse_config(&text).map_err(error)
 }
 

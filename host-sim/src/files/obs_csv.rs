@@ -13,11 +13,17 @@ use firmware::estimate::observation::check_sequence;
 use firmware::estimate::{EstimateError, Observation};
 use nalgebra::{Quaternion, UnitQuaternion, Vector2, Vector3};
 
+use crate::files::{ReadError, SizeLimit, read_bounded};
+
 /// The column names, in order; the header line is exactly these joined by commas.
 pub const COLUMNS: [&str; 10] = ["t", "cx", "cy", "cz", "qw", "qx", "qy", "qz", "X", "Y"];
 
 /// A quaternion whose norm is further than this from 1 is an error, not a rounding.
 pub const UNIT_TOLERANCE: f64 = 1e-6;
+
+/// The largest observation file read: about 80 000 sightings, ten minutes of a 130 fps
+/// camera.
+pub const MAX_FILE: SizeLimit = SizeLimit { kind: "an observation file", bytes: 16 << 20 };
 
 /// Within this of 1, ‖q‖² is unit to rounding: normalizing again would only move its last
 /// bits, so the bits are kept (which makes write → read exact).
@@ -26,8 +32,8 @@ const UNIT_ROUNDING: f64 = 4.0 * f64::EPSILON;
 /// What is wrong with an observation file, and where (lines and columns are 1-based).
 #[derive(Debug)]
 pub enum CsvErrorKind {
-    /// The file could not be read.
-    Read(io::Error),
+    /// The file could not be read, or is larger than [`MAX_FILE`].
+    Read(ReadError),
     /// No header and no data.
     Empty,
     /// A line is not UTF-8 text.
@@ -126,7 +132,7 @@ impl fmt::Display for CsvErrorKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let header = COLUMNS.join(",");
         match self {
-            Self::Read(e) => write!(f, "cannot read: {e}"),
+            Self::Read(e) => write!(f, "{e}"),
             Self::Empty => write!(f, "empty file (expected the header `{header}`)"),
             Self::NotUtf8 { .. } => write!(f, "not UTF-8 text"),
             Self::MissingHeader => write!(f, "missing header: expected `{header}`, found a line of numbers"),
@@ -188,7 +194,7 @@ impl std::error::Error for CsvError {}
 /// Reads and checks the observation file at `path`.
 pub fn read_observations(path: &Path) -> Result<Vec<Observation>, CsvError> {
     let error = |kind| CsvError { path: path.to_path_buf(), kind };
-    let bytes = std::fs::read(path).map_err(|e| error(CsvErrorKind::Read(e)))?;
+    let bytes = read_bounded(path, MAX_FILE).map_err(|e| error(CsvErrorKind::Read(e)))?;
     parse_observations(&bytes).map_err(error)
 }
 

@@ -24,6 +24,12 @@ use nalgebra::{Isometry3, SVector, Translation3, Unit, UnitQuaternion, Vector3};
 use serde::Deserialize;
 use toml::Spanned;
 
+use crate::files::{ReadError, SizeLimit, read_text_bounded};
+
+/// The largest robot file (TOML or URDF) read: a URDF of a whole robot with its visuals
+/// is some hundreds of KiB.
+pub const MAX_FILE: SizeLimit = SizeLimit { kind: "a robot file", bytes: 8 << 20 };
+
 /// The most movable joints a user chain may have (the chain's joint count is a const
 /// generic, so each supported count is compiled in).
 pub const MAX_JOINTS: usize = 8;
@@ -75,8 +81,8 @@ pub fn pose_from_xyz_rpy(xyz: [f64; 3], rpy: [f64; 3]) -> Isometry3<f64> {
 /// What is wrong with a robot file.
 #[derive(Debug)]
 pub enum ChainFileErrorKind {
-    /// The file could not be read.
-    Read(std::io::Error),
+    /// The file could not be read, or is larger than [`MAX_FILE`].
+    Read(ReadError),
     /// Not TOML, or not the robot file's keys and types (toml's message has line and column).
     Toml(toml::de::Error),
     /// Not a URDF urdf-rs can read.
@@ -98,7 +104,7 @@ pub type ChainFileError = crate::files::FileError<ChainFileErrorKind>;
 impl fmt::Display for ChainFileErrorKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Self::Read(e) => write!(f, "cannot read: {e}"),
+            Self::Read(e) => write!(f, "{e}"),
             // toml's message spans lines and ends with a newline of its own.
             Self::Toml(e) => write!(f, "{}", e.to_string().trim_end()),
             Self::Urdf(e) => write!(f, "not a readable URDF: {e}"),
@@ -229,7 +235,7 @@ pub fn parse_robot_toml(text: &str) -> Result<RobotChain, ChainFileErrorKind> {
 /// Reads a TOML robot file.
 pub fn load_robot_toml(path: &Path) -> Result<RobotChain, ChainFileError> {
     let error = |kind| ChainFileError { path: path.to_path_buf(), kind };
-    let text = std::fs::read_to_string(path).map_err(|e| error(ChainFileErrorKind::Read(e)))?;
+    let text = read_text_bounded(path, MAX_FILE).map_err(|e| error(ChainFileErrorKind::Read(e)))?;
     parse_robot_toml(&text).map_err(error)
 }
 
@@ -380,7 +386,7 @@ pub fn parse_urdf(text: &str, tip: &str) -> Result<RobotChain, ChainFileErrorKin
 /// Reads a URDF file and extracts the chain root → `tip`.
 pub fn load_urdf(path: &Path, tip: &str) -> Result<RobotChain, ChainFileError> {
     let error = |kind| ChainFileError { path: path.to_path_buf(), kind };
-    let text = std::fs::read_to_string(path).map_err(|e| error(ChainFileErrorKind::Read(e)))?;
+    let text = read_text_bounded(path, MAX_FILE).map_err(|e| error(ChainFileErrorKind::Read(e)))?;
     parse_urdf(&text, tip).map_err(error)
 }
 

@@ -16,10 +16,18 @@ use std::path::Path;
 use nalgebra::Vector3;
 use serde::Deserialize;
 
-use crate::files::FileError;
 use crate::files::config_file::ConfigFileErrorKind;
+use crate::files::{FileError, SizeLimit, read_text_bounded};
 use crate::world::ball::{Ball, BallState, Spin};
 use crate::world::throw::{NOMINAL_DRAG_COEFFICIENT, Scripted, Throw, Windup};
+
+/// The most throws a scenario file may hold: ten times the README's campaign. Parsing
+/// costs about 3.5 KiB a throw, so they are counted before the file is parsed.
+pub const MAX_THROWS: usize = 10_000;
+
+/// The largest scenario file read: [`MAX_THROWS`] throws of about 110 bytes, with room
+/// for comments.
+pub const MAX_FILE: SizeLimit = SizeLimit { kind: "a scenario file", bytes: 2 << 20 };
 
 /// One `[[throw]]`.
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
@@ -65,6 +73,8 @@ impl ScenarioThrow {
 pub enum ScenarioErrorKind {
     /// Not readable, or not TOML of these fields (the message has line and column).
     Config(ConfigFileErrorKind),
+    /// More than [`MAX_THROWS`] throws.
+    TooManyThrows,
     /// A value that is not a finite number.
     NotFinite {
         /// Which `[[throw]]`, from 0.
@@ -78,6 +88,9 @@ impl std::fmt::Display for ScenarioErrorKind {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Self::Config(e) => write!(f, "{e}"),
+            Self::TooManyThrows => {
+                write!(f, "more than {MAX_THROWS} throws, the most a scenario file may hold (split it)")
+            }
             Self::NotFinite { throw, field } => write!(f, "throw {throw}: {field} must be finite"),
         }
     }
@@ -89,10 +102,17 @@ pub type ScenarioError = FileError<ScenarioErrorKind>;
 /// Reads a scenario file; a bad field is named, with its line or its throw.
 pub fn load_scenarios(path: &Path) -> Result<Vec<Scripted>, ScenarioError> {
     let error = |kind| FileError { path: path.to_path_buf(), kind };
-    let text = std::fs::read_to_string(path)
+    let text = read_text_bounded(path, MAX_FILE)
         .map_err(|e| error(ScenarioErrorKind::Config(ConfigFileErrorKind::Read(e))))?;
+    if text.lines().filter(|l| is_throw_header(l)).count() > MAX_THROWS {
+        return Err(error(ScenarioErrorKind::TooManyThrows));
+    }
     let file: ScenarioFile =
         toml::from_str(&text).map_err(|e| error(ScenarioErrorKind::Config(ConfigFileErrorKind::Parse(e))))?;
+    // Throws written as one inline array have no headers to count.
+    if file.throw.len() > MAX_THROWS {
+        return Err(error(ScenarioErrorKind::TooManyThrows));
+    }
     for (i, t) in file.throw.iter().enumerate() {
         let fields = [
             ("release_position", Some(t.release_position)),
@@ -106,6 +126,12 @@ pub fn load_scenarios(path: &Path) -> Result<Vec<Scripted>, ScenarioError> {
         }
     }
     Ok(file.throw.iter().map(|t| Scripted { throw: t.to_throw(), seed: t.seed }).collect())
+}
+
+/// A `[[throw]]` table header (TOML allows blanks inside the brackets and a comment after).
+fn is_throw_header(line: &str) -> bool {
+    let header = line.split('#').next().unwrap_or_default().trim();
+    header.strip_prefix("[[").and_then(|h| h.strip_suffix("]]")).is_some_and(|name| name.trim() == "throw")
 }
 
 #[cfg(test)]
@@ -145,5 +171,34 @@ mod tests {
             .unwrap();
         let e = load_scenarios(&bad).unwrap_err().to_string();
         assert!(e.contains("throw 0: release_position must be finite"), "{e}");
+    }
+
+    #[test]
+    fn files_beyond_the_most_throws_or_bytes_are_refused() {
+        let dir = std::env::temp_dir().join(format!("eyecatch-scenarios-limits-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("many.toml");
+        let one = "[[throw]]\nrelease_position = [0, 1.8, 4]\nrelease_velocity = [0, 4, -3]\n";
+        std::fs::write(&path, one.repeat(MAX_THROWS)).unwrap();
+        assert_eq!(load_scenarios(&path).unwrap().len(), MAX_THROWS);
+        // Counted by their headers, however written, and as one inline array.
+        let spaced =
+            "[[ throw ]] # the last\nrelease_position = [0, 1.8, 4]\nrelease_velocity = [0, 4, -3]\n";
+        std::fs::write(&path, one.repeat(MAX_THROWS) + spaced).unwrap();
+        let e = load_scenarios(&path).unwrap_err();
+        assert!(matches!(e.kind, ScenarioErrorKind::TooManyThrows), "{e}");
+        let inline = "{ release_position = [0, 1.8, 4], release_velocity = [0, 4, -3] },";
+        std::fs::write(&path, format!("throw = [{}]\n", inline.repeat(MAX_THROWS + 1))).unwrap();
+        let e = load_scenarios(&path).unwrap_err();
+        assert!(
+            e.to_string().ends_with("more than 10000 throws, the most a scenario file may hold (split it)")
+        );
+        // One byte over the size, and endless.
+        std::fs::write(&path, format!("#{}\n", "x".repeat(MAX_FILE.bytes as usize - 1))).unwrap();
+        let e = load_scenarios(&path).unwrap_err().to_string();
+        assert!(e.contains("too large: more than 2 MiB, the most a scenario file may be"), "{e}");
+        let e = load_scenarios(Path::new("/dev/zero")).unwrap_err().to_string();
+        assert!(e.starts_with("/dev/zero: too large"), "{e}");
+        std::fs::remove_dir_all(dir).unwrap();
     }
 }

@@ -297,7 +297,9 @@ fn syntax_errors_have_a_line() {
     assert_eq!(message(""), "cal.yaml: key `image_width`: missing");
     let e = CalibrationError {
         path: "gone.yaml".into(),
-        kind: CalibrationErrorKind::Read(std::io::Error::from(std::io::ErrorKind::NotFound)),
+        kind: CalibrationErrorKind::Read(crate::files::ReadError::Io(std::io::Error::from(
+            std::io::ErrorKind::NotFound,
+        ))),
     };
     assert!(e.to_string().starts_with("gone.yaml: cannot read"), "{e}");
 }

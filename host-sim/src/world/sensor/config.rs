@@ -14,6 +14,13 @@ use crate::world::{FieldError, require, within};
 /// The paper's ≈130 fps as an integer period: ⌊10⁹/130⌉ ns.
 pub const DEFAULT_FRAME_PERIOD_NS: u64 = 7_692_308;
 
+/// Longest side of the simulated sensor, px.
+pub const MAX_SIDE_PX: u32 = 4096;
+
+/// Most pixels of the simulated sensor: a 5 MP machine-vision camera (2592 × 1944). The
+/// world keeps about 110 bytes a pixel (canvases, lens map, backdrop), some 550 MB here.
+pub const MAX_PIXELS: u64 = 2592 * 1944;
+
 /// Largest number of sinusoids in the lighting drift.
 pub const MAX_GAIN_COMPONENTS: u32 = 8;
 
@@ -241,6 +248,15 @@ impl CameraWorldConfig {
     /// The fields besides the intrinsics.
     fn validate_fields(&self) -> Result<(), FieldError> {
         let i = &self.intrinsics;
+        // Before anything is allocated for the image.
+        const SIDE: &str = "must be at most 4096 px, and the image at most 5038848 px (2592 × 1944)";
+        require(i.width_px <= MAX_SIDE_PX, "world.camera.intrinsics.width_px", SIDE)?;
+        require(i.height_px <= MAX_SIDE_PX, "world.camera.intrinsics.height_px", SIDE)?;
+        require(
+            u64::from(i.width_px) * u64::from(i.height_px) <= MAX_PIXELS,
+            "world.camera.intrinsics",
+            "width_px × height_px must be at most 5038848 px (2592 × 1944)",
+        )?;
         require(
             (1_000_000..=1_000_000_000).contains(&self.frame_period_ns),
             "world.camera.frame_period_ns",

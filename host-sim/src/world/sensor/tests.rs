@@ -552,6 +552,15 @@ fn the_config_round_trips_and_bad_fields_are_named() {
         "world.camera.delay_jitter_ns"
     );
     assert_eq!(field(CameraWorldConfig { roi_width_px: 501, ..d() }), "world.camera.roi_width_px");
+    // The image's size is bounded before anything is allocated for it.
+    let sized = |width_px, height_px| CameraWorldConfig {
+        intrinsics: Intrinsics { width_px, height_px, ..d().intrinsics },
+        ..d()
+    };
+    assert_eq!(field(sized(8192, 8192)), "world.camera.intrinsics.width_px");
+    assert_eq!(field(sized(1000, 4097)), "world.camera.intrinsics.height_px");
+    assert_eq!(field(sized(4096, 4096)), "world.camera.intrinsics");
+    assert_eq!(sized(2592, 1944).validate(), Ok(()));
     assert_eq!(field(CameraWorldConfig { queue_capacity: 0, ..d() }), "world.camera.queue_capacity");
     let nan_light = LightingConfig { gain_amplitude: f64::NAN, ..Default::default() };
     assert_eq!(
