@@ -3,18 +3,20 @@
 //! The firmware sees only a frame view; decoding happens here. Each file is searched
 //! whole (in the detector's tiles) or within `--roi`, independently of the others.
 
+use std::fmt;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use firmware::camera::Intrinsics;
-use firmware::vision::{Detector, Frame, Miss, PixelFormat, VisionError, Window};
+use firmware::config::ConfigError;
+use firmware::vision::{Detector, Frame, FrameError, Miss, PixelFormat, VisionConfig, VisionError, Window};
 use serde::Serialize;
 
 use crate::error::CliError;
 use crate::output::write_json_line;
 use host_sim::files::calibration::load_calibration;
 use host_sim::files::config_file::load_or_default;
-use host_sim::files::image_io::read_png;
+use host_sim::files::image_io::{ImageIoErrorKind, read_png};
 
 /// What `eyecatch detect` needs.
 #[derive(Debug)]
@@ -54,10 +56,13 @@ pub struct DetectionJson {
     /// Why not found.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reason: Option<String>,
+    /// A frame that could not be searched: `FILE: problem`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
 }
 
 impl DetectionJson {
-    fn miss(file: &Path, reason: String) -> Self {
+    fn miss(file: &Path, reason: &str, error: Option<String>) -> Self {
         Self {
             file: file.display().to_string(),
             found: false,
@@ -66,7 +71,8 @@ impl DetectionJson {
             x: None,
             y: None,
             area: None,
-            reason: Some(reason),
+            reason: Some(reason.into()),
+            error,
         }
     }
 }
@@ -81,66 +87,111 @@ fn miss_reason(m: Miss) -> &'static str {
     }
 }
 
-/// Detects in every frame; a frame that cannot be read gets a `found: false` line with
-/// the reason and makes the command exit 2 after the others.
+/// Why a frame could not be searched at all; it fails alone, the others go on.
+#[derive(Debug)]
+enum FrameFailure {
+    /// Not a readable PNG, or beyond the PNG limits.
+    Unreadable(ImageIoErrorKind),
+    /// Another size than the calibrated sensor's.
+    WrongSize {
+        /// The image's, px.
+        image: (u32, u32),
+        /// The camera's, px.
+        camera: (u32, u32),
+    },
+    /// The firmware refused the lens made for this image (without a calibration).
+    Camera(ConfigError),
+    /// The decoded image made no valid frame.
+    Frame(FrameError),
+}
+
+impl FrameFailure {
+    /// The line's `reason`.
+    fn reason(&self) -> &'static str {
+        match self {
+            Self::Unreadable(_) => "unreadable",
+            Self::WrongSize { .. } => "wrong_size",
+            Self::Camera(_) | Self::Frame(_) => "unsupported_image",
+        }
+    }
+}
+
+impl fmt::Display for FrameFailure {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Unreadable(e) => write!(f, "{e}"),
+            Self::WrongSize { image, camera } => write!(
+                f,
+                "the image is {}×{} px but the camera is calibrated for {}×{}",
+                image.0, image.1, camera.0, camera.1
+            ),
+            Self::Camera(e) => write!(f, "{e}"),
+            Self::Frame(e) => write!(f, "not a valid frame: {e:?}"),
+        }
+    }
+}
+
+/// Detects in every frame; a frame that cannot be searched gets a `found: false` line
+/// naming the problem, and the command exits 2 after the others.
 pub fn run(request: &DetectRequest<'_>, out: &mut impl Write) -> Result<(), CliError> {
     let file = load_or_default(request.config)?;
     let calibrated = match request.camera {
         Some(path) => Some(load_calibration(path).map_err(CliError::Calibration)?),
         None => request.config.map(|_| file.camera),
     };
-    let mut unreadable = 0;
+    let mut failed = 0;
     for path in request.frames {
-        let line = match read_png(path) {
-            Err(e) => {
-                unreadable += 1;
-                DetectionJson::miss(path, format!("unreadable: {}", e.kind))
-            }
-            Ok(image) => {
-                let (w, h) = (image.width(), image.height());
-                // Without a calibration, the paper's lens centred on this image.
-                let intrinsics = calibrated.unwrap_or(Intrinsics {
-                    width_px: w,
-                    height_px: h,
-                    cx_px: (f64::from(w) - 1.0) / 2.0,
-                    cy_px: (f64::from(h) - 1.0) / 2.0,
-                    ..Intrinsics::default()
-                });
-                if (intrinsics.width_px, intrinsics.height_px) != (w, h) {
-                    return Err(CliError::ImageSize {
-                        path: path.clone(),
-                        image: (w, h),
-                        camera: (intrinsics.width_px, intrinsics.height_px),
-                    });
-                }
-                let mut detector = Detector::new(&file.vision, &intrinsics).map_err(CliError::Firmware)?;
-                let frame =
-                    Frame::new(image.data(), w, h, 3 * w as usize, PixelFormat::Rgb8, (0, 0), (w, h), 0)
-                        .map_err(|e| CliError::Frame { path: path.clone(), error: e })?;
-                match detector.detect(&frame, request.roi) {
-                    Err(VisionError::WindowOutsideFrame { .. }) => {
-                        DetectionJson::miss(path, "roi_outside_image".into())
-                    }
-                    Err(e) => DetectionJson::miss(path, format!("{e:?}")),
-                    Ok(report) => match report.ball {
-                        Ok(d) => DetectionJson {
-                            file: path.display().to_string(),
-                            found: true,
-                            u: Some(d.u_px),
-                            v: Some(d.v_px),
-                            x: Some(d.s.x),
-                            y: Some(d.s.y),
-                            area: Some(d.area_px),
-                            reason: None,
-                        },
-                        Err(m) => DetectionJson::miss(path, miss_reason(m).into()),
-                    },
-                }
-            }
-        };
+        let line = detect_one(&file.vision, calibrated, request.roi, path).unwrap_or_else(|e| {
+            failed += 1;
+            DetectionJson::miss(path, e.reason(), Some(format!("{}: {e}", path.display())))
+        });
         write_json_line(out, &line).map_err(CliError::Stdout)?;
     }
-    if unreadable > 0 { Err(CliError::UnreadableFrames { count: unreadable }) } else { Ok(()) }
+    if failed > 0 { Err(CliError::FailedFrames { failed, total: request.frames.len() }) } else { Ok(()) }
+}
+
+/// The line of one frame, searched with a fresh detector.
+fn detect_one(
+    vision: &VisionConfig,
+    calibrated: Option<Intrinsics>,
+    roi: Option<Window>,
+    path: &Path,
+) -> Result<DetectionJson, FrameFailure> {
+    let image = read_png(path).map_err(|e| FrameFailure::Unreadable(e.kind))?;
+    let (w, h) = (image.width(), image.height());
+    // Without a calibration, the paper's lens centred on this image.
+    let intrinsics = calibrated.unwrap_or(Intrinsics {
+        width_px: w,
+        height_px: h,
+        cx_px: (f64::from(w) - 1.0) / 2.0,
+        cy_px: (f64::from(h) - 1.0) / 2.0,
+        ..Intrinsics::default()
+    });
+    let camera = (intrinsics.width_px, intrinsics.height_px);
+    if camera != (w, h) {
+        return Err(FrameFailure::WrongSize { image: (w, h), camera });
+    }
+    let mut detector = Detector::new(vision, &intrinsics).map_err(FrameFailure::Camera)?;
+    let frame = Frame::new(image.data(), w, h, 3 * w as usize, PixelFormat::Rgb8, (0, 0), (w, h), 0)
+        .map_err(FrameFailure::Frame)?;
+    Ok(match detector.detect(&frame, roi) {
+        Err(VisionError::WindowOutsideFrame { .. }) => DetectionJson::miss(path, "roi_outside_image", None),
+        Err(e) => DetectionJson::miss(path, &format!("{e:?}"), None),
+        Ok(report) => match report.ball {
+            Ok(d) => DetectionJson {
+                file: path.display().to_string(),
+                found: true,
+                u: Some(d.u_px),
+                v: Some(d.v_px),
+                x: Some(d.s.x),
+                y: Some(d.s.y),
+                area: Some(d.area_px),
+                reason: None,
+                error: None,
+            },
+            Err(m) => DetectionJson::miss(path, miss_reason(m), None),
+        },
+    })
 }
 
 /// Parses `x,y,w,h`.

@@ -8,7 +8,6 @@ use std::process::ExitCode;
 use firmware::estimate::EstimateError;
 
 use firmware::config::ConfigError;
-use firmware::vision::FrameError;
 
 use host_sim::files::calibration::CalibrationError;
 use host_sim::files::config_file::ConfigFileError;
@@ -45,26 +44,12 @@ pub enum CliError {
     /// The firmware refused a configuration or fit (the field it names: the vision's with
     /// the camera's, the catcher's, the prior's).
     Firmware(ConfigError),
-    /// An image's size differs from the calibrated sensor's.
-    ImageSize {
-        /// The image.
-        path: PathBuf,
-        /// Its size, px.
-        image: (u32, u32),
-        /// The camera's, px.
-        camera: (u32, u32),
-    },
-    /// A decoded image made no valid frame.
-    Frame {
-        /// The image.
-        path: PathBuf,
-        /// Why.
-        error: FrameError,
-    },
-    /// Some frames could not be read (each has its own line).
-    UnreadableFrames {
+    /// Some frames could not be searched (each has its own line, naming the problem).
+    FailedFrames {
         /// How many.
-        count: usize,
+        failed: usize,
+        /// Frames given.
+        total: usize,
     },
     /// `--q` has the wrong number of joints.
     JointCount {
@@ -148,9 +133,7 @@ impl CliError {
             | Self::Config(_)
             | Self::Calibration(_)
             | Self::Firmware(_)
-            | Self::ImageSize { .. }
-            | Self::Frame { .. }
-            | Self::UnreadableFrames { .. }
+            | Self::FailedFrames { .. }
             | Self::JointCount { .. }
             | Self::Robot(_)
             | Self::World(_)
@@ -186,18 +169,8 @@ impl fmt::Display for CliError {
             Self::Stdout(e) => write!(f, "cannot write to standard output: {e}"),
             Self::Calibration(e) => write!(f, "{e}"),
             Self::Firmware(e) => write!(f, "{e}"),
-            Self::ImageSize { path, image, camera } => write!(
-                f,
-                "{}: the image is {}×{} px but the camera is calibrated for {}×{}",
-                path.display(),
-                image.0,
-                image.1,
-                camera.0,
-                camera.1
-            ),
-            Self::Frame { path, error } => write!(f, "{}: not a valid frame: {error:?}", path.display()),
-            Self::UnreadableFrames { count } => {
-                write!(f, "{count} frame(s) could not be read (see their lines)")
+            Self::FailedFrames { failed, total } => {
+                write!(f, "{failed} of {total} frames failed (see their lines)")
             }
             Self::JointCount { given, expected } => {
                 write!(f, "--q has {given} joint values; {expected} are needed")

@@ -389,11 +389,14 @@ fn a_ros_calibration_becomes_the_camera_table_and_drives_detection() {
         let line: Value = serde_json::from_slice(&out.stdout).unwrap();
         assert_eq!(line["found"], true);
     }
-    // A calibration for another image size is refused, naming both sizes.
+    // A calibration for another image size is refused, naming both sizes, on the frame's line.
     fs::write(dir.path("vga.yaml"), yaml.replace("500", "640").replace("375", "480")).unwrap();
     let out = eyecatch(&["detect", "--camera", "vga.yaml", ball.to_str().unwrap()], &dir.0);
     assert_eq!(out.status.code(), Some(2));
-    assert!(stderr(&out).contains("500×375") && stderr(&out).contains("640×480"), "{}", stderr(&out));
+    let line: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let error = line["error"].as_str().unwrap();
+    assert!(error.contains("500×375") && error.contains("640×480"), "{error}");
+    assert!(stderr(&out).contains("1 of 1 frames failed"), "{}", stderr(&out));
 }
 
 #[test]

@@ -7,6 +7,8 @@ use std::fs;
 use std::path::Path;
 use std::process::{Command, Output};
 
+use serde_json::Value;
+
 mod common;
 
 use common::TempDir;
@@ -31,8 +33,12 @@ fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
 
+fn json_lines(out: &Output) -> Vec<Value> {
+    String::from_utf8_lossy(&out.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+}
+
 #[test]
-fn estimate_refuses_an_endless_file_naming_the_limit() {
+fn estimate_and_detect_refuse_an_endless_file_naming_the_limit() {
     let dir = TempDir::new("endless");
     let out = eyecatch_in_1_gib(&["estimate", "/dev/zero"], &dir.0);
     assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
@@ -41,6 +47,12 @@ fn estimate_refuses_an_endless_file_naming_the_limit() {
         "{}",
         stderr(&out)
     );
+    let out = eyecatch_in_1_gib(&["detect", "/dev/zero"], &dir.0);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    let lines = json_lines(&out);
+    assert_eq!(lines.len(), 1);
+    let error = lines[0]["error"].as_str().unwrap_or_default();
+    assert_eq!(error, "/dev/zero: too large: more than 64 MiB, the most a PNG file may be", "{}", lines[0]);
 }
 
 #[test]
@@ -96,4 +108,55 @@ fn a_camera_too_large_for_the_world_is_refused_naming_the_field() {
         assert!(stderr(&out).contains(&format!("`{field}`: ")), "{}", stderr(&out));
         assert!(stderr(&out).contains("5038848 px (2592 × 1944)"), "{}", stderr(&out));
     }
+}
+
+/// A black RGB PNG of `w` × `h`.
+fn black_png(path: &Path, w: u32, h: u32) {
+    let image = host_sim::world::render::RgbImage::from_raw(w, h, vec![0; (3 * w * h) as usize]).unwrap();
+    host_sim::files::image_io::write_png(path, &image).unwrap();
+}
+
+/// A rendered frame of the default camera with the ball in view.
+fn ball_png(path: &Path) {
+    use host_sim::world::render::{self, BallLook, Scene};
+    use nalgebra::Vector3;
+    use rand::SeedableRng;
+    let scene = Scene {
+        ball: Some(BallLook { centre_m: Vector3::new(0.1, 0.0, 1.2), ..BallLook::default() }),
+        ..Scene::default()
+    };
+    let image = render::render(&scene, &mut rand_chacha::ChaCha8Rng::seed_from_u64(1)).unwrap();
+    host_sim::files::image_io::write_png(path, &image).unwrap();
+}
+
+#[test]
+fn detect_reports_a_bad_frame_on_its_line_and_goes_on() {
+    let dir = TempDir::new("detect-batch");
+    ball_png(&dir.path("ball.png"));
+    // Wider than any frame the firmware takes (a small file).
+    black_png(&dir.path("wide.png"), 8193, 1);
+    let out = eyecatch(&["detect", "wide.png", "ball.png"], &dir.0);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    let lines = json_lines(&out);
+    assert_eq!(lines.len(), 2, "{lines:?}");
+    assert_eq!((&lines[0]["file"], &lines[0]["found"]), (&Value::from("wide.png"), &Value::from(false)));
+    let error = lines[0]["error"].as_str().unwrap();
+    assert!(error.starts_with("wide.png: the image is 8193×1 px: at most"), "{error}");
+    assert_eq!(lines[1]["found"], true, "{}", lines[1]);
+    assert!(stderr(&out).contains("1 of 2 frames failed"), "{}", stderr(&out));
+
+    // A frame of another size than the calibration's: its own line, the next still searched.
+    let yaml = "image_width: 500\nimage_height: 375\ncamera_matrix:\n  rows: 3\n  cols: 3\n  data: [400.0, 0.0, 249.5, 0.0, 400.0, 187.0, 0.0, 0.0, 1.0]\ndistortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [0.0, 0.0, 0.0, 0.0, 0.0]\n";
+    fs::write(dir.path("hand.yaml"), yaml).unwrap();
+    black_png(&dir.path("vga.png"), 640, 480);
+    let out = eyecatch(&["detect", "--camera", "hand.yaml", "vga.png", "ball.png"], &dir.0);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    let lines = json_lines(&out);
+    assert_eq!(lines.len(), 2, "{lines:?}");
+    assert_eq!(lines[0]["reason"], "wrong_size");
+    assert_eq!(
+        lines[0]["error"],
+        "vga.png: the image is 640×480 px but the camera is calibrated for 500×375"
+    );
+    assert_eq!(lines[1]["found"], true, "{}", lines[1]);
 }
