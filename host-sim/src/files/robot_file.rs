@@ -15,7 +15,7 @@
 //! axis = [0, 0, 1]     # in the joint frame; normalised
 //! ```
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::fmt;
 use std::path::Path;
 
@@ -250,9 +250,35 @@ fn urdf_pose(joint: &urdf_rs::Joint) -> Result<Isometry3<f64>, ChainFileErrorKin
     }
 }
 
+/// Every link and joint named once, and every joint's links in the file: otherwise the
+/// tree below would be wrong, or its error would name the wrong thing.
+fn check_names(robot: &urdf_rs::Robot) -> Result<(), ChainFileErrorKind> {
+    let mut links = HashSet::new();
+    if let Some(l) = robot.links.iter().find(|l| !links.insert(l.name.as_str())) {
+        return Err(invalid(None, format!("link {:?}", l.name), "named twice"));
+    }
+    let mut joints = HashSet::new();
+    if let Some(j) = robot.joints.iter().find(|j| !joints.insert(j.name.as_str())) {
+        return Err(invalid(None, format!("joint {:?}", j.name), "named twice"));
+    }
+    for joint in &robot.joints {
+        for (role, link) in [("parent", &joint.parent.link), ("child", &joint.child.link)] {
+            if !links.contains(link.as_str()) {
+                return Err(invalid(
+                    None,
+                    format!("joint {:?}", joint.name),
+                    format!("its {role} link {link:?} is not in the file"),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// The serial chain of a parsed URDF from its root link to `tip`: fixed joints are folded
 /// into the next movable joint's origin (or into the tool after the last one).
 pub fn chain_from_urdf(robot: &urdf_rs::Robot, tip: &str) -> Result<RobotChain, ChainFileErrorKind> {
+    check_names(robot)?;
     if !robot.links.iter().any(|l| l.name == tip) {
         return Err(invalid(None, format!("link {tip:?}"), "no such link"));
     }
@@ -272,7 +298,9 @@ pub fn chain_from_urdf(robot: &urdf_rs::Robot, tip: &str) -> Result<RobotChain, 
         .iter()
         .find(|l| !parent_joint.contains_key(l.name.as_str()))
         .map(|l| l.name.as_str())
-        .ok_or_else(|| invalid(None, "links", "every link is a joint's child: no root"))?;
+        .ok_or_else(|| {
+            invalid(None, "links", "every link is a joint's child (the joints form a cycle): no root")
+        })?;
     // Walk tip → root.
     let mut path = Vec::new();
     let mut link = tip;

@@ -199,6 +199,29 @@ fn urdf_errors_name_the_joint_or_link() {
     assert!(matches!(parse_urdf("<robot", "hand"), Err(ChainFileErrorKind::Urdf(_))));
 }
 
+#[test]
+fn urdf_links_that_are_missing_or_named_twice_are_named() {
+    // A joint whose parent link does not exist: the joint and the link are named.
+    let ghost = planar_urdf().replace("parent link=\"base\"", "parent link=\"ghost\"");
+    let e = problem(parse_urdf(&ghost, "hand").unwrap_err());
+    assert_eq!(e, "joint \"shoulder\": its parent link \"ghost\" is not in the file");
+    // Without its root link every link is some joint's child: that said "no root".
+    let rootless = planar_urdf().replace(&link("base"), "");
+    let e = problem(parse_urdf(&rootless, "hand").unwrap_err());
+    assert_eq!(e, "joint \"shoulder\": its parent link \"base\" is not in the file");
+    let no_child = planar_urdf().replace("child link=\"hand\"", "child link=\"palm\"");
+    let e = problem(parse_urdf(&no_child, "fore").unwrap_err());
+    assert_eq!(e, "joint \"palm\": its child link \"palm\" is not in the file");
+    // The same name twice, for links and for joints.
+    let twice = planar_urdf().replace(&link("hand"), &(link("hand") + &link("upper")));
+    let e = problem(parse_urdf(&twice, "hand").unwrap_err());
+    assert_eq!(e, "link \"upper\": named twice");
+    let mut parts = vec![planar_urdf().replace("</robot>", ""), link("tip")];
+    parts.push(joint("elbow", "fixed", "hand", "tip", "0 0 0", "0 0 0", "1 0 0") + "</robot>");
+    let e = problem(parse_urdf(&parts.concat(), "tip").unwrap_err());
+    assert_eq!(e, "joint \"elbow\": named twice");
+}
+
 /// xyz + rpy of a pose, at full precision, as TOML.
 fn toml_pose(pose: &Isometry3<f64>) -> String {
     let t = pose.translation.vector;
