@@ -108,7 +108,7 @@ pub enum Command {
         #[arg(value_name = "FILE.mcap")]
         logs: Vec<PathBuf>,
         /// Simulated throws to fit it to (without `--scenarios`).
-        #[arg(long, value_name = "N", default_value_t = 1000)]
+        #[arg(long, value_name = "N", default_value_t = 1000, allow_negative_numbers = true)]
         simulated: u64,
         /// Seed and files: `--world` (its thrower) or `--scenarios` (every throw of it).
         #[command(flatten)]
@@ -178,7 +178,7 @@ pub struct ThrowArgs {
     #[command(flatten)]
     pub sim: SimArgs,
     /// Which throw of the campaign.
-    #[arg(long, value_name = "I", default_value_t = 0)]
+    #[arg(long, value_name = "I", default_value_t = 0, allow_negative_numbers = true)]
     pub index: u64,
     /// Where its files go.
     #[arg(long, value_name = "DIR", default_value = DEFAULT_OUT_DIR)]
@@ -243,7 +243,7 @@ pub struct EstimateArgs {
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
     /// Run the whole solve N times and report the mean time per solve (`solve_us`).
-    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..), allow_negative_numbers = true)]
     pub repeat: Option<u32>,
 }
 
@@ -257,7 +257,7 @@ pub struct DetectArgs {
     #[arg(long, value_name = "FILE")]
     pub camera: Option<PathBuf>,
     /// Search only this window of each image, x,y,w,h in pixels.
-    #[arg(long, value_name = "x,y,w,h", value_parser = crate::detect::parse_roi)]
+    #[arg(long, value_name = "x,y,w,h", value_parser = crate::detect::parse_roi, allow_hyphen_values = true)]
     pub roi: Option<firmware::vision::Window>,
     /// The frames (PNG).
     #[arg(value_name = "FRAME.png", required = true)]

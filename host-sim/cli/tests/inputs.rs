@@ -160,3 +160,19 @@ fn detect_reports_a_bad_frame_on_its_line_and_goes_on() {
     );
     assert_eq!(lines[1]["found"], true, "{}", lines[1]);
 }
+
+#[test]
+fn negative_numbers_are_invalid_values_not_unknown_arguments() {
+    let dir = TempDir::new("negative");
+    for args in [
+        &["detect", "--roi", "-3", "x.png"][..],
+        &["throw", "--index", "-3"],
+        &["estimate", "x.csv", "--repeat", "-3"],
+        &["prior", "--simulated", "-3"],
+    ] {
+        let out = eyecatch(args, &dir.0);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let e = stderr(&out);
+        assert!(e.contains("invalid value '-3'") && !e.contains("unexpected argument"), "{args:?}: {e}");
+    }
+}
