@@ -8,6 +8,8 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use firmware::catcher::CatcherConfig;
+use firmware::estimate::prior::distinct_throws;
+use firmware::estimate::{FitError, ThrowPrior};
 use serde::Serialize;
 
 use crate::files::FileError;
@@ -207,15 +209,28 @@ pub fn fit_simulated_prior(
     firmware: &CatcherConfig,
     seed: u64,
     throws: u64,
-) -> Result<(firmware::estimate::ThrowPrior, usize), PriorFitError> {
+) -> Result<(ThrowPrior, usize), PriorFitError> {
     use rayon::prelude::*;
     let states: Vec<_> = (0..throws)
         .into_par_iter()
         .map(|index| crate::rig::state_at_firmware_release(world, firmware, seed, index))
         .collect::<Result<_, _>>()
         .map_err(PriorFitError::Rig)?;
-    let seen: Vec<_> = states.into_iter().flatten().map(|s| (s.p, s.v)).collect();
-    let prior = firmware::estimate::ThrowPrior::fit(&seen).map_err(PriorFitError::Fit)?;
+    let seen: Vec<_> = (0..throws).zip(states).filter_map(|(i, s)| Some((i, s?))).collect();
+    let states: Vec<_> = seen.iter().map(|(_, s)| (s.p, s.v)).collect();
+    let prior = ThrowPrior::fit(&states).map_err(|e| match e {
+        // The states differ a little by the frame each throw was first seen in; what the
+        // user controls, and is told about, is how many of the throws given differ.
+        FitError::Degenerate { throws, .. } => {
+            let given: Vec<_> = seen
+                .iter()
+                .map(|(i, _)| crate::rig::given_throw(world, seed, *i).0.release)
+                .map(|r| (r.p, r.v))
+                .collect();
+            PriorFitError::Fit(FitError::Degenerate { throws, distinct: distinct_throws(&given) })
+        }
+        e => PriorFitError::Fit(e),
+    })?;
     Ok((prior, seen.len()))
 }
 
@@ -224,8 +239,8 @@ pub fn fit_simulated_prior(
 pub enum PriorFitError {
     /// A throw's world could not run.
     Rig(RigError),
-    /// Too few throws were seen, or their states are degenerate.
-    Fit(firmware::config::ConfigError),
+    /// Too few throws were seen, or too few distinct ones.
+    Fit(FitError),
 }
 
 impl std::fmt::Display for PriorFitError {

@@ -31,7 +31,7 @@ pub use devices::{RealTick, Shared, SimArmDevice, SimCameraDevice, SimClock, Sim
 pub(crate) use devices::{frame_view, sim_devices};
 pub(crate) use report::Tally;
 pub use report::{FailedDevice, Miss, ThrowReport};
-pub use world::{WORLD_STEP_NS, World, draw_throw};
+pub use world::{WORLD_STEP_NS, World, draw_throw, given_throw};
 
 /// What can stop a simulated throw from running.
 #[derive(Debug)]

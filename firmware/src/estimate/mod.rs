@@ -22,7 +22,7 @@ pub use linear::{LinearSolution, linear_initialization};
 pub use lm::{BallEstimate, LevenbergMarquardt, Matrix7, SliceOutcome, Termination};
 pub use observation::{Observation, ObservationBuffer};
 pub use predict::{Prediction, SpherePassage, Trajectory, Walk, params_through};
-pub use prior::{PriorBall, ThrowPrior};
+pub use prior::{FitError, PriorBall, ThrowPrior};
 
 use crate::config::EstimatorConfig;
 

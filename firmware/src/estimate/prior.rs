@@ -16,6 +16,65 @@ use crate::config::{ConfigError, require};
 /// Throws needed for a fit: more than the 6 state dimensions, so the covariance is full rank.
 pub const MIN_FIT_THROWS: usize = 8;
 
+/// Distinct states a positive definite covariance needs at the least: the deviations
+/// from their mean must span all 6 dimensions of (p, v), and n states give at most n − 1.
+pub const MIN_DISTINCT_THROWS: usize = 7;
+
+/// What [`ThrowPrior::validate`] says of a singular covariance.
+const POSITIVE_DEFINITE: &str = "must be positive definite";
+
+/// Why a prior cannot be fitted to a set of throws.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FitError {
+    /// Fewer than [`MIN_FIT_THROWS`].
+    TooFewThrows {
+        /// Throws given.
+        throws: usize,
+    },
+    /// The covariance is not positive definite: the throws vary in fewer than the 6
+    /// dimensions of (p, v).
+    Degenerate {
+        /// Throws given.
+        throws: usize,
+        /// How many of them differ from every other (bit for bit).
+        distinct: usize,
+    },
+    /// The moments are not finite.
+    Invalid(ConfigError),
+}
+
+impl core::fmt::Display for FitError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::TooFewThrows { throws } => {
+                write!(f, "prior: needs at least {MIN_FIT_THROWS} throws to fit, {throws} given")
+            }
+            Self::Degenerate { throws, distinct } if *distinct < MIN_DISTINCT_THROWS => write!(
+                f,
+                "prior: {throws} throws but {distinct} distinct: the covariance of (p, v) must be \
+                 positive definite, which needs at least {MIN_DISTINCT_THROWS} distinct throws"
+            ),
+            Self::Degenerate { throws, distinct } => write!(
+                f,
+                "prior: the {throws} throws ({distinct} distinct) vary in fewer than the 6 dimensions \
+                 of (p, v) (say, all from one point or at one speed), so their covariance is not \
+                 positive definite"
+            ),
+            Self::Invalid(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+/// How many of `releases` differ from every earlier one, bit for bit (n² comparisons:
+/// for diagnosing a failed fit, not for a tick).
+pub fn distinct_throws(releases: &[(Vector3<f64>, Vector3<f64>)]) -> usize {
+    releases
+        .iter()
+        .enumerate()
+        .filter(|(i, r)| releases.get(..*i).is_some_and(|before| !before.contains(r)))
+        .count()
+}
+
 /// The nearest a ball is put to the camera by the prior, m (the ray's foot may lie behind it).
 pub const MIN_PRIOR_DEPTH_M: f64 = 0.3;
 
@@ -50,8 +109,11 @@ pub struct PriorBall {
 impl ThrowPrior {
     /// Mean and covariance of a set of release states, unbiased (n − 1); at least
     /// [`MIN_FIT_THROWS`] throws whose covariance is positive definite.
-    pub fn fit(releases: &[(Vector3<f64>, Vector3<f64>)]) -> Result<Self, ConfigError> {
-        require(releases.len() >= MIN_FIT_THROWS, "prior", "needs at least 8 throws to fit")?;
+    pub fn fit(releases: &[(Vector3<f64>, Vector3<f64>)]) -> Result<Self, FitError> {
+        let throws = releases.len();
+        if throws < MIN_FIT_THROWS {
+            return Err(FitError::TooFewThrows { throws });
+        }
         let stack = |(p, v): &(Vector3<f64>, Vector3<f64>)| Vector6::new(p.x, p.y, p.z, v.x, v.y, v.z);
         let n = releases.len() as f64;
         // Bound: one pass per throw, twice.
@@ -61,8 +123,13 @@ impl ThrowPrior {
             a + d * d.transpose()
         });
         let prior = Self::from_moments(&mean, &(scatter / (n - 1.0)));
-        prior.validate()?;
-        Ok(prior)
+        match prior.validate() {
+            Ok(()) => Ok(prior),
+            Err(ConfigError { requirement: POSITIVE_DEFINITE, .. }) => {
+                Err(FitError::Degenerate { throws, distinct: distinct_throws(releases) })
+            }
+            Err(e) => Err(FitError::Invalid(e)),
+        }
     }
 
     /// The prior of a mean and covariance (not checked: see [`Self::validate`]).
@@ -85,7 +152,7 @@ impl ThrowPrior {
             "prior.covariance",
             "must be finite and symmetric",
         )?;
-        require(Cholesky::new(c).is_some(), "prior.covariance", "must be positive definite")
+        require(Cholesky::new(c).is_some(), "prior.covariance", POSITIVE_DEFINITE)
     }
 
     /// The covariance as a matrix.
@@ -184,9 +251,23 @@ mod tests {
         assert!((Vector6::from(prior.mean) - m).amax() < 1e-12);
         let expected = Matrix6::identity() * (2.0 * a * a / 11.0);
         assert!((prior.covariance_matrix() - expected).amax() < 1e-12);
-        // Too few throws, or all alike: named errors.
-        assert_eq!(ThrowPrior::fit(&throws[..7]).unwrap_err().field, "prior");
-        assert_eq!(ThrowPrior::fit(&[throws[0]; 9]).unwrap_err().field, "prior.covariance");
+        // Too few throws, or too few distinct ones: named errors, with the counts.
+        assert_eq!(ThrowPrior::fit(&throws[..7]), Err(FitError::TooFewThrows { throws: 7 }));
+        let alike = ThrowPrior::fit(&[throws[0]; 10]).unwrap_err();
+        assert_eq!(alike, FitError::Degenerate { throws: 10, distinct: 1 });
+        let mut message = heapless::String::<256>::new();
+        core::fmt::write(&mut message, format_args!("{alike}")).unwrap();
+        assert!(message.starts_with("prior: 10 throws but 1 distinct:"), "{message}");
+        assert!(message.ends_with("needs at least 7 distinct throws"), "{message}");
+        // Six distinct throws, each given twice: still too few distinct ones.
+        let twice: [_; 12] = core::array::from_fn(|k| throws[k % 6]);
+        assert_eq!(ThrowPrior::fit(&twice), Err(FitError::Degenerate { throws: 12, distinct: 6 }));
+        // Enough distinct throws, all at one velocity: degenerate in v.
+        let one_speed: [_; 12] = core::array::from_fn(|k| (throws[k].0, throws[0].1));
+        let e = ThrowPrior::fit(&one_speed).unwrap_err();
+        assert!(matches!(e, FitError::Degenerate { distinct, .. } if distinct >= 7), "{e:?}");
+        let nan = [(Vector3::new(f64::NAN, 0.0, 0.0), Vector3::zeros()); 9];
+        assert!(matches!(ThrowPrior::fit(&nan), Err(FitError::Invalid(_))));
     }
 
     #[test]

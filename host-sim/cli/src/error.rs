@@ -7,8 +7,6 @@ use std::process::ExitCode;
 
 use firmware::estimate::EstimateError;
 
-use firmware::config::ConfigError;
-
 use host_sim::files::calibration::CalibrationError;
 use host_sim::files::config_file::ConfigFileError;
 use host_sim::files::obs_csv::CsvError;
@@ -41,9 +39,6 @@ pub enum CliError {
     Stdout(io::Error),
     /// A calibration file could not be imported.
     Calibration(CalibrationError),
-    /// The firmware refused a configuration or fit (the field it names: the vision's with
-    /// the camera's, the catcher's, the prior's).
-    Firmware(ConfigError),
     /// Some frames could not be searched (each has its own line, naming the problem).
     FailedFrames {
         /// How many.
@@ -132,7 +127,6 @@ impl CliError {
             Self::Csv(_)
             | Self::Config(_)
             | Self::Calibration(_)
-            | Self::Firmware(_)
             | Self::FailedFrames { .. }
             | Self::JointCount { .. }
             | Self::Robot(_)
@@ -168,7 +162,6 @@ impl fmt::Display for CliError {
             Self::Write { path, error } => write!(f, "cannot write {}: {error}", path.display()),
             Self::Stdout(e) => write!(f, "cannot write to standard output: {e}"),
             Self::Calibration(e) => write!(f, "{e}"),
-            Self::Firmware(e) => write!(f, "{e}"),
             Self::FailedFrames { failed, total } => {
                 write!(f, "{failed} of {total} frames failed (see their lines)")
             }

@@ -226,5 +226,5 @@ pub fn fit_prior(logs: &[PathBuf]) -> Result<ThrowPrior, CliError> {
         let (p0, v0) = (estimate.p0(), estimate.v0());
         releases.push((p0 - v0 * lead + 0.5 * g * lead * lead, v0 - g * lead));
     }
-    ThrowPrior::fit(&releases).map_err(CliError::Firmware)
+    ThrowPrior::fit(&releases).map_err(|e| CliError::Prior(host_sim::campaign::PriorFitError::Fit(e)))
 }

@@ -176,3 +176,13 @@ fn negative_numbers_are_invalid_values_not_unknown_arguments() {
         assert!(e.contains("invalid value '-3'") && !e.contains("unexpected argument"), "{args:?}: {e}");
     }
 }
+
+#[test]
+fn a_prior_of_identical_throws_says_too_few_are_distinct() {
+    let dir = TempDir::new("prior-identical");
+    fs::write(dir.path("same.toml"), scenario_throws(10)).unwrap();
+    let out = eyecatch(&["prior", "--scenarios", "same.toml"], &dir.0);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    let e = stderr(&out);
+    assert!(e.contains("10 throws but 1 distinct") && e.contains("at least 7 distinct"), "{e}");
+}

@@ -43,6 +43,15 @@ pub fn draw_throw(config: &WorldConfig, seed: u64, index: u64) -> Throw {
     config.throw.draw(&mut stream(seed, index, Stream::Throw))
 }
 
+/// Throw `index` of campaign `seed` as the world runs it, with its world's seed: a
+/// scripted throw (a scenario file's) replaces the draw, with its own seed if given.
+pub fn given_throw(config: &WorldConfig, seed: u64, index: u64) -> (Throw, u64) {
+    match config.scripted.get(index as usize) {
+        Some(s) => (s.throw, s.seed.unwrap_or(seed)),
+        None => (draw_throw(config, seed, index), seed),
+    }
+}
+
 /// The true state of everything, on virtual time.
 pub struct World {
     pub(super) throw: Throw,
@@ -84,11 +93,7 @@ impl World {
         config.throw.validate().map_err(RigError::Throw)?;
         config.timing.validate().map_err(RigError::Timing)?;
         config.faults.validate().map_err(RigError::Faults)?;
-        // A scripted throw (a scenario file's) replaces the draw, with its own seed if given.
-        let (throw, seed) = match config.scripted.get(index as usize) {
-            Some(s) => (s.throw, s.seed.unwrap_or(seed)),
-            None => (draw_throw(config, seed, index), seed),
-        };
+        let (throw, seed) = given_throw(config, seed, index);
         let arm = SimArm::new(&config.arm, *q0, stream(seed, index, Stream::Arm)).map_err(RigError::Arm)?;
         let hand =
             SimHand::new(&config.hand, &mut stream(seed, index, Stream::Hand)).map_err(RigError::Hand)?;
