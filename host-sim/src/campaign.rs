@@ -8,6 +8,8 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use firmware::catcher::CatcherConfig;
+use firmware::estimate::prior::distinct_throws;
+use firmware::estimate::{FitError, ThrowPrior};
 use serde::Serialize;
 
 use crate::files::FileError;
@@ -211,15 +213,28 @@ pub fn fit_simulated_prior(
     firmware: &CatcherConfig,
     seed: u64,
     throws: u64,
-) -> Result<(firmware::estimate::ThrowPrior, usize), PriorFitError> {
+) -> Result<(ThrowPrior, usize), PriorFitError> {
     use rayon::prelude::*;
     let states: Vec<_> = (0..throws)
         .into_par_iter()
         .map(|index| crate::rig::state_at_firmware_release(world, firmware, seed, index))
         .collect::<Result<_, _>>()
         .map_err(PriorFitError::Rig)?;
-    let seen: Vec<_> = states.into_iter().flatten().map(|s| (s.p, s.v)).collect();
-    let prior = firmware::estimate::ThrowPrior::fit(&seen).map_err(PriorFitError::Fit)?;
+    let seen: Vec<_> = (0..throws).zip(states).filter_map(|(i, s)| Some((i, s?))).collect();
+    let states: Vec<_> = seen.iter().map(|(_, s)| (s.p, s.v)).collect();
+    let prior = ThrowPrior::fit(&states).map_err(|e| match e {
+        // The states differ a little by the frame each throw was first seen in; what the
+        // user controls, and is told about, is how many of the throws given differ.
+        FitError::Degenerate { throws, .. } => {
+            let given: Vec<_> = seen
+                .iter()
+                .map(|(i, _)| crate::rig::given_throw(world, seed, *i).0.release)
+                .map(|r| (r.p, r.v))
+                .collect();
+            PriorFitError::Fit(FitError::Degenerate { throws, distinct: distinct_throws(&given) })
+        }
+        e => PriorFitError::Fit(e),
+    })?;
     Ok((prior, seen.len()))
 }
 
@@ -228,8 +243,8 @@ pub fn fit_simulated_prior(
 pub enum PriorFitError {
     /// A throw's world could not run.
     Rig(RigError),
-    /// Too few throws were seen, or their states are degenerate.
-    Fit(firmware::config::ConfigError),
+    /// Too few throws were seen, or too few distinct ones.
+    Fit(FitError),
 }
 
 impl std::fmt::Display for PriorFitError {
@@ -294,6 +309,10 @@ pub fn parse_sweep(text: &str) -> Result<Sweep, SweepParseError> {
     Ok(Sweep { name: name.to_string(), values })
 }
 
+/// The largest world file read (the complete default is about 4 KiB).
+pub const MAX_WORLD_FILE: crate::files::SizeLimit =
+    crate::files::SizeLimit { kind: "a world file", bytes: 1 << 20 };
+
 /// A bad world file: `FILE: problem`.
 pub type WorldFileError = FileError<ConfigFileErrorKind>;
 
@@ -301,7 +320,8 @@ pub type WorldFileError = FileError<ConfigFileErrorKind>;
 pub fn load_world(path: Option<&Path>) -> Result<WorldConfig, WorldFileError> {
     let Some(path) = path else { return Ok(WorldConfig::default()) };
     let error = |kind| FileError { path: path.to_path_buf(), kind };
-    let text = std::fs::read_to_string(path).map_err(|e| error(ConfigFileErrorKind::Read(e)))?;
+    let text = crate::files::read_text_bounded(path, MAX_WORLD_FILE)
+        .map_err(|e| error(ConfigFileErrorKind::Read(e)))?;
     toml::from_str(&text).map_err(|e| error(ConfigFileErrorKind::Parse(e)))
 }
 

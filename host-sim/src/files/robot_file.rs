@@ -15,7 +15,7 @@
 //! axis = [0, 0, 1]     # in the joint frame; normalised
 //! ```
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::fmt;
 use std::path::Path;
 
@@ -24,6 +24,12 @@ use firmware::robot::{Chain, Joint, JointKind};
 use nalgebra::{Isometry3, SVector, Translation3, Unit, UnitQuaternion, Vector3};
 use serde::Deserialize;
 use toml::Spanned;
+
+use crate::files::{ReadError, SizeLimit, read_text_bounded};
+
+/// The largest robot file (TOML or URDF) read: a URDF of a whole robot with its visuals
+/// is some hundreds of KiB.
+pub const MAX_FILE: SizeLimit = SizeLimit { kind: "a robot file", bytes: 8 << 20 };
 
 /// The most movable joints a user chain may have (the chain's joint count is a const
 /// generic, so each supported count is compiled in).
@@ -76,8 +82,8 @@ pub fn pose_from_xyz_rpy(xyz: [f64; 3], rpy: [f64; 3]) -> Isometry3<f64> {
 /// What is wrong with a robot file.
 #[derive(Debug)]
 pub enum ChainFileErrorKind {
-    /// The file could not be read.
-    Read(std::io::Error),
+    /// The file could not be read, or is larger than [`MAX_FILE`].
+    Read(ReadError),
     /// Not TOML, or not the robot file's keys and types (toml's message has line and column).
     Toml(toml::de::Error),
     /// Not a URDF urdf-rs can read.
@@ -99,7 +105,7 @@ pub type ChainFileError = crate::files::FileError<ChainFileErrorKind>;
 impl fmt::Display for ChainFileErrorKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Self::Read(e) => write!(f, "cannot read: {e}"),
+            Self::Read(e) => write!(f, "{e}"),
             // toml's message spans lines and ends with a newline of its own.
             Self::Toml(e) => write!(f, "{}", e.to_string().trim_end()),
             Self::Urdf(e) => write!(f, "not a readable URDF: {e}"),
@@ -234,7 +240,7 @@ pub fn parse_robot_toml(text: &str) -> Result<RobotChain, ChainFileErrorKind> {
 /// Reads a TOML robot file.
 pub fn load_robot_toml(path: &Path) -> Result<RobotChain, ChainFileError> {
     let error = |kind| ChainFileError { path: path.to_path_buf(), kind };
-    let text = std::fs::read_to_string(path).map_err(|e| error(ChainFileErrorKind::Read(e)))?;
+    let text = read_text_bounded(path, MAX_FILE).map_err(|e| error(ChainFileErrorKind::Read(e)))?;
     parse_robot_toml(&text).map_err(error)
 }
 
@@ -249,9 +255,35 @@ fn urdf_pose(joint: &urdf_rs::Joint) -> Result<Isometry3<f64>, ChainFileErrorKin
     }
 }
 
+/// Every link and joint named once, and every joint's links in the file: otherwise the
+/// tree below would be wrong, or its error would name the wrong thing.
+fn check_names(robot: &urdf_rs::Robot) -> Result<(), ChainFileErrorKind> {
+    let mut links = HashSet::new();
+    if let Some(l) = robot.links.iter().find(|l| !links.insert(l.name.as_str())) {
+        return Err(invalid(None, format!("link {:?}", l.name), "named twice"));
+    }
+    let mut joints = HashSet::new();
+    if let Some(j) = robot.joints.iter().find(|j| !joints.insert(j.name.as_str())) {
+        return Err(invalid(None, format!("joint {:?}", j.name), "named twice"));
+    }
+    for joint in &robot.joints {
+        for (role, link) in [("parent", &joint.parent.link), ("child", &joint.child.link)] {
+            if !links.contains(link.as_str()) {
+                return Err(invalid(
+                    None,
+                    format!("joint {:?}", joint.name),
+                    format!("its {role} link {link:?} is not in the file"),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// The serial chain of a parsed URDF from its root link to `tip`: fixed joints are folded
 /// into the next movable joint's origin (or into the tool after the last one).
 pub fn chain_from_urdf(robot: &urdf_rs::Robot, tip: &str) -> Result<RobotChain, ChainFileErrorKind> {
+    check_names(robot)?;
     if !robot.links.iter().any(|l| l.name == tip) {
         return Err(invalid(None, format!("link {tip:?}"), "no such link"));
     }
@@ -271,7 +303,9 @@ pub fn chain_from_urdf(robot: &urdf_rs::Robot, tip: &str) -> Result<RobotChain, 
         .iter()
         .find(|l| !parent_joint.contains_key(l.name.as_str()))
         .map(|l| l.name.as_str())
-        .ok_or_else(|| invalid(None, "links", "every link is a joint's child: no root"))?;
+        .ok_or_else(|| {
+            invalid(None, "links", "every link is a joint's child (the joints form a cycle): no root")
+        })?;
     // Walk tip → root.
     let mut path = Vec::new();
     let mut link = tip;
@@ -385,7 +419,7 @@ pub fn parse_urdf(text: &str, tip: &str) -> Result<RobotChain, ChainFileErrorKin
 /// Reads a URDF file and extracts the chain root → `tip`.
 pub fn load_urdf(path: &Path, tip: &str) -> Result<RobotChain, ChainFileError> {
     let error = |kind| ChainFileError { path: path.to_path_buf(), kind };
-    let text = std::fs::read_to_string(path).map_err(|e| error(ChainFileErrorKind::Read(e)))?;
+    let text = read_text_bounded(path, MAX_FILE).map_err(|e| error(ChainFileErrorKind::Read(e)))?;
     parse_urdf(&text, tip).map_err(error)
 }
 

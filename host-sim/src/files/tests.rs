@@ -1,7 +1,9 @@
-//! Each file kind's fixed-length arrays refuse extra and missing elements (issue 16,
-//! defect 3: serde's own arrays ignored extra ones).
+//! Bounded reads, and each file kind's fixed-length arrays refusing extra and missing
+//! elements (issue 16, defects 7 and 3: serde's own arrays ignored extra ones).
 
-use super::{config_file, robot_file, scenario_file};
+use std::path::Path;
+
+use super::{ReadError, SizeLimit, config_file, read_bounded, read_text_bounded, robot_file, scenario_file};
 use crate::world::config::WorldConfig;
 
 /// Every fixed-length array in the TOML `text`, one at a time, given one element too many
@@ -103,4 +105,28 @@ fn every_fixed_length_array_of_a_robot_file_refuses_extra_and_missing_elements()
         robot_file::parse_robot_toml(t).map(|_| ()).map_err(|e| e.to_string())
     });
     assert_eq!(checked, 6);
+}
+
+const TINY: SizeLimit = SizeLimit { kind: "a test file", bytes: 4 << 20 };
+
+#[test]
+fn a_file_up_to_its_limit_is_read_and_one_byte_more_is_refused() {
+    let dir = std::env::temp_dir().join(format!("eyecatch-files-limit-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("f");
+    std::fs::write(&path, vec![b'a'; TINY.bytes as usize]).unwrap();
+    assert_eq!(read_text_bounded(&path, TINY).unwrap().len() as u64, TINY.bytes);
+    std::fs::write(&path, vec![b'a'; TINY.bytes as usize + 1]).unwrap();
+    let e = read_bounded(&path, TINY).unwrap_err();
+    assert!(matches!(e, ReadError::TooLarge(l) if l == TINY), "{e}");
+    assert_eq!(e.to_string(), "too large: more than 4 MiB, the most a test file may be");
+    std::fs::write(&path, [b'a', 0xff, 0xfe]).unwrap();
+    assert_eq!(read_text_bounded(&path, TINY).unwrap_err().to_string(), "not UTF-8 text (byte 1)");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn an_endless_file_is_refused_at_the_limit() {
+    let e = read_bounded(Path::new("/dev/zero"), TINY).unwrap_err();
+    assert!(matches!(e, ReadError::TooLarge(_)), "{e}");
 }
