@@ -1,12 +1,15 @@
 //! Reading a log back: the metadata, the config and every tick, as far as the file is
 //! readable. A cut or damaged log gives what precedes the damage, with the damage named
-//! in [`Log::damage`]; a log that cannot be replayed at all is a [`LogError`].
+//! in [`Log::damage`] (what failed, and in which record at which byte); a log that cannot
+//! be replayed at all is a [`LogError`]. Every chunk's checksum is checked before its
+//! records are used, and the data section's (the metadata's bytes too) at its end.
+//! The errors never name the file: the caller does, once.
 
 use std::borrow::ToOwned;
 use std::collections::BTreeMap;
 use std::fmt;
 use std::fs::File;
-use std::io::{BufReader, Read};
+use std::io::{BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 use std::string::{String, ToString};
 use std::vec::Vec;
@@ -42,21 +45,13 @@ pub struct Log {
     pub damage: Option<LogError>,
 }
 
-/// What is wrong with a log.
+/// What is wrong with a log (the caller names the file).
 #[derive(Debug)]
 pub enum LogError {
     /// It cannot be read.
-    Io {
-        /// The log.
-        path: PathBuf,
-        /// Why.
-        error: std::io::Error,
-    },
+    Io(std::io::Error),
     /// It is not an MCAP file (no magic).
-    NotMcap {
-        /// The log.
-        path: PathBuf,
-    },
+    NotMcap,
     /// Written by an incompatible version of the log format.
     Version {
         /// The format found (`?` if unreadable).
@@ -64,7 +59,7 @@ pub enum LogError {
         /// The one this build reads.
         supported: u32,
     },
-    /// No `eyecatch` metadata: not an eyecatch log, or cut before it.
+    /// No `eyecatch` metadata: not an eyecatch log.
     NoMetadata,
     /// A lossless channel is missing.
     MissingChannel {
@@ -93,21 +88,106 @@ pub enum LogError {
     Truncated {
         /// Messages read before the cut.
         messages: u64,
+        /// The record cut short.
+        at: Place,
     },
-    /// A chunk's checksum or compression is wrong.
+    /// A record is damaged: a checksum, its compression or its structure.
     Corrupted {
         /// Messages read before the damage.
         messages: u64,
-        /// What the MCAP reader said.
-        detail: String,
+        /// The record where it was found.
+        at: Place,
+        /// What failed.
+        damage: Damage,
     },
+}
+
+/// A top-level record of the file, where reading failed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Place {
+    /// Its index among the file's records after the magic (0: the header).
+    pub record: u64,
+    /// Its first byte.
+    pub offset: u64,
+    /// Its opcode; `None` if the file ends within its opcode and length.
+    pub opcode: Option<u8>,
+}
+
+impl fmt::Display for Place {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let kind = match self.opcode {
+            None => "its header cut",
+            Some(0x00) => "opcode 0x00, zeroed bytes",
+            Some(0x01) => "the header",
+            Some(0x02) => "the footer",
+            Some(0x03) => "a schema",
+            Some(0x04) => "a channel",
+            Some(0x05) => "a message",
+            Some(0x06) => "a chunk",
+            Some(0x07) => "a message index",
+            Some(0x08) => "a chunk index",
+            Some(0x09) => "an attachment",
+            Some(0x0a) => "an attachment index",
+            Some(0x0b) => "the statistics",
+            Some(0x0c) => "metadata",
+            Some(0x0d) => "a metadata index",
+            Some(0x0e) => "a summary offset",
+            Some(0x0f) => "the data end",
+            Some(_) => "an unknown opcode",
+        };
+        write!(f, "record {} ({kind}) at byte {}", self.record, self.offset)
+    }
+}
+
+/// What failed in a damaged record.
+#[derive(Debug, PartialEq, Eq)]
+pub enum Damage {
+    /// A chunk's records do not match its checksum.
+    ChunkCrc {
+        /// The checksum the chunk carries.
+        saved: u32,
+        /// Its records'.
+        calculated: u32,
+    },
+    /// The bytes before the data end do not match its checksum: something outside the
+    /// chunks changed (the metadata, a schema, a channel, a chunk's header).
+    DataCrc {
+        /// The checksum the data end carries.
+        saved: u32,
+        /// The file's.
+        calculated: u32,
+    },
+    /// A record of opcode 0, which MCAP reserves and no writer writes: zeroed bytes.
+    ZeroedRecord,
+    /// A message on a channel the log never declared.
+    NoChannel,
+    /// Anything else the MCAP reader found (a chunk that does not decompress, a record
+    /// too short for its fields).
+    Mcap(String),
+}
+
+impl fmt::Display for Damage {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::ChunkCrc { saved, calculated } => {
+                write!(f, "chunk CRC failed (expected {saved:08X}, got {calculated:08X})")
+            }
+            Self::DataCrc { saved, calculated } => write!(
+                f,
+                "data section CRC failed (expected {saved:08X}, got {calculated:08X}): a record outside the chunks changed (the metadata, a schema, a channel)"
+            ),
+            Self::ZeroedRecord => write!(f, "zeroed bytes where a record should be"),
+            Self::NoChannel => write!(f, "a message of no channel"),
+            Self::Mcap(e) => write!(f, "{e}"),
+        }
+    }
 }
 
 impl fmt::Display for LogError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Self::Io { path, error } => write!(f, "{}: {error}", path.display()),
-            Self::NotMcap { path } => write!(f, "{}: not an MCAP file", path.display()),
+            Self::Io(error) => write!(f, "{error}"),
+            Self::NotMcap => write!(f, "not an MCAP file"),
             Self::Version { found, supported } => write!(
                 f,
                 "log format {found}, but this build reads format {supported} only: replay it with the eyecatch that wrote it"
@@ -120,8 +200,12 @@ impl fmt::Display for LogError {
             Self::Decode { topic, sequence, error } => {
                 write!(f, "channel {topic}, message {sequence}: does not decode: {error}")
             }
-            Self::Truncated { messages } => write!(f, "cut short after {messages} messages"),
-            Self::Corrupted { messages, detail } => write!(f, "damaged after {messages} messages: {detail}"),
+            Self::Truncated { messages, at } => {
+                write!(f, "cut short after {messages} messages: the file ends in {at}")
+            }
+            Self::Corrupted { messages, at, damage } => {
+                write!(f, "damaged after {messages} messages, in {at}: {damage}")
+            }
         }
     }
 }
@@ -166,6 +250,8 @@ pub enum LogItem {
 pub struct LogStream {
     path: PathBuf,
     file: BufReader<File>,
+    /// Bytes of the file given to the reader: where a failure is found.
+    read: u64,
     reader: SansIo,
     /// Schema id → (name, encoding); channel id → (topic, schema id, message encoding).
     schemas: BTreeMap<u16, (String, String)>,
@@ -184,17 +270,18 @@ const RECORD_LIMIT: u64 = 64 << 20;
 impl LogStream {
     /// Opens the log at `path`.
     pub fn open(path: &Path) -> Result<Self, LogError> {
-        let io = |error| LogError::Io { path: path.to_path_buf(), error };
-        let file = File::open(path).map_err(io)?;
-        let len = file.metadata().map_err(io)?.len();
+        let file = File::open(path).map_err(LogError::Io)?;
+        let len = file.metadata().map_err(LogError::Io)?.len();
         let options = LinearReaderOptions::default()
             .with_skip_end_magic(true)
             .with_validate_chunk_crcs(true)
             .with_prevalidate_chunk_crcs(true)
+            .with_validate_data_section_crc(true)
             .with_record_length_limit(usize::try_from(len.max(RECORD_LIMIT)).unwrap_or(usize::MAX));
         Ok(Self {
             path: path.to_path_buf(),
             file: BufReader::with_capacity(1 << 20, file),
+            read: 0,
             reader: SansIo::new_with_options(options),
             schemas: BTreeMap::new(),
             channels: BTreeMap::new(),
@@ -211,21 +298,56 @@ impl LogStream {
     }
 
     /// The next record, chunks unpacked; `None` at the end of the file.
-    fn record(&mut self) -> Option<Result<Record<'static>, McapError>> {
+    fn record(&mut self) -> Option<Result<Record<'static>, LogError>> {
         // Every read request consumes the file: bounded by its length.
         while let Some(event) = self.reader.next_event() {
             match event {
                 Ok(LinearReadEvent::ReadRequest(need)) => match self.file.read(self.reader.insert(need)) {
-                    Ok(n) => self.reader.notify_read(n),
-                    Err(e) => return Some(Err(McapError::Io(e))),
+                    Ok(n) => {
+                        self.reader.notify_read(n);
+                        self.read += n as u64;
+                    }
+                    Err(e) => return Some(Err(LogError::Io(e))),
                 },
-                Ok(LinearReadEvent::Record { data, opcode }) => {
-                    return Some(mcap::parse_record(opcode, data).map(Record::into_owned));
+                Ok(LinearReadEvent::Record { opcode: 0, .. }) => {
+                    return Some(Err(self.corrupted(Damage::ZeroedRecord)));
                 }
-                Err(e) => return Some(Err(e)),
+                Ok(LinearReadEvent::Record { data, opcode }) => {
+                    let record = mcap::parse_record(opcode, data).map(Record::into_owned);
+                    return Some(record.map_err(|e| self.failed(e)));
+                }
+                Err(e) => return Some(Err(self.failed(e))),
             }
         }
         None
+    }
+
+    /// What an error of the MCAP reader means for the log.
+    fn failed(&self, error: McapError) -> LogError {
+        match error {
+            McapError::BadMagic if !self.metadata_seen => LogError::NotMcap,
+            McapError::UnexpectedEof
+            | McapError::UnexpectedEoc
+            | McapError::BadChunkLength { .. }
+            | McapError::RecordTooShort { .. } => {
+                LogError::Truncated { messages: self.messages, at: locate(&self.path, self.read) }
+            }
+            McapError::Io(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => {
+                LogError::Truncated { messages: self.messages, at: locate(&self.path, self.read) }
+            }
+            McapError::Io(e) => LogError::Io(e),
+            McapError::BadChunkCrc { saved, calculated } => {
+                self.corrupted(Damage::ChunkCrc { saved, calculated })
+            }
+            McapError::BadDataCrc { saved, calculated } => {
+                self.corrupted(Damage::DataCrc { saved, calculated })
+            }
+            other => self.corrupted(Damage::Mcap(other.to_string())),
+        }
+    }
+
+    fn corrupted(&self, damage: Damage) -> LogError {
+        LogError::Corrupted { messages: self.messages, at: locate(&self.path, self.read), damage }
     }
 
     /// What a record gives: an item, nothing (a schema, a channel), or an error.
@@ -254,10 +376,7 @@ impl LogStream {
             return Err(LogError::NoMetadata);
         }
         let Some((topic, schema_id, encoding)) = self.channels.get(&header.channel_id) else {
-            return Err(LogError::Corrupted {
-                messages: self.messages,
-                detail: "a message of no channel".into(),
-            });
+            return Err(self.corrupted(Damage::NoChannel));
         };
         self.messages += 1;
         let Some(&(_, schema)) = LOSSLESS.iter().find(|(t, _)| t == topic) else {
@@ -304,10 +423,7 @@ impl Iterator for LogStream {
             let result = match self.record() {
                 None if self.metadata_seen => None,
                 None => Some(Err(LogError::NoMetadata)),
-                Some(Err(McapError::BadMagic)) if !self.metadata_seen => {
-                    Some(Err(LogError::NotMcap { path: self.path.clone() }))
-                }
-                Some(Err(e)) => Some(Err(classify(e, self.messages))),
+                Some(Err(e)) => Some(Err(e)),
                 Some(Ok(record)) => match self.item(record) {
                     Ok(None) => continue,
                     Ok(Some(item)) => return Some(Ok(item)),
@@ -365,18 +481,33 @@ pub fn read_log(path: &Path) -> Result<Log, LogError> {
             Err(e) => return Err(e),
         }
     }
-    let metadata = metadata.ok_or(LogError::NoMetadata)?;
-    let config = config.ok_or(LogError::MissingChannel { topic: CONFIG_TOPIC })?;
+    // Damage before them is what to report, not their absence.
+    let Some(metadata) = metadata else { return Err(damage.unwrap_or(LogError::NoMetadata)) };
+    let Some(config) = config else {
+        return Err(damage.unwrap_or(LogError::MissingChannel { topic: CONFIG_TOPIC }));
+    };
     Ok(Log { metadata, config, inputs, outputs, notices, extras, counts, damage })
 }
 
-fn classify(error: McapError, messages: u64) -> LogError {
-    match error {
-        McapError::UnexpectedEof | McapError::UnexpectedEoc => LogError::Truncated { messages },
-        McapError::Io(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => LogError::Truncated { messages },
-        McapError::BadChunkLength { .. } | McapError::RecordTooShort { .. } => {
-            LogError::Truncated { messages }
-        }
-        other => LogError::Corrupted { messages, detail: other.to_string() },
+/// The record of the file at `path` that holds byte `read - 1` (the last one read when
+/// reading failed), found by walking the records' opcodes and lengths from the start.
+fn locate(path: &Path, read: u64) -> Place {
+    const MAGIC: u64 = 8;
+    let mut place = Place { record: 0, offset: MAGIC, opcode: None };
+    let Ok(mut file) = File::open(path).map(BufReader::new) else { return place };
+    if file.seek(SeekFrom::Start(MAGIC)).is_err() {
+        return place;
     }
+    let mut head = [0u8; 9];
+    while file.read_exact(&mut head).is_ok() {
+        let len =
+            u64::from_le_bytes([head[1], head[2], head[3], head[4], head[5], head[6], head[7], head[8]]);
+        let end = place.offset.saturating_add(9).saturating_add(len);
+        let skip = i64::try_from(len).ok().filter(|_| end < read);
+        if skip.is_none_or(|s| file.seek_relative(s).is_err()) {
+            return Place { opcode: Some(head[0]), ..place };
+        }
+        place = Place { record: place.record + 1, offset: end, opcode: None };
+    }
+    place
 }

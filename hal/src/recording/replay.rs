@@ -288,9 +288,14 @@ pub fn verify_file(path: &std::path::Path) -> Result<FileVerification, VerifyErr
     }
     drop(received);
     let _ = reader.join();
-    let metadata = metadata.ok_or(VerifyError::Log(LogError::NoMetadata))?;
+    // Damage before them is what to report, not their absence.
+    let Some(metadata) = metadata else {
+        return Err(VerifyError::Log(damage.unwrap_or(LogError::NoMetadata)));
+    };
     let Some(Verifier { verified, divergence, .. }) = verifier else {
-        return Err(VerifyError::Log(LogError::MissingChannel { topic: super::CONFIG_TOPIC }));
+        return Err(VerifyError::Log(
+            damage.unwrap_or(LogError::MissingChannel { topic: super::CONFIG_TOPIC }),
+        ));
     };
     let verification = Verification { ticks_verified: verified, ticks_recorded: pairs + dropped, divergence };
     Ok(FileVerification { metadata, verification, dropped_ticks: dropped, damage })

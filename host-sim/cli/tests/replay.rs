@@ -246,6 +246,77 @@ fn a_corrupted_chunk_is_named_and_the_log_before_it_is_used() {
     }
 }
 
+/// The file's top-level records after the magic: (first byte, opcode, length of the whole
+/// record).
+fn records(bytes: &[u8]) -> Vec<(usize, u8, usize)> {
+    let mut at = 8;
+    let mut all = Vec::new();
+    while at + 9 <= bytes.len() {
+        let len = 9 + u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+        all.push((at, bytes[at], len));
+        at += len;
+    }
+    all
+}
+
+/// Damage early in a log (its metadata, its first chunk with the config) is named where it
+/// is, not as a missing channel or "not an eyecatch log"; a zeroed chunk is damage, not
+/// skipped; the CRC message is whole; the file is named once (issue 16, defect C).
+#[test]
+fn damage_is_named_by_its_record_and_byte_and_the_file_once() {
+    let dir = TempDir::new("where");
+    let clean = fs::read(record(&dir, "throw.mcap", 1, 5)).unwrap();
+    let all = records(&clean);
+    let index =
+        |opcode: u8, nth: usize| all.iter().enumerate().filter(|(_, r)| r.1 == opcode).nth(nth).unwrap();
+    let (meta_k, &(meta, _, meta_len)) = index(0x0c, 0);
+    let (chunk_k, &(chunk, _, chunk_len)) = index(0x06, 0);
+    let (middle_k, &(middle, _, middle_len)) = index(0x06, 3);
+    let failed = |name: &str, bytes: &[u8]| {
+        let path = dir.path(name);
+        fs::write(&path, bytes).unwrap();
+        let run = eyecatch(&["replay", s(&path), "--verify"]);
+        let err = text(&run.stderr);
+        assert_eq!(run.status.code(), Some(2), "{name}: {err}");
+        assert_eq!(err.matches(name).count(), 1, "{name} named once: {err}");
+        err
+    };
+    // The metadata zeroed.
+    let mut bytes = clean.clone();
+    bytes[meta..meta + meta_len].fill(0);
+    let err = failed("meta.mcap", &bytes);
+    let said = format!(
+        "meta.mcap: damaged after 0 messages, in record {meta_k} (opcode 0x00, zeroed bytes) at byte {meta}: zeroed bytes"
+    );
+    assert!(err.contains(&said), "{err}");
+    // The first chunk's records changed: its checksum, with both values and its parenthesis.
+    let mut bytes = clean.clone();
+    for b in &mut bytes[chunk + chunk_len - 200..chunk + chunk_len - 100] {
+        *b ^= 0x5a;
+    }
+    let err = failed("first.mcap", &bytes);
+    let said =
+        format!("first.mcap: damaged after 0 messages, in record {chunk_k} (a chunk) at byte {chunk}: ");
+    assert!(err.contains(&said), "{err}");
+    let crc = err.contains("chunk CRC failed (expected ") && err.trim_end().ends_with(')');
+    assert!(crc || err.contains("decompress"), "{err}");
+    // A chunk in the middle zeroed: the ticks before it verify, then the damage, named.
+    let mut bytes = clean.clone();
+    bytes[middle..middle + middle_len].fill(0);
+    let err = failed("zeroed.mcap", &bytes);
+    let said = format!("in record {middle_k} (opcode 0x00, zeroed bytes) at byte {middle}: zeroed bytes");
+    assert!(err.contains("zeroed.mcap: damaged after ") && err.contains(&said), "{err}");
+    // Cut inside a chunk: that chunk named.
+    let err = failed("cut.mcap", &clean[..middle + middle_len / 2]);
+    let said = format!("messages: the file ends in record {middle_k} (a chunk) at byte {middle}");
+    assert!(err.contains("cut.mcap: cut short after ") && err.contains(&said), "{err}");
+    // A file that is not there, named once.
+    let run = eyecatch(&["replay", s(&dir.path("absent.mcap")), "--verify"]);
+    let err = text(&run.stderr);
+    assert_eq!(run.status.code(), Some(2), "{err}");
+    assert_eq!(err.matches("absent.mcap").count(), 1, "{err}");
+}
+
 /// A minimal MCAP with the eyecatch metadata `log_format` and one inputs channel with
 /// schema `schema` (`None`: no schema).
 fn handmade(path: &Path, log_format: &str, schema: Option<(&str, &str)>) {
