@@ -54,7 +54,8 @@ enum Command {
     /// a task's or the tick's slowest fastest run exceeds its budget (docs/design.md §3), under
     /// SCHED_FIFO only (the budgets over budget are named on stderr either way).
     Wcet {
-        /// Ticks to time, of each kind of input (recorded, and each adversarial variant).
+        /// Ticks to time, of each kind of input (recorded, and each adversarial variant):
+        /// in all over the simulated throws, or of each `--log` file.
         #[arg(long, value_name = "N", default_value_t = 5000, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
         ticks: usize,
         /// Runs of each tick.

@@ -6,8 +6,14 @@
 //! fit (up to the labeller's capacity) and the most blobs — and never its early exit,
 //! while the catcher tracks as recorded.
 
+#[path = "../../cli/tests/common/mod.rs"]
+mod common;
+
 use std::collections::HashMap;
-use std::process::Command;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use common::TempDir;
 
 use eyecatch_rt::wcet::{
     InputKind, Replay, SQUARE, WcetRequest, pattern_frame, ring_window, run, simulated_log, square_runs,
@@ -342,4 +348,111 @@ fn empty_evidence_is_refused_not_passed() {
     refused(&["--no-rt", "--ticks", "0"], "--ticks");
     refused(&["--no-rt", "--repeats", "0"], "--repeats");
     refused(&["--no-rt", "--only-tick", "0:99999"], "--only-tick 0:99999: log 0 has no tick 99999");
+}
+
+/// `eyecatch-rt wcet` with `args`, as it ran.
+fn wcet_run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_eyecatch-rt")).arg("wcet").args(args).output().unwrap()
+}
+
+/// Throw `index` of campaign 1 recorded into `dir/name`, with or without its frames' pixels.
+fn recorded(dir: &TempDir, name: &str, index: u64, frames: bool) -> PathBuf {
+    let path = dir.path(name);
+    let log = Some(host_sim::rig::LogRequest { path: &path, frames });
+    let recorders = host_sim::rig::Recorders { log, ..Default::default() };
+    let config = firmware::catcher::CatcherConfig::default();
+    host_sim::rig::run_throw_recorded(&WorldConfig::default(), &config, 1, index, recorders).unwrap();
+    path
+}
+
+/// The file's top-level records after the magic: (first byte, opcode, whole length).
+fn records(bytes: &[u8]) -> Vec<(usize, u8, usize)> {
+    let mut at = 8;
+    let mut all = Vec::new();
+    while at + 9 <= bytes.len() {
+        let len = 9 + u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+        all.push((at, bytes[at], len));
+        at += len;
+    }
+    all
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Partial evidence fails the gate: a log with a damaged chunk, cut short or with a chunk
+/// zeroed is read with every check and refused, naming the file and the record; a log
+/// without its frames' pixels (4 ticks, 0 pixels passed) times no vision work and is
+/// refused by name. Nothing is reported (issue 16, defect A).
+#[test]
+fn a_damaged_cut_zeroed_or_pixel_less_log_is_refused_by_name() {
+    let dir = TempDir::new("partial");
+    let clean = std::fs::read(recorded(&dir, "throw.mcap", 0, true)).unwrap();
+    let light = recorded(&dir, "light.mcap", 0, false);
+    let (k, &(chunk, _, len)) =
+        records(&clean).iter().enumerate().filter(|(_, r)| r.1 == 0x06).nth(2).unwrap();
+    let mut crc = clean.clone();
+    crc[chunk + len / 2..chunk + len / 2 + 64].iter_mut().for_each(|b| *b ^= 0x5a);
+    let mut zeroed = clean.clone();
+    zeroed[chunk..chunk + len].fill(0);
+    let cases: [(&str, &[u8], String); 3] = [
+        ("crc.mcap", &crc, format!("in record {k} (a chunk) at byte {chunk}: ")),
+        (
+            "cut.mcap",
+            &clean[..chunk + len / 2],
+            format!("the file ends in record {k} (a chunk) at byte {chunk}"),
+        ),
+        ("zeroed.mcap", &zeroed, format!("in record {k} (opcode 0x00, zeroed bytes) at byte {chunk}")),
+    ];
+    let refused = |path: &Path, said: &str| {
+        let out = wcet_run(&["--no-rt", "--ticks", "50", "--repeats", "1", "--log", s(path)]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{path:?}: {err}");
+        assert!(err.contains(said), "{path:?}: {err}");
+        assert!(out.stdout.is_empty(), "{path:?} reported: {}", String::from_utf8_lossy(&out.stdout));
+    };
+    for (name, bytes, said) in cases {
+        let path = dir.path(name);
+        std::fs::write(&path, bytes).unwrap();
+        refused(&path, &format!("{}: ", s(&path)));
+        refused(&path, &said);
+    }
+    let said = format!("{}: its 0 frame pixels", s(&light));
+    refused(&light, &said);
+}
+
+/// With two logs, each is timed up to `--ticks` of each kind (the second got none: the
+/// budget was shared), and the report says per log what was read and checked.
+#[test]
+fn each_log_is_timed_and_its_evidence_reported() {
+    let dir = TempDir::new("two-logs");
+    let logs = [recorded(&dir, "a.mcap", 0, true), recorded(&dir, "b.mcap", 1, true)];
+    let out =
+        wcet_run(&["--no-rt", "--ticks", "60", "--repeats", "1", "--log", s(&logs[0]), "--log", s(&logs[1])]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(r["ticks"], 2 * 4 * 60, "{r}");
+    for log in r["logs"].as_array().unwrap() {
+        assert_eq!(log["ticks"], 60, "{log}");
+    }
+    let sources = r["sources"].as_array().unwrap();
+    assert_eq!(sources.len(), 2, "{r}");
+    for (source, path) in sources.iter().zip(&logs) {
+        let read = hal::recording::read_log(path).unwrap();
+        let frames =
+            read.inputs.iter().filter(|i| i.frame.as_ref().is_some_and(|f| !f.pixels.is_empty())).count();
+        let pixels: u64 =
+            read.inputs.iter().filter_map(|i| i.frame.as_ref()).map(|f| u64::from(f.width * f.height)).sum();
+        assert_eq!(source["log"], s(path), "{source}");
+        assert_eq!(source["ticks"], read.inputs.len(), "{source}");
+        assert_eq!(source["ticks_timed"], 4 * 60, "{source}");
+        assert_eq!(
+            (source["frames"].as_u64(), source["pixels"].as_u64()),
+            (Some(frames as u64), Some(pixels)),
+            "{source}"
+        );
+        assert!(frames > 100 && pixels > 0, "{source}");
+        assert_eq!(source["crc"], "verified", "{source}");
+    }
 }

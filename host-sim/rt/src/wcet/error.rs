@@ -35,6 +35,16 @@ pub enum WcetError {
         /// T.
         tick: u64,
     },
+    /// A log whose ticks carry no frame pixels (recorded with `--no-frames`, or without a
+    /// camera): it gives the vision task no work, so timing it measures nothing.
+    NoPixels {
+        /// The log.
+        path: PathBuf,
+        /// Its ticks.
+        ticks: usize,
+        /// Its frames, without their pixels.
+        frames: usize,
+    },
     /// Nothing was timed: a timing gate passes only on evidence.
     NothingTimed,
 }
@@ -51,6 +61,11 @@ impl fmt::Display for WcetError {
             Self::NoSuchTick { log, tick } => {
                 write!(f, "--only-tick {log}:{tick}: log {log} has no tick {tick}")
             }
+            Self::NoPixels { path, ticks, frames } => write!(
+                f,
+                "{}: its 0 frame pixels ({frames} frames in {ticks} ticks, recorded without their pixels or without a camera) give the vision task no work: a timing gate over them measures nothing",
+                path.display()
+            ),
             Self::NothingTimed => write!(f, "no tick was timed: the logs hold no ticks to time"),
         }
     }

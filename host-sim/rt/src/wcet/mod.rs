@@ -22,7 +22,7 @@ mod error;
 mod inputs;
 mod pattern;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
@@ -50,8 +50,9 @@ pub const VARIANTS: usize = 4;
 /// What to time.
 #[derive(Clone, Debug)]
 pub struct WcetRequest {
-    /// Ticks to time of each kind of inputs (throws are simulated until there are as
-    /// many).
+    /// Ticks to time of each kind of inputs: over all the simulated throws (simulated until
+    /// there are as many), or of each `--log` file (each one is evidence of its own, and
+    /// none is left out).
     pub ticks: usize,
     /// Runs of each tick.
     pub repeats: u32,
@@ -163,6 +164,56 @@ pub struct LogTiming {
     pub labeller_errors: u32,
 }
 
+/// A source log as it was read, with every check: its chunks' and its data section's
+/// checksums verified, and frame pixels in its ticks (a log that fails either is refused).
+#[derive(Clone, Debug, Serialize)]
+pub struct Source {
+    /// Its `--log` file.
+    pub log: Option<String>,
+    /// The simulated throw it is (its index in the campaign).
+    pub throw: Option<usize>,
+    /// Ticks it holds.
+    pub ticks: usize,
+    /// Its ticks timed, every kind of inputs made of it.
+    pub ticks_timed: usize,
+    /// Frames with their pixels.
+    pub frames: usize,
+    /// Their pixels.
+    pub pixels: u64,
+    /// Its checksums: always `verified`, since a log that fails one is refused.
+    pub crc: &'static str,
+}
+
+impl Source {
+    /// What `log` holds; an error naming `name` if its ticks carry no frame pixels.
+    fn of(log: &Log, name: &Path) -> Result<Self, WcetError> {
+        let frames = log.inputs.iter().filter_map(|i| i.frame.as_ref());
+        let with_pixels = frames.clone().filter(|f| !f.pixels.is_empty());
+        let pixels = with_pixels.clone().map(|f| u64::from(f.width) * u64::from(f.height)).sum();
+        if pixels == 0 {
+            let (ticks, frames) = (log.inputs.len(), frames.count());
+            return Err(WcetError::NoPixels { path: name.to_path_buf(), ticks, frames });
+        }
+        Ok(Self {
+            log: None,
+            throw: None,
+            ticks: log.inputs.len(),
+            ticks_timed: 0,
+            frames: with_pixels.count(),
+            pixels,
+            crc: "verified",
+        })
+    }
+}
+
+/// The log at `path`, read with every check: damage (a checksum, a cut, zeroed bytes) is
+/// an error naming the file and the record, not a shorter log.
+fn read_checked(path: &Path) -> Result<Log, WcetError> {
+    let error = |error| WcetError::Log { path: path.to_path_buf(), error };
+    let mut log = read_log(path).map_err(error)?;
+    log.damage.take().map_or(Ok(log), |damage| Err(error(damage)))
+}
+
 /// What `wcet` measured.
 #[derive(Clone, Debug, Serialize)]
 pub struct WcetReport {
@@ -191,6 +242,8 @@ pub struct WcetReport {
     pub max_vision: VisionWork,
     /// See `max_vision`.
     pub vision_bounds: VisionBounds,
+    /// Each source log, as read and checked, by source.
+    pub sources: Vec<Source>,
     /// Each log timed, by log index.
     pub logs: Vec<LogTiming>,
     /// The tick with the most work: the one to count with callgrind
@@ -229,33 +282,36 @@ pub fn simulated_log(world: &WorldConfig, seed: u64, index: usize) -> Result<Log
     let recorders = Recorders { log: Some(LogRequest { path: &path, frames: true }), ..Default::default() };
     let log = run_throw_recorded(world, &CatcherConfig::default(), seed, index as u64, recorders)
         .map_err(WcetError::Rig)
-        .and_then(|_| read_log(&path).map_err(|error| WcetError::Log { path: path.clone(), error }));
+        .and_then(|_| read_checked(&path));
     let _ = std::fs::remove_file(&path);
     log
 }
 
-/// The source logs, by index: `request.logs`, or simulated throws until there are
-/// `request.ticks` ticks; with `only`, just that one.
-fn sources(request: &WcetRequest, only: Option<usize>) -> Result<Vec<(usize, Log)>, WcetError> {
+/// The source logs, by index, each with what it holds: `request.logs`, or simulated
+/// throws until there are `request.ticks` ticks; with `only`, just that one.
+fn sources(request: &WcetRequest, only: Option<usize>) -> Result<Vec<(usize, Log, Source)>, WcetError> {
     let wanted = |i: usize| only.is_none_or(|o| o == i);
     if !request.logs.is_empty() {
-        let open = |p: &PathBuf| read_log(p).map_err(|error| WcetError::Log { path: p.clone(), error });
-        return request
-            .logs
-            .iter()
-            .enumerate()
-            .filter(|(i, _)| wanted(*i))
-            .map(|(i, p)| Ok((i, open(p)?)))
-            .collect();
+        let open = |(i, p): (usize, &PathBuf)| {
+            let log = read_checked(p)?;
+            let source = Source { log: Some(p.display().to_string()), ..Source::of(&log, p)? };
+            Ok((i, log, source))
+        };
+        return request.logs.iter().enumerate().filter(|(i, _)| wanted(*i)).map(open).collect();
     }
+    let simulated = |i: usize| -> Result<(usize, Log, Source), WcetError> {
+        let log = simulated_log(&request.world, request.seed, i)?;
+        let source = Source { throw: Some(i), ..Source::of(&log, Path::new(&format!("throw {i}")))? };
+        Ok((i, log, source))
+    };
     if let Some(i) = only {
-        return Ok(vec![(i, simulated_log(&request.world, request.seed, i)?)]);
+        return Ok(vec![simulated(i)?]);
     }
     let (mut logs, mut ticks) = (Vec::new(), 0);
     while ticks < request.ticks {
-        let log = simulated_log(&request.world, request.seed, logs.len())?;
-        ticks += log.inputs.len();
-        logs.push((logs.len(), log));
+        let source = simulated(logs.len())?;
+        ticks += source.1.inputs.len();
+        logs.push(source);
     }
     Ok(logs)
 }
@@ -321,32 +377,32 @@ pub fn run(
     only_tick: Option<(usize, u64)>,
 ) -> Result<WcetReport, WcetError> {
     let kinds = InputKind::variants(!request.logs.is_empty());
-    let sources = sources(request, only_tick.map(|(k, _)| k / VARIANTS))?;
+    let mut sources = sources(request, only_tick.map(|(k, _)| k / VARIANTS))?;
     if let Some((k, tick)) = only_tick {
-        let (_, log) =
+        let (_, log, _) =
             sources.first().ok_or(WcetError::NoSuchLog { log: k, logs: VARIANTS * request.logs.len() })?;
         run_alone(log, kinds[k % VARIANTS], tick)
             .and_then(|found| if found { Ok(()) } else { Err(WcetError::NoSuchTick { log: k, tick }) })?;
-        return Ok(report(request, fifo, Tally::default()));
+        let sources = sources.into_iter().map(|(_, _, s)| s).collect();
+        return Ok(report(request, fifo, Tally::default(), sources));
     }
     let mut tally = Tally::default();
     let mut timed = [0; VARIANTS];
-    for (source, log) in &sources {
+    for (source, log, evidence) in &mut sources {
         for (v, &kind) in kinds.iter().enumerate() {
-            let k = VARIANTS * source + v;
-            let summary = time_log(log, kind, request, request.ticks - timed[v], k, &mut tally)?;
+            let k = VARIANTS * *source + v;
+            // The simulated throws fill one budget; each --log file has its own.
+            let budget = if request.logs.is_empty() { request.ticks - timed[v] } else { request.ticks };
+            let summary = time_log(log, kind, request, budget, k, &mut tally)?;
             timed[v] += summary.ticks;
-            tally.logs.push(LogTiming {
-                throw: request.logs.is_empty().then_some(*source),
-                log: request.logs.get(*source).map(|p| p.display().to_string()),
-                ..summary
-            });
+            evidence.ticks_timed += summary.ticks;
+            tally.logs.push(LogTiming { throw: evidence.throw, log: evidence.log.clone(), ..summary });
         }
     }
     if timed.iter().all(|&t| t == 0) {
         return Err(WcetError::NothingTimed);
     }
-    Ok(report(request, fifo, tally))
+    Ok(report(request, fifo, tally, sources.into_iter().map(|(_, _, s)| s).collect()))
 }
 
 /// Replays `log` as `kind` gives it up to `tick`, uncounted, and runs that tick once;
@@ -440,7 +496,7 @@ fn time_log(
 }
 
 /// The report of what `tally` holds.
-fn report(request: &WcetRequest, fifo: Option<i32>, tally: Tally) -> WcetReport {
+fn report(request: &WcetRequest, fifo: Option<i32>, tally: Tally, sources: Vec<Source>) -> WcetReport {
     let Tally { timings: Timings { fastest, slowest, tasks }, max_work, max_vision, logs, heaviest } = tally;
     // Both in `Task` order.
     let tasks = TASK_BUDGETS_NS
@@ -469,6 +525,7 @@ fn report(request: &WcetRequest, fifo: Option<i32>, tally: Tally) -> WcetReport 
         work_bounds: WORK_BOUNDS,
         max_vision,
         vision_bounds: VisionBounds { runs: MAX_RUNS, blobs: MAX_BLOBS },
+        sources,
         logs,
         heaviest: Heaviest {
             log_index,
