@@ -230,6 +230,8 @@ pub fn what_if(log: &Log, config: &CatcherConfig) -> Result<WhatIf, ReplayError>
 pub struct FileVerification {
     /// The log's `eyecatch` metadata.
     pub metadata: std::collections::BTreeMap<String, String>,
+    /// The config the firmware was rebuilt from (the log's [`super::CONFIG_TOPIC`]).
+    pub config: CatcherConfig,
     /// The verification.
     pub verification: Verification,
     /// Ticks the recorder dropped.
@@ -261,7 +263,7 @@ pub fn verify_file(path: &std::path::Path) -> Result<FileVerification, VerifyErr
         }
     });
     let mut metadata = None;
-    let mut verifier: Option<Verifier> = None;
+    let mut verifier: Option<(Verifier, CatcherConfig)> = None;
     let (mut pending, mut pairs, mut dropped, mut damage) = (None::<TickInput>, 0u64, 0u64, None);
     for item in received.iter() {
         match item {
@@ -269,12 +271,14 @@ pub fn verify_file(path: &std::path::Path) -> Result<FileVerification, VerifyErr
                 replayable(&m).map_err(VerifyError::Replay)?;
                 metadata = Some(m);
             }
-            Ok(LogItem::Config(c)) => verifier = Some(Verifier::new(&c).map_err(VerifyError::Replay)?),
+            Ok(LogItem::Config(c)) => {
+                verifier = Some((Verifier::new(&c).map_err(VerifyError::Replay)?, *c));
+            }
             Ok(LogItem::Input(i)) => pending = Some(*i),
             Ok(LogItem::Output(o)) => {
                 let Some(input) = pending.take().filter(|i| i.tick == o.tick) else { continue };
                 pairs += 1;
-                let Some(v) = verifier.as_mut() else { continue };
+                let Some((v, _)) = verifier.as_mut() else { continue };
                 v.check(&input, &o.outputs).map_err(VerifyError::Replay)?;
                 if v.divergence.is_some() {
                     break;
@@ -292,11 +296,11 @@ pub fn verify_file(path: &std::path::Path) -> Result<FileVerification, VerifyErr
     let Some(metadata) = metadata else {
         return Err(VerifyError::Log(damage.unwrap_or(LogError::NoMetadata)));
     };
-    let Some(Verifier { verified, divergence, .. }) = verifier else {
+    let Some((Verifier { verified, divergence, .. }, config)) = verifier else {
         return Err(VerifyError::Log(
             damage.unwrap_or(LogError::MissingChannel { topic: super::CONFIG_TOPIC }),
         ));
     };
     let verification = Verification { ticks_verified: verified, ticks_recorded: pairs + dropped, divergence };
-    Ok(FileVerification { metadata, verification, dropped_ticks: dropped, damage })
+    Ok(FileVerification { metadata, config, verification, dropped_ticks: dropped, damage })
 }

@@ -112,6 +112,13 @@ pub enum CliError {
         /// Why.
         error: hal::recording::ReplayError,
     },
+    /// `--verify`: the log's metadata says what its lossless channels contradict.
+    Metadata {
+        /// The log.
+        path: PathBuf,
+        /// What.
+        problem: MetadataProblem,
+    },
     /// `--verify`: an output differs from the recorded one.
     Diverged {
         /// The log.
@@ -140,6 +147,38 @@ pub enum CliError {
     },
 }
 
+/// What is wrong with a log's metadata, against what the log holds.
+#[derive(Debug)]
+pub enum MetadataProblem {
+    /// No `config_toml`.
+    NoConfigToml,
+    /// `config_toml` is no valid config.
+    ConfigToml(host_sim::files::config_file::ConfigFileErrorKind),
+    /// `config_toml` is another config than the one the firmware ran with.
+    ConfigDiffers {
+        /// The first dotted key that differs.
+        key: String,
+        /// Its value in `config_toml` (`absent` if missing).
+        in_text: String,
+        /// Its value in the config the firmware ran with.
+        in_config: String,
+    },
+}
+
+impl fmt::Display for MetadataProblem {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::NoConfigToml => write!(f, "config_toml: missing"),
+            Self::ConfigToml(e) => write!(f, "config_toml: {e}"),
+            Self::ConfigDiffers { key, in_text, in_config } => write!(
+                f,
+                "config_toml is not the config the log's firmware ran with ({}): {key} is {in_text} in it, {in_config} in the config",
+                hal::recording::CONFIG_TOPIC
+            ),
+        }
+    }
+}
+
 impl CliError {
     /// 2 for bad input files (as for bad arguments), 1 for everything else.
     pub fn exit_code(&self) -> ExitCode {
@@ -159,6 +198,7 @@ impl CliError {
             | Self::ScenarioIndex { .. }
             | Self::Log { .. }
             | Self::Replay { .. }
+            | Self::Metadata { .. }
             | Self::NoTruth { .. }
             | Self::NoEstimateInLog { .. }
             | Self::Rig(_)
@@ -214,6 +254,7 @@ impl fmt::Display for CliError {
             Self::Plot(e) => write!(f, "{e}"),
             Self::Log { path, error } => write!(f, "{}: {error}", path.display()),
             Self::Replay { path, error } => write!(f, "{}: {error}", path.display()),
+            Self::Metadata { path, problem } => write!(f, "{}: metadata {problem}", path.display()),
             Self::Diverged { path, divergence: d } => write!(
                 f,
                 "{}: replay diverged at tick {} (t = {:.3} s) in `{}`: recorded {}, replayed {}",

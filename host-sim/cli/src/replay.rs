@@ -12,9 +12,9 @@ use hal::recording::{Log, LogError, VerifyError, read_log, verify, what_if};
 use nalgebra::Vector3;
 use serde::Serialize;
 
-use crate::error::CliError;
+use crate::error::{CliError, MetadataProblem};
 use crate::output::write_json_line;
-use host_sim::files::config_file::load_config;
+use host_sim::files::config_file::{load_config, parse_config};
 use host_sim::rig::{Miss, ThrowReport};
 use host_sim::world::judge::judge;
 
@@ -44,6 +44,7 @@ pub fn run(path: &Path, request: &ReplayRequest<'_>, out: &mut impl Write) -> Re
     let dropped = log.notices.iter().map(|n| n.dropped_ticks).max().unwrap_or(0);
     describe(out, path, &log.metadata, log.inputs.len() as u64, log.damage.as_ref(), dropped)?;
     if request.verify {
+        check_metadata(out, path, &log.metadata, &log.config)?;
         let v = verify(&log).map_err(|error| CliError::Replay { path: path.to_path_buf(), error })?;
         report(out, path, v)?;
     }
@@ -85,6 +86,7 @@ fn verify_streaming(path: &Path, out: &mut impl Write) -> Result<(), CliError> {
     })?;
     let ticks = f.verification.ticks_recorded - f.dropped_ticks;
     describe(out, path, &f.metadata, ticks, f.damage.as_ref(), f.dropped_ticks)?;
+    check_metadata(out, path, &f.metadata, &f.config)?;
     report(out, path, f.verification)?;
     match f.damage {
         Some(error) => Err(CliError::Log { path: path.to_path_buf(), error }),
@@ -115,6 +117,61 @@ fn describe(
         lines.push(format!("  the recorder dropped {dropped} ticks: replay stops at the first gap"));
     }
     lines.iter().try_for_each(|l| writeln!(out, "{l}")).map_err(CliError::Stdout)
+}
+
+/// What `--verify` can check of the metadata. `config_toml` must be the config the
+/// firmware was rebuilt from (the log's `/eyecatch/config`), every value; `source_hash`
+/// can only be compared with this build's (nothing in the log confirms it), and the
+/// verdict is said.
+fn check_metadata(
+    out: &mut impl Write,
+    path: &Path,
+    metadata: &BTreeMap<String, String>,
+    config: &CatcherConfig,
+) -> Result<(), CliError> {
+    let bad = |problem| CliError::Metadata { path: path.to_path_buf(), problem };
+    let text = metadata.get("config_toml").ok_or_else(|| bad(MetadataProblem::NoConfigToml))?;
+    let written = parse_config(text).map_err(|e| bad(MetadataProblem::ConfigToml(e)))?;
+    let (written, replayed) = (leaves(&written), leaves(config));
+    if let Some(key) = written.keys().chain(replayed.keys()).find(|k| written.get(*k) != replayed.get(*k)) {
+        let value = |m: &BTreeMap<String, String>| m.get(key).cloned().unwrap_or_else(|| "absent".into());
+        let (in_text, in_config) = (value(&written), value(&replayed));
+        return Err(bad(MetadataProblem::ConfigDiffers { key: key.clone(), in_text, in_config }));
+    }
+    let ours = hal::recording::SOURCE_HASH;
+    let source = match metadata.get("source_hash") {
+        Some(h) if h == ours => format!("source_hash {h}: this build's"),
+        Some(h) => format!(
+            "source_hash {h}: not this build's ({ours}): the outputs were checked against this build's firmware"
+        ),
+        None => format!(
+            "source_hash: none recorded: the outputs were checked against this build's firmware ({ours})"
+        ),
+    };
+    writeln!(out, "  config_toml: the config it was replayed with\n  {source}").map_err(CliError::Stdout)
+}
+
+/// Every value of `config` as TOML writes it, by dotted key: text, so a value compares in
+/// every digit TOML keeps.
+fn leaves(config: &CatcherConfig) -> BTreeMap<String, String> {
+    fn walk(value: &toml::Value, key: String, out: &mut BTreeMap<String, String>) {
+        match value {
+            toml::Value::Table(t) => {
+                for (k, v) in t {
+                    walk(v, if key.is_empty() { k.clone() } else { format!("{key}.{k}") }, out);
+                }
+            }
+            other => {
+                out.insert(key, other.to_string());
+            }
+        }
+    }
+    let mut out = BTreeMap::new();
+    // Our configs always make TOML (the recorder wrote them so); none compares as empty.
+    if let Ok(value) = toml::Value::try_from(config) {
+        walk(&value, String::new(), &mut out);
+    }
+    out
 }
 
 /// `--verify`'s verdict: an error on a difference or on ticks it could not verify.

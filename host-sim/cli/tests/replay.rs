@@ -46,7 +46,7 @@ fn rewrite(log: &Log, path: &Path, mut edit: impl FnMut(&mut TickInput)) {
     let mut recorder = Recorder::create(
         path,
         &log.config,
-        "",
+        &log.metadata["config_toml"],
         &log.metadata,
         &[],
         RecorderOptions { wait_when_full: true, ..RecorderOptions::default() },
@@ -317,6 +317,75 @@ fn damage_is_named_by_its_record_and_byte_and_the_file_once() {
     assert_eq!(err.matches("absent.mcap").count(), 1, "{err}");
 }
 
+/// `from` copied into `to` as another MCAP writer would, every message as it is, with the
+/// `eyecatch` metadata that `edit` makes (the checksums are the new file's own).
+fn with_metadata(from: &Path, to: &Path, edit: impl FnOnce(&mut BTreeMap<String, String>)) {
+    let bytes = fs::read(from).unwrap();
+    let mut metadata = read_log(from).unwrap().metadata;
+    edit(&mut metadata);
+    let file = std::io::BufWriter::new(fs::File::create(to).unwrap());
+    let mut w = mcap::WriteOptions::new().compression(Some(mcap::Compression::Zstd)).create(file).unwrap();
+    w.write_metadata(&mcap::records::Metadata { name: "eyecatch".into(), metadata }).unwrap();
+    for message in mcap::MessageStream::new(&bytes).unwrap() {
+        w.write(&message.unwrap()).unwrap();
+    }
+    w.finish().unwrap();
+}
+
+/// `--verify` checks the metadata it can: `config_toml` must be the config the firmware
+/// was rebuilt from (the log's `/eyecatch/config`), and `source_hash` is compared with
+/// this build's and the verdict said, since the log holds nothing to check it against
+/// (issue 16, defect B).
+#[test]
+fn verify_checks_the_metadatas_config_and_says_whose_source_it_is() {
+    let dir = TempDir::new("metadata");
+    let log = record(&dir, "throw.mcap", 1, 6);
+    let ours = hal::recording::SOURCE_HASH;
+    let verify = |name: &str, edit: &dyn Fn(&mut BTreeMap<String, String>)| {
+        let path = dir.path(name);
+        with_metadata(&log, &path, edit);
+        let run = eyecatch(&["replay", s(&path), "--verify"]);
+        (run.status.code(), text(&run.stdout), text(&run.stderr))
+    };
+    // As recorded (copied): both said.
+    let (code, out, err) = verify("same.mcap", &|_| {});
+    assert_eq!(code, Some(0), "{out}{err}");
+    assert!(out.contains("config_toml: the config it was replayed with"), "{out}");
+    assert!(out.contains(&format!("source_hash {ours}: this build's")), "{out}");
+    // Another gain in the text than in the config the firmware ran with.
+    let (code, out, err) = verify("gain.mcap", &|m| {
+        let text = m["config_toml"].replacen("k_p = 5.0", "k_p = 10.0", 1);
+        assert_ne!(text, m["config_toml"]);
+        m.insert("config_toml".into(), text);
+    });
+    assert_eq!(code, Some(2), "{out}{err}");
+    let said = "gain.mcap: metadata config_toml is not the config the log's firmware ran with \
+                (/eyecatch/config): servo.k_p is 10.0 in it, 5.0 in the config";
+    assert!(err.contains(said), "{err}");
+    // Text that is no config.
+    let (code, _, err) = verify("junk.mcap", &|m| {
+        m.insert("config_toml".into(), "[servo\nk_p = ".into());
+    });
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("junk.mcap: metadata config_toml: TOML parse error"), "{err}");
+    // Another build's hash: the outputs still verify, and the report says whose firmware
+    // that was.
+    let (code, out, err) = verify("hash.mcap", &|m| {
+        m.insert("source_hash".into(), "0123456789abcdef".into());
+    });
+    assert_eq!(code, Some(0), "{out}{err}");
+    let said = format!(
+        "source_hash 0123456789abcdef: not this build's ({ours}): the outputs were checked against this build's firmware"
+    );
+    assert!(out.contains(&said), "{out}");
+    // None at all: said too.
+    let (code, out, err) = verify("nohash.mcap", &|m| {
+        m.remove("source_hash");
+    });
+    assert_eq!(code, Some(0), "{out}{err}");
+    assert!(out.contains("source_hash: none recorded"), "{out}");
+}
+
 /// A minimal MCAP with the eyecatch metadata `log_format` and one inputs channel with
 /// schema `schema` (`None`: no schema).
 fn handmade(path: &Path, log_format: &str, schema: Option<(&str, &str)>) {
@@ -403,7 +472,9 @@ fn a_recorder_that_cannot_keep_up_counts_every_dropped_tick_in_the_log() {
     let sensor = (log.config.camera.width_px, log.config.camera.height_px);
     let path = dir.path("dropping.mcap");
     let options = RecorderOptions { queue_ticks: 1, ..RecorderOptions::default() };
-    let mut recorder = Recorder::create(&path, &log.config, "", &log.metadata, &[], options).unwrap();
+    let config_toml = &log.metadata["config_toml"];
+    let mut recorder =
+        Recorder::create(&path, &log.config, config_toml, &log.metadata, &[], options).unwrap();
     let sent = log.inputs.len() as u64;
     for (input, output) in log.inputs.iter().zip(&log.outputs) {
         hal::TickSink::record(&mut recorder, &input.inputs(sensor).unwrap(), &output.outputs);
