@@ -9,55 +9,93 @@
 use std::fmt;
 use std::io;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::vec::Vec;
 
 use crate::{Clock, Error, ErrorKind, ErrorType};
 
-/// Why the process could not enter real time, and how to grant it.
+/// Why the process could not enter real time.
 #[derive(Debug)]
-pub struct RtError {
-    /// The call that failed.
-    pub during: &'static str,
-    /// The OS error.
-    pub error: io::Error,
+pub enum RtError {
+    /// The OS refused a call: the rights are missing (the message says how to grant them).
+    Refused {
+        /// The call that failed.
+        during: &'static str,
+        /// The OS error.
+        error: io::Error,
+    },
+    /// The CPU to pin the tick to is not one this process may run on.
+    NoSuchCpu {
+        /// The CPU asked for.
+        cpu: usize,
+        /// Those it may run on.
+        allowed: Vec<usize>,
+    },
 }
 
 impl fmt::Display for RtError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "{} failed: {}; grant real-time rights with `ulimit -r 99 -l unlimited` (or rtprio and \
-             memlock in /etc/security/limits.conf), or `setcap cap_sys_nice,cap_ipc_lock+ep` on the \
-             binary, or run with --no-rt",
-            self.during, self.error
-        )
+        match self {
+            Self::Refused { during, error } => write!(
+                f,
+                "{during} failed: {error}; grant real-time rights with `ulimit -r 99 -l unlimited` (or rtprio and \
+                 memlock in /etc/security/limits.conf), or `setcap cap_sys_nice,cap_ipc_lock+ep` on the \
+                 binary, or run with --no-rt"
+            ),
+            Self::NoSuchCpu { cpu, allowed } => {
+                write!(f, "CPU {cpu} does not exist here: this process may run on {} CPUs (", allowed.len())?;
+                // As ranges: 0-3, 6.
+                let mut rest = allowed.as_slice();
+                while let Some((&first, _)) = rest.split_first() {
+                    let run = rest.iter().zip(first..).take_while(|(c, n)| **c == *n).count();
+                    let last = first + run - 1;
+                    let separator = if rest.len() < allowed.len() { ", " } else { "" };
+                    match run {
+                        1 => write!(f, "{separator}{first}")?,
+                        _ => write!(f, "{separator}{first}-{last}")?,
+                    }
+                    rest = &rest[run..];
+                }
+                write!(f, ")")
+            }
+        }
     }
 }
 
 impl std::error::Error for RtError {}
 
 fn check(during: &'static str, result: i32) -> Result<(), RtError> {
-    if result == 0 { Ok(()) } else { Err(RtError { during, error: io::Error::last_os_error() }) }
+    if result == 0 { Ok(()) } else { Err(RtError::Refused { during, error: io::Error::last_os_error() }) }
+}
+
+/// Whether this process may run on `cpu` (its affinity mask): a CPU the machine lacks is
+/// named as such, not as missing rights.
+pub fn check_cpu(cpu: usize) -> Result<(), RtError> {
+    // SAFETY: a zeroed cpu_set_t is the empty set; sched_getaffinity writes the set we own,
+    // for this process (0); CPU_ISSET reads within it for any index below CPU_SETSIZE.
+    let allowed: Vec<usize> = unsafe {
+        let mut set: libc::cpu_set_t = core::mem::zeroed();
+        check("sched_getaffinity", libc::sched_getaffinity(0, size_of::<libc::cpu_set_t>(), &mut set))?;
+        (0..libc::CPU_SETSIZE as usize).filter(|&c| libc::CPU_ISSET(c, &set)).collect()
+    };
+    if allowed.contains(&cpu) { Ok(()) } else { Err(RtError::NoSuchCpu { cpu, allowed }) }
 }
 
 /// Puts the calling thread under SCHED_FIFO at `priority` (1–99), pins it to `cpu` if
 /// given, and locks the process's memory, present and future.
 pub fn enter_real_time(priority: i32, cpu: Option<usize>) -> Result<(), RtError> {
+    // The CPU first: a wrong one is not a matter of rights.
+    cpu.map_or(Ok(()), check_cpu)?;
     let param = libc::sched_param { sched_priority: priority };
     // SAFETY: sched_setscheduler reads the parameter struct we pass, for this thread (0).
     check("sched_setscheduler(SCHED_FIFO)", unsafe {
         libc::sched_setscheduler(0, libc::SCHED_FIFO, &param)
     })?;
     if let Some(cpu) = cpu {
-        // SAFETY: a zeroed cpu_set_t is the empty set; CPU_SET writes within it for any cpu
-        // below CPU_SETSIZE, which the check ensures; sched_setaffinity reads it.
+        // SAFETY: a zeroed cpu_set_t is the empty set; CPU_SET writes within it for the
+        // cpu `check_cpu` found in the affinity mask (below CPU_SETSIZE); sched_setaffinity
+        // reads it.
         unsafe {
             let mut set: libc::cpu_set_t = core::mem::zeroed();
-            if cpu >= libc::CPU_SETSIZE as usize {
-                return Err(RtError {
-                    during: "CPU_SET",
-                    error: io::Error::from(io::ErrorKind::InvalidInput),
-                });
-            }
             libc::CPU_SET(cpu, &mut set);
             check("sched_setaffinity", libc::sched_setaffinity(0, size_of::<libc::cpu_set_t>(), &set))?;
         }
@@ -176,6 +214,17 @@ mod tests {
         // A deadline already past: no sleep, and still no error.
         let now = clock.now_ns();
         clock.wait_until(now - 1_000_000).unwrap();
+    }
+
+    #[test]
+    fn a_missing_cpu_is_named_with_the_allowed_ones_as_ranges() {
+        let e = RtError::NoSuchCpu { cpu: 12, allowed: std::vec![0, 1, 2, 3, 6, 8, 9] };
+        assert_eq!(
+            std::string::ToString::to_string(&e),
+            "CPU 12 does not exist here: this process may run on 7 CPUs (0-3, 6, 8-9)"
+        );
+        let mine = check_cpu(usize::MAX).unwrap_err();
+        assert!(matches!(&mine, RtError::NoSuchCpu { allowed, .. } if !allowed.is_empty()), "{mine}");
     }
 
     // clock_nanosleep cannot be made to fail on demand: its errors as the sleep builds them.

@@ -12,6 +12,7 @@ use crate::estimate::{EstimateJson, timed_solve};
 use crate::output::write_json_line;
 use host_sim::files::config_file::{ConfigFile, load_or_default, to_toml};
 use host_sim::files::obs_csv::read_observations;
+use host_sim::files::target::Existing;
 
 /// Seed of the throw when none is given.
 pub const DEFAULT_SEED: u64 = 1;
@@ -190,6 +191,9 @@ pub struct ThrowArgs {
     /// fraction of the size, but no replay.
     #[arg(long, requires = "record")]
     pub no_frames: bool,
+    /// Overwrite the `--record` file if it exists (without, that is refused).
+    #[arg(long, requires = "record")]
+    pub force: bool,
 }
 
 impl Default for ThrowArgs {
@@ -200,6 +204,7 @@ impl Default for ThrowArgs {
             out: PathBuf::from(DEFAULT_OUT_DIR),
             record: None,
             no_frames: false,
+            force: false,
         }
     }
 }
@@ -382,6 +387,7 @@ fn throw(args: &ThrowArgs, stdout: &mut impl Write) -> Result<(), CliError> {
         index: args.index,
         record: args.record.as_deref(),
         without_frames: args.no_frames,
+        existing: if args.force { Existing::Replace } else { Existing::RefuseUnlessForced },
     };
     crate::throw_run::run(&world, &firmware, &run, &args.out, stdout).map(|_| ())
 }
@@ -398,7 +404,7 @@ fn sim_configs(args: &SimArgs) -> Result<(host_sim::world::config::WorldConfig, 
 fn campaign(args: &CampaignArgs, stdout: &mut impl Write) -> Result<(), CliError> {
     let (world, firmware) = sim_configs(&args.sim)?;
     if let Some(path) = &args.json {
-        crate::output::check_file_target(path)?;
+        crate::output::check_file_target(path, Existing::Replace)?;
     }
     let scripted = world.scripted.len() as u64;
     let throws = args.throws.unwrap_or(if args.sim.scenarios.is_some() { scripted } else { 50 });

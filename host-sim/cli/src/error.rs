@@ -38,6 +38,8 @@ pub enum CliError {
         /// Why.
         error: io::Error,
     },
+    /// An output cannot be made where it is asked for (checked before the work).
+    Target(host_sim::files::target::TargetError),
     /// Standard output could not be written.
     Stdout(io::Error),
     /// A calibration file could not be imported.
@@ -208,6 +210,7 @@ impl CliError {
             Self::Estimate { .. }
             | Self::Toml(_)
             | Self::Write { .. }
+            | Self::Target(_)
             | Self::Stdout(_)
             | Self::Plot(_)
             | Self::RealTime(_) => ExitCode::from(1),
@@ -223,6 +226,7 @@ impl fmt::Display for CliError {
             Self::Estimate { input, error } => write!(f, "{input}: estimation failed: {error}"),
             Self::Toml(e) => write!(f, "cannot write the config as TOML: {e}"),
             Self::Write { path, error } => write!(f, "cannot write {}: {error}", path.display()),
+            Self::Target(e) => write!(f, "{e}"),
             Self::Stdout(e) => write!(f, "cannot write to standard output: {e}"),
             Self::Calibration(e) => write!(f, "{e}"),
             Self::Firmware(e) => write!(f, "{e}"),

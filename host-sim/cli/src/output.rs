@@ -4,6 +4,7 @@ use std::fs::File;
 use std::io::{self, BufWriter, Write};
 use std::path::Path;
 
+use host_sim::files::target::{Existing, check_target};
 use serde::Serialize;
 
 use crate::error::CliError;
@@ -20,22 +21,11 @@ pub fn write_json_line(out: &mut impl Write, value: &impl Serialize) -> io::Resu
     writeln!(out)
 }
 
-/// Whether a file can be made at `path`, checked before the work that fills it: its
-/// directory exists and it is not itself a directory. A campaign that would fail to write
-/// its result at the end fails at the start instead.
-pub fn check_file_target(path: &Path) -> Result<(), CliError> {
-    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let problem = if path.is_dir() {
-        Some("it is a directory")
-    } else if !dir.is_dir() {
-        Some("its directory does not exist")
-    } else {
-        None
-    };
-    match problem {
-        Some(p) => Err(CliError::Write { path: path.to_path_buf(), error: io::Error::other(p) }),
-        None => Ok(()),
-    }
+/// Whether a file can be made at `path`, checked before the work that fills it
+/// ([`host_sim::files::target`]): a campaign that would fail to write its result at the end
+/// fails at the start, and a log is not overwritten unless `existing` allows it.
+pub fn check_file_target(path: &Path, existing: Existing) -> Result<(), CliError> {
+    check_target(path, existing).map_err(CliError::Target)
 }
 
 /// Creates the directory `dir` (and its parents) before the work whose files go there.

@@ -16,6 +16,7 @@ use firmware::catcher::{CatcherConfig, TICK_S};
 
 use crate::error::CliError;
 use crate::output::{check_file_target, make_dir, write_file, write_json};
+use host_sim::files::target::Existing;
 use host_sim::rig::{LogRequest, Recorders, ThrowReport, Trace, run_throw_recorded};
 use host_sim::world::config::WorldConfig;
 
@@ -30,6 +31,8 @@ pub struct ThrowRun<'a> {
     pub record: Option<&'a Path>,
     /// Without the frames' pixels.
     pub without_frames: bool,
+    /// Whether an existing `record` file may be replaced.
+    pub existing: Existing,
 }
 
 /// Runs a throw, writes its files into `out_dir` and its summary to `out`.
@@ -40,10 +43,10 @@ pub fn run(
     out_dir: &Path,
     out: &mut impl Write,
 ) -> Result<ThrowReport, CliError> {
-    let &ThrowRun { seed, index, record, without_frames } = run;
+    let &ThrowRun { seed, index, record, without_frames, existing } = run;
     make_dir(out_dir)?;
     if let Some(path) = record {
-        check_file_target(path)?;
+        check_file_target(path, existing)?;
     }
     let mut trace = Trace::new();
     let log = record.map(|path| LogRequest { path, frames: !without_frames });

@@ -505,3 +505,20 @@ fn outputs_that_cannot_be_written_fail_before_the_work() {
         assert!(out.stdout.is_empty(), "{args:?} ran: {}", String::from_utf8_lossy(&out.stdout));
     }
 }
+
+/// `--record` over an existing file is refused before the work, naming it (a log of
+/// yesterday's throw is not overwritten by a typo), unless `--force` (issue 16, defect B).
+#[test]
+fn a_record_over_an_existing_file_is_refused_unless_forced() {
+    let dir = TempDir::new("force");
+    fs::write(dir.path("kept.mcap"), "yesterday's catch").unwrap();
+    let out = eyecatch(&["throw", "--out", "out", "--record", "kept.mcap"], &dir.0);
+    assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+    let said = "cannot write kept.mcap: it exists; give --force to overwrite it";
+    assert!(stderr(&out).contains(said), "{}", stderr(&out));
+    assert!(out.stdout.is_empty(), "it ran: {}", String::from_utf8_lossy(&out.stdout));
+    assert_eq!(fs::read(dir.path("kept.mcap")).unwrap(), b"yesterday's catch");
+    let out = eyecatch(&["throw", "--out", "out", "--record", "kept.mcap", "--force"], &dir.0);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(fs::read(dir.path("kept.mcap")).unwrap().starts_with(b"\x89MCAP"));
+}

@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use host_sim::files::target::Existing;
 
 /// Exit status: the run stopped the arm on a fault, or a timed task went over its budget.
 const EXIT_FAILED: u8 = 1;
@@ -39,6 +40,9 @@ struct RunArgs {
     /// Record without the frames' pixels (the log cannot be replayed then).
     #[arg(long, requires = "record")]
     no_frames: bool,
+    /// Overwrite the `--record` file if it exists (without, that is refused).
+    #[arg(long, requires = "record")]
+    force: bool,
     /// Run as an ordinary process (a laptop, a dry run): no SCHED_FIFO, no locked memory.
     #[arg(long)]
     no_rt: bool,
@@ -117,6 +121,7 @@ fn run(args: RunArgs) -> ExitCode {
         ticks: args.ticks,
         record: args.record,
         frames: !args.no_frames,
+        existing: if args.force { Existing::Replace } else { Existing::RefuseUnlessForced },
         no_rt: args.no_rt,
     };
     // The operator's (and a test's) sign that the arm is enabled and the ticks run.

@@ -193,3 +193,52 @@ fn devices_that_cannot_be_opened_are_named() {
     let said = run(&format!("firmware = \"nope.toml\"\n{}", dry_run()));
     assert!(said.contains("nope.toml"), "{said}");
 }
+
+/// `--record` over an existing file is refused before the robot is started, naming the
+/// file, unless `--force` (issue 16, defect B).
+#[test]
+fn a_record_over_an_existing_file_is_refused_unless_forced() {
+    let dir = TempDir::new("force");
+    let robot = dir.path("robot.toml");
+    std::fs::write(&robot, dry_run()).unwrap();
+    let log = dir.path("run.mcap");
+    std::fs::write(&log, "yesterday's run").unwrap();
+    let args = ["--config", robot.to_str().unwrap(), "--ticks", "20", "--record", log.to_str().unwrap()];
+    let out = rt(&args);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    let said = format!("cannot write {}: it exists; give --force to overwrite it", log.display());
+    assert!(stderr(&out).contains(&said), "{}", stderr(&out));
+    assert!(!stderr(&out).contains("eyecatch-rt: running") && out.stdout.is_empty(), "{}", stderr(&out));
+    assert_eq!(std::fs::read(&log).unwrap(), b"yesterday's run");
+    let out = rt(&[&args[..], &["--force"]].concat());
+    let r = report(&out);
+    assert_outcome(&out, &r);
+    assert_replays(&log, r["ticks"].as_u64().unwrap());
+}
+
+/// A CPU the machine does not have is named, with the CPUs this process may run on, before
+/// anything is opened; it used to be blamed on real-time rights (issue 16, defect C).
+#[test]
+fn a_cpu_that_does_not_exist_is_named_with_the_cpus_there_are() {
+    let dir = TempDir::new("cpu");
+    let robot = dir.path("robot.toml");
+    std::fs::write(&robot, format!("[rt]\ncpu = 9999\n{}", dry_run())).unwrap();
+    // Without --no-rt: the CPU is used only under SCHED_FIFO.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_eyecatch-rt"))
+        .args(["--config", robot.to_str().unwrap(), "--ticks", "10"])
+        .output()
+        .unwrap();
+    // SAFETY: sched_getaffinity writes the set we own, for this process (0).
+    let cpus = unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        assert_eq!(libc::sched_getaffinity(0, size_of::<libc::cpu_set_t>(), &mut set), 0);
+        libc::CPU_COUNT(&set)
+    };
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    let said = format!(
+        "{}: [rt] cpu: CPU 9999 does not exist here: this process may run on {cpus} CPUs (",
+        robot.display()
+    );
+    assert!(stderr(&out).contains(&said), "{}", stderr(&out));
+    assert!(!stderr(&out).contains("ulimit"), "{}", stderr(&out));
+}

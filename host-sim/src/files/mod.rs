@@ -6,7 +6,9 @@
 //! - [`scenario_file`]: scripted throws for the simulated world,
 //! - [`robot_file`]: a user arm as a serial chain, from TOML or URDF,
 //! - [`calibration`]: camera intrinsics from ROS and OpenCV calibration files,
-//! - [`image_io`]: PNG images.
+//! - [`image_io`]: PNG images;
+//!
+//! and [`target`] checks where an output goes before the work that fills it.
 
 use std::fmt;
 use std::path::PathBuf;
@@ -17,6 +19,7 @@ pub mod image_io;
 pub mod obs_csv;
 pub mod robot_file;
 pub mod scenario_file;
+pub mod target;
 
 /// A problem with a named input file; shown as `FILE: problem`.
 #[derive(Debug)]

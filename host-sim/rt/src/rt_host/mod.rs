@@ -35,6 +35,7 @@ use config::{CellConfig, CellFileError};
 use devices::{OpenError, RobotArm, RobotCamera, RobotHand};
 use hal::timing::{Histogram, Spread, Stopwatch, TASKS};
 use host_sim::files::config_file::{ConfigFileError, load_or_default, toml_or_note};
+use host_sim::files::target::{Existing, TargetError, check_target};
 
 /// The longest a stop request waits for the arm to come to rest: 3 s.
 pub const WIND_DOWN_TICKS: u64 = 1500;
@@ -53,6 +54,8 @@ pub struct RunRequest {
     pub record: Option<PathBuf>,
     /// With the frames' pixels (without, the log cannot be replayed).
     pub frames: bool,
+    /// Whether an existing `record` file may be replaced.
+    pub existing: Existing,
     /// An ordinary process (a laptop): no SCHED_FIFO, no locked memory.
     pub no_rt: bool,
 }
@@ -70,8 +73,17 @@ pub enum RunError {
     Open(OpenError),
     /// SCHED_FIFO, mlockall or the signal handlers.
     Rt(RtError),
+    /// The robot file's `[rt] cpu` is not one this process may run on.
+    Cpu {
+        /// The robot file.
+        robot: PathBuf,
+        /// Which CPUs there are.
+        error: RtError,
+    },
     /// The log.
     Record(RecordError),
+    /// The log's file cannot be made (checked before anything starts).
+    Target(TargetError),
 }
 
 impl fmt::Display for RunError {
@@ -82,7 +94,9 @@ impl fmt::Display for RunError {
             Self::Catcher(e) => write!(f, "firmware config: {e}"),
             Self::Open(e) => write!(f, "{e}"),
             Self::Rt(e) => write!(f, "{e}"),
+            Self::Cpu { robot, error } => write!(f, "{}: [rt] cpu: {error}", robot.display()),
             Self::Record(e) => write!(f, "{e}"),
+            Self::Target(e) => write!(f, "{e}"),
         }
     }
 }
@@ -202,7 +216,13 @@ fn at_rest(out: &Outputs) -> bool {
 /// Opens the robot's devices and runs the catcher on them; `ready` is told, with the
 /// SCHED_FIFO priority in force, once the arm is enabled and the first tick is due.
 pub fn run(request: &RunRequest, ready: impl FnOnce(Option<i32>)) -> Result<RunReport, RunError> {
+    if let Some(path) = &request.record {
+        check_target(path, request.existing).map_err(RunError::Target)?;
+    }
     let robot = CellConfig::load(&request.robot).map_err(RunError::Robot)?;
+    if let (Some(cpu), false) = (robot.rt.cpu, request.no_rt) {
+        hal::rt::check_cpu(cpu).map_err(|error| RunError::Cpu { robot: request.robot.clone(), error })?;
+    }
     let firmware = load_or_default(robot.firmware.as_deref()).map_err(RunError::Firmware)?;
     let catcher = Catcher::new(&firmware).map_err(RunError::Catcher)?;
     let sensor = (firmware.camera.width_px, firmware.camera.height_px);
