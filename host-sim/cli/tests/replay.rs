@@ -46,7 +46,7 @@ fn rewrite(log: &Log, path: &Path, mut edit: impl FnMut(&mut TickInput)) {
     let mut recorder = Recorder::create(
         path,
         &log.config,
-        "",
+        &log.metadata["config_toml"],
         &log.metadata,
         &[],
         RecorderOptions { wait_when_full: true, ..RecorderOptions::default() },
@@ -246,6 +246,146 @@ fn a_corrupted_chunk_is_named_and_the_log_before_it_is_used() {
     }
 }
 
+/// The file's top-level records after the magic: (first byte, opcode, length of the whole
+/// record).
+fn records(bytes: &[u8]) -> Vec<(usize, u8, usize)> {
+    let mut at = 8;
+    let mut all = Vec::new();
+    while at + 9 <= bytes.len() {
+        let len = 9 + u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+        all.push((at, bytes[at], len));
+        at += len;
+    }
+    all
+}
+
+/// Damage early in a log (its metadata, its first chunk with the config) is named where it
+/// is, not as a missing channel or "not an eyecatch log"; a zeroed chunk is damage, not
+/// skipped; the CRC message is whole; the file is named once (issue 16, defect C).
+#[test]
+fn damage_is_named_by_its_record_and_byte_and_the_file_once() {
+    let dir = TempDir::new("where");
+    let clean = fs::read(record(&dir, "throw.mcap", 1, 5)).unwrap();
+    let all = records(&clean);
+    let index =
+        |opcode: u8, nth: usize| all.iter().enumerate().filter(|(_, r)| r.1 == opcode).nth(nth).unwrap();
+    let (meta_k, &(meta, _, meta_len)) = index(0x0c, 0);
+    let (chunk_k, &(chunk, _, chunk_len)) = index(0x06, 0);
+    let (middle_k, &(middle, _, middle_len)) = index(0x06, 3);
+    let failed = |name: &str, bytes: &[u8]| {
+        let path = dir.path(name);
+        fs::write(&path, bytes).unwrap();
+        let run = eyecatch(&["replay", s(&path), "--verify"]);
+        let err = text(&run.stderr);
+        assert_eq!(run.status.code(), Some(2), "{name}: {err}");
+        assert_eq!(err.matches(name).count(), 1, "{name} named once: {err}");
+        err
+    };
+    // The metadata zeroed.
+    let mut bytes = clean.clone();
+    bytes[meta..meta + meta_len].fill(0);
+    let err = failed("meta.mcap", &bytes);
+    let said = format!(
+        "meta.mcap: damaged after 0 messages, in record {meta_k} (opcode 0x00, zeroed bytes) at byte {meta}: zeroed bytes"
+    );
+    assert!(err.contains(&said), "{err}");
+    // The first chunk's records changed: its checksum, with both values and its parenthesis.
+    let mut bytes = clean.clone();
+    for b in &mut bytes[chunk + chunk_len - 200..chunk + chunk_len - 100] {
+        *b ^= 0x5a;
+    }
+    let err = failed("first.mcap", &bytes);
+    let said =
+        format!("first.mcap: damaged after 0 messages, in record {chunk_k} (a chunk) at byte {chunk}: ");
+    assert!(err.contains(&said), "{err}");
+    let crc = err.contains("chunk CRC failed (expected ") && err.trim_end().ends_with(')');
+    assert!(crc || err.contains("decompress"), "{err}");
+    // A chunk in the middle zeroed: the ticks before it verify, then the damage, named.
+    let mut bytes = clean.clone();
+    bytes[middle..middle + middle_len].fill(0);
+    let err = failed("zeroed.mcap", &bytes);
+    let said = format!("in record {middle_k} (opcode 0x00, zeroed bytes) at byte {middle}: zeroed bytes");
+    assert!(err.contains("zeroed.mcap: damaged after ") && err.contains(&said), "{err}");
+    // Cut inside a chunk: that chunk named.
+    let err = failed("cut.mcap", &clean[..middle + middle_len / 2]);
+    let said = format!("messages: the file ends in record {middle_k} (a chunk) at byte {middle}");
+    assert!(err.contains("cut.mcap: cut short after ") && err.contains(&said), "{err}");
+    // A file that is not there, named once.
+    let run = eyecatch(&["replay", s(&dir.path("absent.mcap")), "--verify"]);
+    let err = text(&run.stderr);
+    assert_eq!(run.status.code(), Some(2), "{err}");
+    assert_eq!(err.matches("absent.mcap").count(), 1, "{err}");
+}
+
+/// `from` copied into `to` as another MCAP writer would, every message as it is, with the
+/// `eyecatch` metadata that `edit` makes (the checksums are the new file's own).
+fn with_metadata(from: &Path, to: &Path, edit: impl FnOnce(&mut BTreeMap<String, String>)) {
+    let bytes = fs::read(from).unwrap();
+    let mut metadata = read_log(from).unwrap().metadata;
+    edit(&mut metadata);
+    let file = std::io::BufWriter::new(fs::File::create(to).unwrap());
+    let mut w = mcap::WriteOptions::new().compression(Some(mcap::Compression::Zstd)).create(file).unwrap();
+    w.write_metadata(&mcap::records::Metadata { name: "eyecatch".into(), metadata }).unwrap();
+    for message in mcap::MessageStream::new(&bytes).unwrap() {
+        w.write(&message.unwrap()).unwrap();
+    }
+    w.finish().unwrap();
+}
+
+/// `--verify` checks the metadata it can: `config_toml` must be the config the firmware
+/// was rebuilt from (the log's `/eyecatch/config`), and `source_hash` is compared with
+/// this build's and the verdict said, since the log holds nothing to check it against
+/// (issue 16, defect B).
+#[test]
+fn verify_checks_the_metadatas_config_and_says_whose_source_it_is() {
+    let dir = TempDir::new("metadata");
+    let log = record(&dir, "throw.mcap", 1, 6);
+    let ours = hal::recording::SOURCE_HASH;
+    let verify = |name: &str, edit: &dyn Fn(&mut BTreeMap<String, String>)| {
+        let path = dir.path(name);
+        with_metadata(&log, &path, edit);
+        let run = eyecatch(&["replay", s(&path), "--verify"]);
+        (run.status.code(), text(&run.stdout), text(&run.stderr))
+    };
+    // As recorded (copied): both said.
+    let (code, out, err) = verify("same.mcap", &|_| {});
+    assert_eq!(code, Some(0), "{out}{err}");
+    assert!(out.contains("config_toml: the config it was replayed with"), "{out}");
+    assert!(out.contains(&format!("source_hash {ours}: this build's")), "{out}");
+    // Another gain in the text than in the config the firmware ran with.
+    let (code, out, err) = verify("gain.mcap", &|m| {
+        let text = m["config_toml"].replacen("k_p = 5.0", "k_p = 10.0", 1);
+        assert_ne!(text, m["config_toml"]);
+        m.insert("config_toml".into(), text);
+    });
+    assert_eq!(code, Some(2), "{out}{err}");
+    let said = "gain.mcap: metadata config_toml is not the config the log's firmware ran with \
+                (/eyecatch/config): servo.k_p is 10.0 in it, 5.0 in the config";
+    assert!(err.contains(said), "{err}");
+    // Text that is no config.
+    let (code, _, err) = verify("junk.mcap", &|m| {
+        m.insert("config_toml".into(), "[servo\nk_p = ".into());
+    });
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("junk.mcap: metadata config_toml: TOML parse error"), "{err}");
+    // Another build's hash: the outputs still verify, and the report says whose firmware
+    // that was.
+    let (code, out, err) = verify("hash.mcap", &|m| {
+        m.insert("source_hash".into(), "0123456789abcdef".into());
+    });
+    assert_eq!(code, Some(0), "{out}{err}");
+    let said = format!(
+        "source_hash 0123456789abcdef: not this build's ({ours}): the outputs were checked against this build's firmware"
+    );
+    assert!(out.contains(&said), "{out}");
+    // None at all: said too.
+    let (code, out, err) = verify("nohash.mcap", &|m| {
+        m.remove("source_hash");
+    });
+    assert_eq!(code, Some(0), "{out}{err}");
+    assert!(out.contains("source_hash: none recorded"), "{out}");
+}
+
 /// A minimal MCAP with the eyecatch metadata `log_format` and one inputs channel with
 /// schema `schema` (`None`: no schema).
 fn handmade(path: &Path, log_format: &str, schema: Option<(&str, &str)>) {
@@ -332,7 +472,9 @@ fn a_recorder_that_cannot_keep_up_counts_every_dropped_tick_in_the_log() {
     let sensor = (log.config.camera.width_px, log.config.camera.height_px);
     let path = dir.path("dropping.mcap");
     let options = RecorderOptions { queue_ticks: 1, ..RecorderOptions::default() };
-    let mut recorder = Recorder::create(&path, &log.config, "", &log.metadata, &[], options).unwrap();
+    let config_toml = &log.metadata["config_toml"];
+    let mut recorder =
+        Recorder::create(&path, &log.config, config_toml, &log.metadata, &[], options).unwrap();
     let sent = log.inputs.len() as u64;
     for (input, output) in log.inputs.iter().zip(&log.outputs) {
         hal::TickSink::record(&mut recorder, &input.inputs(sensor).unwrap(), &output.outputs);
