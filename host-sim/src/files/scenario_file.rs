@@ -20,6 +20,7 @@ use crate::files::config_file::ConfigFileErrorKind;
 use crate::files::{FileError, SizeLimit, read_text_bounded};
 use crate::world::ball::{Ball, BallState, Spin};
 use crate::world::throw::{NOMINAL_DRAG_COEFFICIENT, Scripted, Throw, Windup};
+use crate::world::thrower::MAX_SPIN_REV_S;
 
 /// The most throws a scenario file may hold: ten times the README's campaign. Parsing
 /// costs about 3.5 KiB a throw, so they are counted before the file is parsed.
@@ -53,7 +54,31 @@ struct ScenarioFile {
     throw: Vec<ScenarioThrow>,
 }
 
+/// Fastest release a scenario may give, m/s (a pitched baseball is 45).
+pub const MAX_RELEASE_SPEED_M_S: f64 = 50.0;
+
 impl ScenarioThrow {
+    /// A release a real cell can have: in front of the robot (the thrower stands at +z),
+    /// above the floor, within 20 m, slower than [`MAX_RELEASE_SPEED_M_S`], spinning at
+    /// most the thrower's [`MAX_SPIN_REV_S`]. The field and the requirement it breaks.
+    pub fn check(&self) -> Result<(), (&'static str, &'static str)> {
+        let [x, y, z] = self.release_position;
+        if !(x.abs() <= 20.0 && (0.0..=5.0).contains(&y) && z > 0.5 && z <= 20.0) {
+            return Err((
+                "release_position",
+                "must be finite and a release in front of the robot: z in (0.5, 20] m, y (height) in [0, 5] m, |x| ≤ 20 m",
+            ));
+        }
+        let norm = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        if !(norm(self.release_velocity) <= MAX_RELEASE_SPEED_M_S) {
+            return Err(("release_velocity", "must be finite and at most 50 m/s"));
+        }
+        if self.spin.is_some_and(|w| !(norm(w) <= MAX_SPIN_REV_S * 2.0 * core::f64::consts::PI)) {
+            return Err(("spin", "must be finite and at most 20 rev/s (125.7 rad/s)"));
+        }
+        Ok(())
+    }
+
     /// The throw, with the nominal ball and no wind.
     pub fn to_throw(&self) -> Throw {
         let release =
@@ -77,12 +102,14 @@ pub enum ScenarioErrorKind {
     Config(ConfigFileErrorKind),
     /// More than [`MAX_THROWS`] throws.
     TooManyThrows,
-    /// A value that is not a finite number.
-    NotFinite {
+    /// A value no real throw has (NaN included).
+    Implausible {
         /// Which `[[throw]]`, from 0.
         throw: usize,
         /// Which of its fields.
         field: &'static str,
+        /// What is required of it.
+        requirement: &'static str,
     },
 }
 
@@ -93,7 +120,9 @@ impl std::fmt::Display for ScenarioErrorKind {
             Self::TooManyThrows => {
                 write!(f, "more than {MAX_THROWS} throws, the most a scenario file may hold (split it)")
             }
-            Self::NotFinite { throw, field } => write!(f, "throw {throw}: {field} must be finite"),
+            Self::Implausible { throw, field, requirement } => {
+                write!(f, "throw {throw}: {field} {requirement}")
+            }
         }
     }
 }
@@ -116,16 +145,9 @@ pub fn load_scenarios(path: &Path) -> Result<Vec<Scripted>, ScenarioError> {
         return Err(error(ScenarioErrorKind::TooManyThrows));
     }
     for (i, t) in file.throw.iter().enumerate() {
-        let fields = [
-            ("release_position", Some(t.release_position)),
-            ("release_velocity", Some(t.release_velocity)),
-            ("spin", t.spin),
-        ];
-        for (field, value) in fields {
-            if value.is_some_and(|v| !v.iter().all(|x| x.is_finite())) {
-                return Err(error(ScenarioErrorKind::NotFinite { throw: i, field }));
-            }
-        }
+        t.check().map_err(|(field, requirement)| {
+            error(ScenarioErrorKind::Implausible { throw: i, field, requirement })
+        })?;
     }
     Ok(file.throw.iter().map(|t| Scripted { throw: t.to_throw(), seed: t.seed }).collect())
 }
@@ -173,6 +195,20 @@ mod tests {
             .unwrap();
         let e = load_scenarios(&bad).unwrap_err().to_string();
         assert!(e.contains("throw 0: release_position must be finite"), "{e}");
+        // Finite, but no cell has it: behind the robot, underground, 10⁹ rad/s of spin.
+        for (release, said) in [
+            ("release_position = [0, 1.8, -4]\nrelease_velocity = [0, 4, 3]", "throw 0: release_position"),
+            ("release_position = [0, -1, 4]\nrelease_velocity = [0, 4, -3]", "throw 0: release_position"),
+            ("release_position = [0, 1.8, 4]\nrelease_velocity = [0, 400, -3]", "throw 0: release_velocity"),
+            (
+                "release_position = [0, 1.8, 4]\nrelease_velocity = [0, 4, -3]\nspin = [1e9, 0, 0]",
+                "throw 0: spin",
+            ),
+        ] {
+            std::fs::write(&bad, format!("[[throw]]\n{release}\n")).unwrap();
+            let e = load_scenarios(&bad).unwrap_err().to_string();
+            assert!(e.contains(said) && e.contains("must be finite and"), "{release}: {e}");
+        }
     }
 
     #[test]
