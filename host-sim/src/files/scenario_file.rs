@@ -70,10 +70,13 @@ impl ScenarioThrow {
             ));
         }
         let norm = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-        if !(norm(self.release_velocity) <= MAX_RELEASE_SPEED_M_S) {
+        if !norm(self.release_velocity).is_finite() || norm(self.release_velocity) > MAX_RELEASE_SPEED_M_S {
             return Err(("release_velocity", "must be finite and at most 50 m/s"));
         }
-        if self.spin.is_some_and(|w| !(norm(w) <= MAX_SPIN_REV_S * 2.0 * core::f64::consts::PI)) {
+        if self
+            .spin
+            .is_some_and(|w| !norm(w).is_finite() || norm(w) > MAX_SPIN_REV_S * 2.0 * core::f64::consts::PI)
+        {
             return Err(("spin", "must be finite and at most 20 rev/s (125.7 rad/s)"));
         }
         Ok(())
