@@ -259,7 +259,7 @@ fn out_of_range_values_name_the_key_they_came_from() {
     );
     assert_eq!(
         message(&ROS.replace("[503.2119,", "[-503.2119,")),
-        "cal.yaml:4: key `camera_matrix`: config field `camera.fx_px`: must be finite and > 0"
+        "cal.yaml:4: key `camera_matrix`: config field `camera.fx_px`: must be in [0.04, 100] × width_px (a 170° to 0.6° field of view)"
     );
 }
 

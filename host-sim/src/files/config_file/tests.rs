@@ -133,7 +133,7 @@ fn out_of_range_values_name_the_field_and_the_file() {
     };
     assert_eq!(
         e.to_string(),
-        "my.toml: config field `estimator.min_observations`: must be >= 3 (6 unknowns, 2 equations each)"
+        "my.toml: config field `estimator.min_observations`: must be in 3..=512 (6 unknowns, 2 equations each; the buffer holds 512)"
     );
 }
 

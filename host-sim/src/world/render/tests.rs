@@ -583,7 +583,7 @@ fn bad_scenes_and_regions_are_named() {
     let scene = Scene { intrinsics: Intrinsics { fx_px: 0.0, ..Default::default() }, ..Default::default() };
     assert_eq!(
         render_quiet_err(&scene).to_string(),
-        "scene intrinsics: config field `camera.fx_px`: must be finite and > 0"
+        "scene intrinsics: config field `camera.fx_px`: must be in [0.04, 100] × width_px (a 170° to 0.6° field of view)"
     );
     let scene = Scene { blur_subframes: 0, ..Default::default() };
     assert!(render_quiet_err(&scene).to_string().contains("blur_subframes"));

@@ -553,9 +553,12 @@ fn the_config_round_trips_and_bad_fields_are_named() {
     );
     assert_eq!(field(CameraWorldConfig { roi_width_px: 501, ..d() }), "world.camera.roi_width_px");
     // The image's size is bounded before anything is allocated for it.
-    let sized = |width_px, height_px| CameraWorldConfig {
-        intrinsics: Intrinsics { width_px, height_px, ..d().intrinsics },
-        ..d()
+    // A lens of the same field of view on each sensor size.
+    let sized = |width_px: u32, height_px: u32| {
+        let (w, h) = (f64::from(width_px), f64::from(height_px));
+        let lens =
+            Intrinsics { fx_px: 0.8 * w, fy_px: 0.8 * w, cx_px: w / 2.0, cy_px: h / 2.0, ..d().intrinsics };
+        CameraWorldConfig { intrinsics: Intrinsics { width_px, height_px, ..lens }, ..d() }
     };
     assert_eq!(field(sized(8192, 8192)), "world.camera.intrinsics.width_px");
     assert_eq!(field(sized(1000, 4097)), "world.camera.intrinsics.height_px");
@@ -572,7 +575,7 @@ fn the_config_round_trips_and_bad_fields_are_named() {
     let bad_lens = CameraWorldConfig { intrinsics: Intrinsics { fx_px: -1.0, ..Default::default() }, ..d() };
     assert_eq!(
         bad_lens.validate().unwrap_err().to_string(),
-        "world camera true intrinsics: config field `camera.fx_px`: must be finite and > 0"
+        "world camera true intrinsics: config field `camera.fx_px`: must be in [0.04, 100] × width_px (a 170° to 0.6° field of view)"
     );
     assert!(SimCamera::new(&bad_lens, GivenCalibration::none(&d()), ChaCha8Rng::seed_from_u64(0)).is_err());
     assert!(GivenCalibration::draw(&bad_lens, &mut ChaCha8Rng::seed_from_u64(0)).is_err());
