@@ -14,6 +14,7 @@ use serde::Serialize;
 
 use crate::files::FileError;
 use crate::files::config_file::ConfigFileErrorKind;
+use crate::files::target::throw_log_path;
 use crate::rig::{CameraCalibration, LogRequest, Recorders, RigError, ThrowReport, run_throw_recorded};
 use crate::world::config::WorldConfig;
 use crate::world::sensor::CameraWorldConfig;
@@ -189,7 +190,7 @@ pub fn run_campaign_recorded(
         (0..throws)
             .into_par_iter()
             .map(|index| {
-                let path = record.map(|(d, frames)| (d.join(format!("throw_{index:04}.mcap")), frames));
+                let path = record.map(|(d, frames)| (throw_log_path(d, index), frames));
                 let log = path.as_ref().map(|(path, frames)| LogRequest { path, frames: *frames });
                 let recorders = Recorders { log, ..Default::default() };
                 let report = run_throw_recorded(world, firmware, seed, index, recorders);

@@ -12,7 +12,7 @@ use crate::estimate::{EstimateJson, timed_solve};
 use crate::output::write_json_line;
 use host_sim::files::config_file::{ConfigFile, load_or_default, load_with_camera, to_toml};
 use host_sim::files::obs_csv::read_observations;
-use host_sim::files::target::Existing;
+use host_sim::files::target::{Existing, check_record_dir};
 
 /// Seed of the throw when none is given.
 pub const DEFAULT_SEED: u64 = 1;
@@ -100,6 +100,9 @@ pub enum Command {
         /// commands equal `throw`'s bit for bit.
         #[arg(long)]
         free_running: bool,
+        /// Overwrite logs already in the `--record-dir` (without, that is refused).
+        #[arg(long, requires = "record_dir")]
+        force: bool,
     },
     /// Fit the statistical trajectory prior (paper Sec. IV-D) to simulated throws, or to
     /// the release states of a scenario file (your own throws), and print it as the
@@ -234,6 +237,9 @@ pub struct CampaignArgs {
     /// Record without the frames' pixels (see `throw --no-frames`).
     #[arg(long, requires = "record_dir")]
     pub no_frames: bool,
+    /// Overwrite logs already in the `--record-dir` (without, that is refused).
+    #[arg(long, requires = "record_dir")]
+    pub force: bool,
 }
 
 /// Arguments of `eyecatch estimate`.
@@ -301,7 +307,10 @@ pub fn run(cli: Cli, stdout: &mut impl Write) -> Result<(), CliError> {
         }
         Some(Command::Throw(args)) => throw(&args, stdout),
         Some(Command::Campaign(args)) => campaign(&args, stdout),
-        Some(Command::RtSim { sim, throws, fifo, record_dir, free_running }) => {
+        Some(Command::RtSim { sim, throws, fifo, record_dir, free_running, force }) => {
+            if let Some(dir) = &record_dir {
+                check_record_dir(dir, throws, existing(force)).map_err(CliError::Target)?;
+            }
             let (world, firmware) = sim_configs(&sim)?;
             if let Some(priority) = fifo {
                 hal::rt::enter_real_time(priority, None).map_err(CliError::RealTime)?;
@@ -388,7 +397,7 @@ fn throw(args: &ThrowArgs, stdout: &mut impl Write) -> Result<(), CliError> {
         index: args.index,
         record: args.record.as_deref(),
         without_frames: args.no_frames,
-        existing: if args.force { Existing::Replace } else { Existing::RefuseUnlessForced },
+        existing: existing(args.force),
     };
     crate::throw_run::run(&world, &firmware, &run, &args.out, stdout).map(|_| ())
 }
@@ -433,6 +442,9 @@ fn campaign(args: &CampaignArgs, stdout: &mut impl Write) -> Result<(), CliError
             .collect::<Result<_, String>>()
             .map_err(CliError::Sweep)?,
     };
+    if let Some(dir) = &args.record_dir {
+        check_record_dir(dir, throws, existing(args.force)).map_err(CliError::Target)?;
+    }
     let mut summaries = Vec::new();
     for (value, w, f) in runs {
         let reports = host_sim::campaign::run_campaign_recorded(
@@ -473,4 +485,9 @@ fn estimate(args: &EstimateArgs, stdout: &mut impl Write) -> Result<(), CliError
     let mut json = EstimateJson::new(&config, &estimate, args.at).map_err(failed)?;
     json.solve_us = args.repeat.map(|_| solve_us);
     write_json_line(stdout, &json).map_err(CliError::Stdout)
+}
+
+/// `--force`: whether an existing recording may be overwritten.
+fn existing(force: bool) -> Existing {
+    if force { Existing::Replace } else { Existing::RefuseUnlessForced }
 }

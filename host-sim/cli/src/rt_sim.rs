@@ -67,7 +67,7 @@ pub fn run(
         })?;
     }
     for index in 0..throws {
-        let path = record_dir.map(|d| d.join(format!("throw_{index:04}.mcap")));
+        let path = record_dir.map(|d| host_sim::files::target::throw_log_path(d, index));
         let log = path.as_deref().map(|path| LogRequest { path, frames: true });
         reports.push(match pacing {
             Pacing::TickLocked => {

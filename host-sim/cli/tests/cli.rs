@@ -572,3 +572,26 @@ fn a_record_over_an_existing_file_is_refused_unless_forced() {
     assert!(out.status.success(), "{}", stderr(&out));
     assert!(fs::read(dir.path("kept.mcap")).unwrap().starts_with(b"\x89MCAP"));
 }
+
+/// A `--record-dir` that already holds a throw's log is refused before any throw runs,
+/// unless `--force` (issue 16, defect 8: campaign and rt-sim overwrote them silently).
+#[test]
+fn a_record_dir_holding_logs_is_refused_unless_forced() {
+    let dir = TempDir::new("record-dir-force");
+    fs::create_dir_all(dir.path("logs")).unwrap();
+    fs::write(dir.path("logs/throw_0001.mcap"), "yesterday's throw").unwrap();
+    for command in ["campaign", "rt-sim"] {
+        let out = eyecatch(&[command, "--throws", "2", "--record-dir", "logs"], &dir.0);
+        assert_eq!(out.status.code(), Some(1), "{command}: {}", stderr(&out));
+        assert!(
+            stderr(&out).contains("cannot write logs/throw_0001.mcap: it exists; give --force"),
+            "{}",
+            stderr(&out)
+        );
+        assert!(!dir.path("logs/throw_0000.mcap").exists(), "{command} ran a throw");
+    }
+    assert_eq!(fs::read(dir.path("logs/throw_0001.mcap")).unwrap(), b"yesterday's throw");
+    let out = eyecatch(&["campaign", "--throws", "2", "--record-dir", "logs", "--force"], &dir.0);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(fs::read(dir.path("logs/throw_0001.mcap")).unwrap().starts_with(b"\x89MCAP"));
+}

@@ -61,3 +61,24 @@ pub fn check_target(path: &Path, existing: Existing) -> Result<(), TargetError> 
     };
     problem.map_or(Ok(()), |problem| Err(TargetError { path: path.to_path_buf(), problem }))
 }
+
+/// Where throw `index` of a `--record-dir` goes: `DIR/throw_NNNN.mcap`.
+pub fn throw_log_path(dir: &Path, index: u64) -> PathBuf {
+    dir.join(format!("throw_{index:04}.mcap"))
+}
+
+/// Whether throws `0..throws` can be recorded into `dir` (a directory made if missing):
+/// without `existing` allowing it, the first log already there is refused, before any
+/// throw runs.
+pub fn check_record_dir(dir: &Path, throws: u64, existing: Existing) -> Result<(), TargetError> {
+    if existing == Existing::Replace || !dir.is_dir() {
+        return Ok(());
+    }
+    (0..throws).try_for_each(|index| {
+        let path = throw_log_path(dir, index);
+        match path.symlink_metadata() {
+            Ok(_) => Err(TargetError { path, problem: TargetProblem::Exists }),
+            Err(_) => Ok(()),
+        }
+    })
+}
