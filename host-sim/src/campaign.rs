@@ -298,7 +298,12 @@ pub fn load_world(path: Option<&Path>) -> Result<WorldConfig, WorldFileError> {
     let Some(path) = path else { return Ok(WorldConfig::default()) };
     let error = |kind| FileError { path: path.to_path_buf(), kind };
     let text = std::fs::read_to_string(path).map_err(|e| error(ConfigFileErrorKind::Read(e)))?;
-    toml::from_str(&text).map_err(|e| error(ConfigFileErrorKind::Parse(e)))
+    parse_world(&text).map_err(error)
+}
+
+/// Parses world-file text (checked later, before a throw).
+pub fn parse_world(text: &str) -> Result<WorldConfig, ConfigFileErrorKind> {
+    toml::from_str(text).map_err(ConfigFileErrorKind::Parse)
 }
 
 /// The world parameters [`set_parameter`] takes by a short name besides the thrower's.

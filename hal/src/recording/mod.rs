@@ -25,7 +25,7 @@ use firmware::hand::HandState;
 use firmware::vision::{Frame, FrameError, PixelFormat, Window};
 use serde::{Deserialize, Serialize};
 
-pub use reader::{Log, LogError, LogItem, LogStream, read_log};
+pub use reader::{Log, LogError, LogItem, LogStream, read_log, read_log_bytes};
 pub use replay::{
     Divergence, FileVerification, ReplayError, Verification, VerifyError, WhatIf, replay_outputs, verify,
     verify_file, what_if,

@@ -6,7 +6,7 @@ use std::borrow::ToOwned;
 use std::collections::BTreeMap;
 use std::fmt;
 use std::fs::File;
-use std::io::{BufReader, Read};
+use std::io::{BufReader, Cursor, Read};
 use std::path::{Path, PathBuf};
 use std::string::{String, ToString};
 use std::vec::Vec;
@@ -165,7 +165,7 @@ pub enum LogItem {
 /// ([`LogError::is_damage`]); any other error ends it too.
 pub struct LogStream {
     path: PathBuf,
-    file: BufReader<File>,
+    file: std::boxed::Box<dyn Read + Send>,
     reader: SansIo,
     /// Schema id → (name, encoding); channel id → (topic, schema id, message encoding).
     schemas: BTreeMap<u16, (String, String)>,
@@ -187,14 +187,25 @@ impl LogStream {
         let io = |error| LogError::Io { path: path.to_path_buf(), error };
         let file = File::open(path).map_err(io)?;
         let len = file.metadata().map_err(io)?.len();
+        let file = BufReader::with_capacity(1 << 20, file);
+        Ok(Self::new(path, std::boxed::Box::new(file), len))
+    }
+
+    /// A log held in memory; `name` stands for its path in errors.
+    pub fn from_bytes(name: &Path, bytes: Vec<u8>) -> Self {
+        let len = bytes.len() as u64;
+        Self::new(name, std::boxed::Box::new(Cursor::new(bytes)), len)
+    }
+
+    fn new(path: &Path, file: std::boxed::Box<dyn Read + Send>, len: u64) -> Self {
         let options = LinearReaderOptions::default()
             .with_skip_end_magic(true)
             .with_validate_chunk_crcs(true)
             .with_prevalidate_chunk_crcs(true)
             .with_record_length_limit(usize::try_from(len.max(RECORD_LIMIT)).unwrap_or(usize::MAX));
-        Ok(Self {
+        Self {
             path: path.to_path_buf(),
-            file: BufReader::with_capacity(1 << 20, file),
+            file,
             reader: SansIo::new_with_options(options),
             schemas: BTreeMap::new(),
             channels: BTreeMap::new(),
@@ -202,7 +213,7 @@ impl LogStream {
             messages: 0,
             finished: false,
             extras: true,
-        })
+        }
     }
 
     /// Without the other channels' messages (a replay needs only the lossless ones).
@@ -331,6 +342,15 @@ impl LogError {
 
 /// Reads the log at `path`: what precedes any damage, with the damage in [`Log::damage`].
 pub fn read_log(path: &Path) -> Result<Log, LogError> {
+    collect(LogStream::open(path)?)
+}
+
+/// [`read_log`] of a log held in memory; `name` stands for its path in errors.
+pub fn read_log_bytes(name: &Path, bytes: Vec<u8>) -> Result<Log, LogError> {
+    collect(LogStream::from_bytes(name, bytes))
+}
+
+fn collect(stream: LogStream) -> Result<Log, LogError> {
     let mut metadata = None;
     let mut config = None;
     let (mut inputs, mut outputs, mut notices) = (Vec::new(), Vec::new(), Vec::new());
@@ -338,7 +358,7 @@ pub fn read_log(path: &Path) -> Result<Log, LogError> {
     let mut counts: BTreeMap<String, u64> = BTreeMap::new();
     let mut damage = None;
     let mut count = |topic: &str| *counts.entry(topic.to_owned()).or_default() += 1;
-    for item in LogStream::open(path)? {
+    for item in stream {
         match item {
             Ok(LogItem::Metadata(m)) => metadata = Some(m),
             Ok(LogItem::Config(c)) => {

@@ -91,8 +91,13 @@ pub fn load_scenarios(path: &Path) -> Result<Vec<Scripted>, ScenarioError> {
     let error = |kind| FileError { path: path.to_path_buf(), kind };
     let text = std::fs::read_to_string(path)
         .map_err(|e| error(ScenarioErrorKind::Config(ConfigFileErrorKind::Read(e))))?;
+    parse_scenarios(&text).map_err(error)
+}
+
+/// Parses and checks scenario-file text.
+pub fn parse_scenarios(text: &str) -> Result<Vec<Scripted>, ScenarioErrorKind> {
     let file: ScenarioFile =
-        toml::from_str(&text).map_err(|e| error(ScenarioErrorKind::Config(ConfigFileErrorKind::Parse(e))))?;
+        toml::from_str(text).map_err(|e| ScenarioErrorKind::Config(ConfigFileErrorKind::Parse(e)))?;
     for (i, t) in file.throw.iter().enumerate() {
         let fields = [
             ("release_position", Some(t.release_position)),
@@ -101,7 +106,7 @@ pub fn load_scenarios(path: &Path) -> Result<Vec<Scripted>, ScenarioError> {
         ];
         for (field, value) in fields {
             if value.is_some_and(|v| !v.iter().all(|x| x.is_finite())) {
-                return Err(error(ScenarioErrorKind::NotFinite { throw: i, field }));
+                return Err(ScenarioErrorKind::NotFinite { throw: i, field });
             }
         }
     }
