@@ -40,11 +40,11 @@ impl Window {
         (1..longest).find(|&s| self.samples(s) <= bound).unwrap_or(longest)
     }
 
-    /// The overlap with `other`, if any.
+    /// The overlap with `other`, if any (a window past `u32::MAX` ends there).
     pub fn intersect(&self, other: &Window) -> Option<Window> {
         let (x0, y0) = (self.x.max(other.x), self.y.max(other.y));
-        let x1 = (self.x + self.width).min(other.x + other.width);
-        let y1 = (self.y + self.height).min(other.y + other.height);
+        let x1 = self.x.saturating_add(self.width).min(other.x.saturating_add(other.width));
+        let y1 = self.y.saturating_add(self.height).min(other.y.saturating_add(other.height));
         (x0 < x1 && y0 < y1).then(|| Window { x: x0, y: y0, width: x1 - x0, height: y1 - y0 })
     }
 }
@@ -155,6 +155,18 @@ mod tests {
     use super::*;
 
     const SENSOR: (u32, u32) = (500, 375);
+
+    #[test]
+    fn windows_past_u32_max_intersect_without_overflow() {
+        // Found by fuzzing (vision_frame): `x + width` overflowed.
+        let edge = Window { x: u32::MAX - 4, y: 0, width: 4, height: 4 };
+        let huge = Window { x: 2, y: 1, width: u32::MAX, height: u32::MAX };
+        assert_eq!(edge.intersect(&huge), Some(Window { x: u32::MAX - 4, y: 1, width: 4, height: 3 }));
+        assert_eq!(
+            huge.intersect(&huge),
+            Some(Window { x: 2, y: 1, width: u32::MAX - 2, height: u32::MAX - 1 })
+        );
+    }
 
     #[test]
     fn stripes_cover_the_image_with_overlap() {
