@@ -181,6 +181,10 @@ pub struct LogStream {
 /// compresses far below its decompressed size, so the file's length alone is no bound.
 const RECORD_LIMIT: u64 = 64 << 20;
 
+/// The most bytes asked of the file at once: the MCAP reader's requests follow the
+/// file's own length fields (a zstd frame may claim 4 GB), so they are met in pieces.
+const READ_LIMIT: usize = 1 << 20;
+
 impl LogStream {
     /// Opens the log at `path`.
     pub fn open(path: &Path) -> Result<Self, LogError> {
@@ -226,10 +230,12 @@ impl LogStream {
         // Every read request consumes the file: bounded by its length.
         while let Some(event) = self.reader.next_event() {
             match event {
-                Ok(LinearReadEvent::ReadRequest(need)) => match self.file.read(self.reader.insert(need)) {
-                    Ok(n) => self.reader.notify_read(n),
-                    Err(e) => return Some(Err(McapError::Io(e))),
-                },
+                Ok(LinearReadEvent::ReadRequest(need)) => {
+                    match self.file.read(self.reader.insert(need.min(READ_LIMIT))) {
+                        Ok(n) => self.reader.notify_read(n),
+                        Err(e) => return Some(Err(McapError::Io(e))),
+                    }
+                }
                 Ok(LinearReadEvent::Record { data, opcode }) => {
                     return Some(mcap::parse_record(opcode, data).map(Record::into_owned));
                 }

@@ -1,0 +1,65 @@
+//! The log reader allocates after the bytes the file has, not after its length fields.
+#![cfg(feature = "recording")]
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::path::Path;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// The system allocator, noting the largest block asked for.
+struct Largest;
+
+static LARGEST: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Largest {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        LARGEST.fetch_max(layout.size(), Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        LARGEST.fetch_max(new_size, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: Largest = Largest;
+
+/// An MCAP record: opcode, length, body.
+fn record(opcode: u8, body: &[u8]) -> Vec<u8> {
+    let mut r = vec![opcode];
+    r.extend_from_slice(&(body.len() as u64).to_le_bytes());
+    r.extend_from_slice(body);
+    r
+}
+
+#[test]
+fn a_zstd_frame_claiming_3_gb_is_damage_not_3_gb() {
+    // Found by fuzzing (log_reader, replay): a 9 KB log made the reader allocate 3.2 GB.
+    // A zstd skippable frame of 3 GB is all the chunk has; the reader asks for it.
+    let mut frame = 0x184D_2A50u32.to_le_bytes().to_vec();
+    frame.extend_from_slice(&0xC000_0000u32.to_le_bytes());
+    frame.extend_from_slice(&[0; 16]);
+    let mut chunk = Vec::new();
+    chunk.extend_from_slice(&[0; 16]); // message start and end times
+    chunk.extend_from_slice(&(1u64 << 20).to_le_bytes()); // uncompressed size
+    chunk.extend_from_slice(&1u32.to_le_bytes()); // uncompressed CRC
+    chunk.extend_from_slice(&4u32.to_le_bytes());
+    chunk.extend_from_slice(b"zstd");
+    chunk.extend_from_slice(&(frame.len() as u64).to_le_bytes());
+    chunk.extend_from_slice(&frame);
+    let mut header = 0u32.to_le_bytes().to_vec(); // profile ""
+    header.extend_from_slice(&0u32.to_le_bytes()); // library ""
+    let mut log = b"\x89MCAP0\r\n".to_vec();
+    log.extend(record(0x01, &header));
+    log.extend(record(0x06, &chunk));
+
+    let read = hal::recording::read_log_bytes(Path::new("cut.mcap"), log);
+    assert!(read.is_err(), "{read:?}");
+    let largest = LARGEST.load(Ordering::Relaxed);
+    assert!(largest < 100 << 20, "the largest allocation was {largest} bytes");
+}
