@@ -1,0 +1,2 @@
+hand
+<robot name="planar"><link name="base"/><link name="upper"/><link name="hand"/><joint name="shoulder" type="revolute"><parent link="base"/><child link="upper"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint><joint name="elbow" type="revolute"><origin xyz="0.7 0 0" rpy="0 0 0"/><parent link="upper"/><child link="hand"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint></robot>
