@@ -209,8 +209,10 @@ impl<'a> Frame<'a> {
         if data.len() < needed {
             return Err(FrameError::BufferTooShort { len: data.len(), needed });
         }
-        let (right, bottom) = (offset.0.saturating_add(width), offset.1.saturating_add(height));
-        if right > sensor.0 || bottom > sensor.1 {
+        // Past u32::MAX is past any sensor.
+        let (right, bottom) = (offset.0.checked_add(width), offset.1.checked_add(height));
+        if right.is_none_or(|r| r > sensor.0) || bottom.is_none_or(|b| b > sensor.1) {
+            let (right, bottom) = (right.unwrap_or(u32::MAX), bottom.unwrap_or(u32::MAX));
             return Err(FrameError::OutsideSensor { right, bottom });
         }
         Ok(Self {
@@ -289,6 +291,9 @@ mod tests {
             Err(FrameError::OutsideSensor { right: 505, bottom: 3 })
         );
         assert!(new(10, 3, 30, PixelFormat::Rgb8, (490, 372)).is_ok());
+        // Found by fuzzing (vision_frame): the right edge saturated at u32::MAX and passed.
+        let huge = Frame::new(&buf, 10, 3, 30, PixelFormat::Rgb8, (u32::MAX - 4, 0), (u32::MAX, 9), 0);
+        assert_eq!(huge, Err(FrameError::OutsideSensor { right: u32::MAX, bottom: 3 }));
         assert_eq!(PixelFormat::from_fourcc(*b"MJPG"), Err(FrameError::UnknownFormat { fourcc: *b"MJPG" }));
     }
 

@@ -90,8 +90,8 @@ impl FrameRecord {
         let crop = searched.and_then(|w| w.intersect(&extent)).map_or(extent, |w| {
             let x0 = (w.x.saturating_sub(CROP_MARGIN_PX) & !1).max(ox);
             let y0 = (w.y.saturating_sub(CROP_MARGIN_PX) & !1).max(oy);
-            let x1 = ((w.x + w.width + CROP_MARGIN_PX + 1) & !1).min(ox + extent.width);
-            let y1 = ((w.y + w.height + CROP_MARGIN_PX + 1) & !1).min(oy + extent.height);
+            let x1 = (w.x.saturating_add(w.width + CROP_MARGIN_PX + 1) & !1).min(ox + extent.width);
+            let y1 = (w.y.saturating_add(w.height + CROP_MARGIN_PX + 1) & !1).min(oy + extent.height);
             Window { x: x0, y: y0, width: x1 - x0, height: y1 - y0 }
         });
         let format = frame.format();
