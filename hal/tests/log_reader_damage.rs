@@ -1,4 +1,5 @@
-//! The log reader allocates after the bytes the file has, not after its length fields.
+//! Damaged logs found by fuzzing: the reader allocates after the bytes a log has, not after
+//! its length fields, and ends on a chunk that decompresses to nothing.
 #![cfg(feature = "recording")]
 
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -62,4 +63,18 @@ fn a_zstd_frame_claiming_3_gb_is_damage_not_3_gb() {
     assert!(read.is_err(), "{read:?}");
     let largest = LARGEST.load(Ordering::Relaxed);
     assert!(largest < 100 << 20, "the largest allocation was {largest} bytes");
+}
+
+#[test]
+fn a_zstd_chunk_that_stops_short_is_damage_not_a_hang() {
+    // Found by fuzzing (log_reader): mcap 0.24 looped forever on this chunk; 0.26 says
+    // the decompressor made no progress.
+    let log = include_bytes!("../../fuzz/corpus/log_reader/timeout-3eaa3226f1a58a19397a0a43a94d3c0b828852dd");
+    let (done, finished) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let read = hal::recording::read_log_bytes(Path::new("hang.mcap"), log.to_vec());
+        done.send(read.map(|l| l.damage.map(|d| d.to_string()))).unwrap();
+    });
+    let read = finished.recv_timeout(std::time::Duration::from_secs(60)).expect("the reader ends");
+    assert!(matches!(&read, Ok(Some(d)) if d.contains("no progress")), "{read:?}");
 }

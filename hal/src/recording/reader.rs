@@ -400,9 +400,7 @@ fn classify(error: McapError, messages: u64) -> LogError {
     match error {
         McapError::UnexpectedEof | McapError::UnexpectedEoc => LogError::Truncated { messages },
         McapError::Io(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => LogError::Truncated { messages },
-        McapError::BadChunkLength { .. } | McapError::RecordTooShort { .. } => {
-            LogError::Truncated { messages }
-        }
+        McapError::BadChunkLength { .. } => LogError::Truncated { messages },
         other => LogError::Corrupted { messages, detail: other.to_string() },
     }
 }
