@@ -90,8 +90,13 @@ impl FrameRecord {
         let crop = searched.and_then(|w| w.intersect(&extent)).map_or(extent, |w| {
             let x0 = (w.x.saturating_sub(CROP_MARGIN_PX) & !1).max(ox);
             let y0 = (w.y.saturating_sub(CROP_MARGIN_PX) & !1).max(oy);
-            let x1 = (w.x.saturating_add(w.width + CROP_MARGIN_PX + 1) & !1).min(ox + extent.width);
-            let y1 = (w.y.saturating_add(w.height + CROP_MARGIN_PX + 1) & !1).min(oy + extent.height);
+            // In u64: a frame may end at u32::MAX, and rounding up must not cut its last row.
+            let end = |at: u32, len: u32, limit: u32| {
+                let even = (u64::from(at) + u64::from(len) + u64::from(CROP_MARGIN_PX) + 1) & !1;
+                u32::try_from(even.min(u64::from(limit))).unwrap_or(limit)
+            };
+            let x1 = end(w.x, w.width, ox + extent.width);
+            let y1 = end(w.y, w.height, oy + extent.height);
             Window { x: x0, y: y0, width: x1 - x0, height: y1 - y0 }
         });
         let format = frame.format();
