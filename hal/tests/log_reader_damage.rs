@@ -78,3 +78,11 @@ fn a_zstd_chunk_that_stops_short_is_damage_not_a_hang() {
     let read = finished.recv_timeout(std::time::Duration::from_secs(60)).expect("the reader ends");
     assert!(matches!(&read, Ok(Some(d)) if d.contains("no progress")), "{read:?}");
 }
+
+#[test]
+fn a_short_attachment_is_no_panic() {
+    // Found by fuzzing (log_reader): mcap's parser sliced past the end of this attachment.
+    let log = include_bytes!("../../fuzz/corpus/log_reader/crash-f67f91de1f68ab599296e7fa7e36c53520080c4d");
+    let read = hal::recording::read_log_bytes(Path::new("attachment.mcap"), log.to_vec());
+    assert!(matches!(read, Err(hal::recording::LogError::NoMetadata)), "{read:?}");
+}

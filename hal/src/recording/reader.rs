@@ -13,7 +13,7 @@ use std::vec::Vec;
 
 use firmware::catcher::CatcherConfig;
 use mcap::McapError;
-use mcap::records::Record;
+use mcap::records::{Record, op};
 use mcap::sans_io::{LinearReadEvent, LinearReader as SansIo, LinearReaderOptions};
 
 use super::{
@@ -236,6 +236,10 @@ impl LogStream {
                         Err(e) => return Some(Err(McapError::Io(e))),
                     }
                 }
+                // Only the records a log is read for are parsed: mcap's parser panics on a
+                // short attachment.
+                Ok(LinearReadEvent::Record { opcode, .. })
+                    if !matches!(opcode, op::METADATA | op::SCHEMA | op::CHANNEL | op::MESSAGE) => {}
                 Ok(LinearReadEvent::Record { data, opcode }) => {
                     return Some(mcap::parse_record(opcode, data).map(Record::into_owned));
                 }
