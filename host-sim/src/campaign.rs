@@ -323,7 +323,12 @@ pub fn load_world(path: Option<&Path>) -> Result<WorldConfig, WorldFileError> {
     let error = |kind| FileError { path: path.to_path_buf(), kind };
     let text = crate::files::read_text_bounded(path, MAX_WORLD_FILE)
         .map_err(|e| error(ConfigFileErrorKind::Read(e)))?;
-    toml::from_str(&text).map_err(|e| error(ConfigFileErrorKind::Parse(e)))
+    parse_world(&text).map_err(error)
+}
+
+/// Parses world-file text (checked later, before a throw).
+pub fn parse_world(text: &str) -> Result<WorldConfig, ConfigFileErrorKind> {
+    toml::from_str(text).map_err(ConfigFileErrorKind::Parse)
 }
 
 /// The world parameters [`set_parameter`] takes by a short name besides the thrower's.

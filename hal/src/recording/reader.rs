@@ -9,14 +9,15 @@ use std::borrow::ToOwned;
 use std::collections::BTreeMap;
 use std::fmt;
 use std::fs::File;
-use std::io::{BufReader, Read, Seek, SeekFrom};
+use std::io::{BufReader, Cursor, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 use std::string::{String, ToString};
+use std::sync::Arc;
 use std::vec::Vec;
 
 use firmware::catcher::CatcherConfig;
 use mcap::McapError;
-use mcap::records::Record;
+use mcap::records::{Record, op};
 use mcap::sans_io::{LinearReadEvent, LinearReader as SansIo, LinearReaderOptions};
 
 use super::{
@@ -249,7 +250,9 @@ pub enum LogItem {
 /// ([`LogError::is_damage`]); any other error ends it too.
 pub struct LogStream {
     path: PathBuf,
-    file: BufReader<File>,
+    /// The log's bytes: the file, or a copy held in memory.
+    source: Source,
+    file: std::boxed::Box<dyn Read + Send>,
     /// Bytes of the file given to the reader: where a failure is found.
     read: u64,
     reader: SansIo,
@@ -267,20 +270,36 @@ pub struct LogStream {
 /// compresses far below its decompressed size, so the file's length alone is no bound.
 const RECORD_LIMIT: u64 = 64 << 20;
 
+/// The most bytes asked of the file at once: the MCAP reader's requests follow the
+/// file's own length fields (a zstd frame may claim 4 GB), so they are met in pieces.
+const READ_LIMIT: usize = 1 << 20;
+
 impl LogStream {
     /// Opens the log at `path`.
     pub fn open(path: &Path) -> Result<Self, LogError> {
         let file = File::open(path).map_err(LogError::Io)?;
         let len = file.metadata().map_err(LogError::Io)?.len();
+        let file = BufReader::with_capacity(1 << 20, file);
+        Ok(Self::new(path, Source::File, std::boxed::Box::new(file), len))
+    }
+
+    /// A log held in memory; `name` stands for its path in errors.
+    pub fn from_bytes(name: &Path, bytes: Vec<u8>) -> Self {
+        let (len, bytes) = (bytes.len() as u64, Arc::<[u8]>::from(bytes));
+        Self::new(name, Source::Bytes(bytes.clone()), std::boxed::Box::new(Cursor::new(bytes)), len)
+    }
+
+    fn new(path: &Path, source: Source, file: std::boxed::Box<dyn Read + Send>, len: u64) -> Self {
         let options = LinearReaderOptions::default()
             .with_skip_end_magic(true)
             .with_validate_chunk_crcs(true)
             .with_prevalidate_chunk_crcs(true)
             .with_validate_data_section_crc(true)
             .with_record_length_limit(usize::try_from(len.max(RECORD_LIMIT)).unwrap_or(usize::MAX));
-        Ok(Self {
+        Self {
             path: path.to_path_buf(),
-            file: BufReader::with_capacity(1 << 20, file),
+            source,
+            file,
             read: 0,
             reader: SansIo::new_with_options(options),
             schemas: BTreeMap::new(),
@@ -289,7 +308,7 @@ impl LogStream {
             messages: 0,
             finished: false,
             extras: true,
-        })
+        }
     }
 
     /// Without the other channels' messages (a replay needs only the lossless ones).
@@ -302,16 +321,22 @@ impl LogStream {
         // Every read request consumes the file: bounded by its length.
         while let Some(event) = self.reader.next_event() {
             match event {
-                Ok(LinearReadEvent::ReadRequest(need)) => match self.file.read(self.reader.insert(need)) {
-                    Ok(n) => {
-                        self.reader.notify_read(n);
-                        self.read += n as u64;
+                Ok(LinearReadEvent::ReadRequest(need)) => {
+                    match self.file.read(self.reader.insert(need.min(READ_LIMIT))) {
+                        Ok(n) => {
+                            self.reader.notify_read(n);
+                            self.read += n as u64;
+                        }
+                        Err(e) => return Some(Err(LogError::Io(e))),
                     }
-                    Err(e) => return Some(Err(LogError::Io(e))),
-                },
+                }
                 Ok(LinearReadEvent::Record { opcode: 0, .. }) => {
                     return Some(Err(self.corrupted(Damage::ZeroedRecord)));
                 }
+                // Only the records a log is read for are parsed: mcap's parser panics on a
+                // short attachment.
+                Ok(LinearReadEvent::Record { opcode, .. })
+                    if !matches!(opcode, op::METADATA | op::SCHEMA | op::CHANNEL | op::MESSAGE) => {}
                 Ok(LinearReadEvent::Record { data, opcode }) => {
                     let record = mcap::parse_record(opcode, data).map(Record::into_owned);
                     return Some(record.map_err(|e| self.failed(e)));
@@ -326,14 +351,11 @@ impl LogStream {
     fn failed(&self, error: McapError) -> LogError {
         match error {
             McapError::BadMagic if !self.metadata_seen => LogError::NotMcap,
-            McapError::UnexpectedEof
-            | McapError::UnexpectedEoc
-            | McapError::BadChunkLength { .. }
-            | McapError::RecordTooShort { .. } => {
-                LogError::Truncated { messages: self.messages, at: locate(&self.path, self.read) }
+            McapError::UnexpectedEof | McapError::UnexpectedEoc | McapError::BadChunkLength { .. } => {
+                LogError::Truncated { messages: self.messages, at: self.locate() }
             }
             McapError::Io(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => {
-                LogError::Truncated { messages: self.messages, at: locate(&self.path, self.read) }
+                LogError::Truncated { messages: self.messages, at: self.locate() }
             }
             McapError::Io(e) => LogError::Io(e),
             McapError::BadChunkCrc { saved, calculated } => {
@@ -346,8 +368,19 @@ impl LogStream {
         }
     }
 
+    /// Where the reading failed (see [`locate`]).
+    fn locate(&self) -> Place {
+        match &self.source {
+            Source::File => match File::open(&self.path) {
+                Ok(file) => locate(BufReader::new(file), self.read),
+                Err(_) => Place { record: 0, offset: 0, opcode: None },
+            },
+            Source::Bytes(bytes) => locate(Cursor::new(bytes.clone()), self.read),
+        }
+    }
+
     fn corrupted(&self, damage: Damage) -> LogError {
-        LogError::Corrupted { messages: self.messages, at: locate(&self.path, self.read), damage }
+        LogError::Corrupted { messages: self.messages, at: self.locate(), damage }
     }
 
     /// What a record gives: an item, nothing (a schema, a channel), or an error.
@@ -447,6 +480,15 @@ impl LogError {
 
 /// Reads the log at `path`: what precedes any damage, with the damage in [`Log::damage`].
 pub fn read_log(path: &Path) -> Result<Log, LogError> {
+    collect(LogStream::open(path)?)
+}
+
+/// [`read_log`] of a log held in memory; `name` stands for its path in errors.
+pub fn read_log_bytes(name: &Path, bytes: Vec<u8>) -> Result<Log, LogError> {
+    collect(LogStream::from_bytes(name, bytes))
+}
+
+fn collect(stream: LogStream) -> Result<Log, LogError> {
     let mut metadata = None;
     let mut config = None;
     let (mut inputs, mut outputs, mut notices) = (Vec::new(), Vec::new(), Vec::new());
@@ -454,7 +496,7 @@ pub fn read_log(path: &Path) -> Result<Log, LogError> {
     let mut counts: BTreeMap<String, u64> = BTreeMap::new();
     let mut damage = None;
     let mut count = |topic: &str| *counts.entry(topic.to_owned()).or_default() += 1;
-    for item in LogStream::open(path)? {
+    for item in stream {
         match item {
             Ok(LogItem::Metadata(m)) => metadata = Some(m),
             Ok(LogItem::Config(c)) => {
@@ -489,12 +531,19 @@ pub fn read_log(path: &Path) -> Result<Log, LogError> {
     Ok(Log { metadata, config, inputs, outputs, notices, extras, counts, damage })
 }
 
-/// The record of the file at `path` that holds byte `read - 1` (the last one read when
+/// Where a log's bytes come from, to find a failure's place in them again.
+enum Source {
+    /// The file at the stream's path.
+    File,
+    /// Held in memory.
+    Bytes(Arc<[u8]>),
+}
+
+/// The record of the log `file` that holds byte `read - 1` (the last one read when
 /// reading failed), found by walking the records' opcodes and lengths from the start.
-fn locate(path: &Path, read: u64) -> Place {
+fn locate(mut file: impl Read + Seek, read: u64) -> Place {
     const MAGIC: u64 = 8;
     let mut place = Place { record: 0, offset: MAGIC, opcode: None };
-    let Ok(mut file) = File::open(path).map(BufReader::new) else { return place };
     if file.seek(SeekFrom::Start(MAGIC)).is_err() {
         return place;
     }

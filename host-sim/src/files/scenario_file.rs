@@ -138,18 +138,25 @@ pub fn load_scenarios(path: &Path) -> Result<Vec<Scripted>, ScenarioError> {
     let error = |kind| FileError { path: path.to_path_buf(), kind };
     let text = read_text_bounded(path, MAX_FILE)
         .map_err(|e| error(ScenarioErrorKind::Config(ConfigFileErrorKind::Read(e))))?;
+    parse_scenarios(&text).map_err(error)
+}
+
+/// Parses and checks scenario-file text.
+pub fn parse_scenarios(text: &str) -> Result<Vec<Scripted>, ScenarioErrorKind> {
     if text.lines().filter(|l| is_throw_header(l)).count() > MAX_THROWS {
-        return Err(error(ScenarioErrorKind::TooManyThrows));
+        return Err(ScenarioErrorKind::TooManyThrows);
     }
     let file: ScenarioFile =
-        toml::from_str(&text).map_err(|e| error(ScenarioErrorKind::Config(ConfigFileErrorKind::Parse(e))))?;
+        toml::from_str(text).map_err(|e| ScenarioErrorKind::Config(ConfigFileErrorKind::Parse(e)))?;
     // Throws written as one inline array have no headers to count.
     if file.throw.len() > MAX_THROWS {
-        return Err(error(ScenarioErrorKind::TooManyThrows));
+        return Err(ScenarioErrorKind::TooManyThrows);
     }
     for (i, t) in file.throw.iter().enumerate() {
-        t.check().map_err(|(field, requirement)| {
-            error(ScenarioErrorKind::Implausible { throw: i, field, requirement })
+        t.check().map_err(|(field, requirement)| ScenarioErrorKind::Implausible {
+            throw: i,
+            field,
+            requirement,
         })?;
     }
     Ok(file.throw.iter().map(|t| Scripted { throw: t.to_throw(), seed: t.seed }).collect())
