@@ -84,5 +84,6 @@ fn a_short_attachment_is_no_panic() {
     // Found by fuzzing (log_reader): mcap's parser sliced past the end of this attachment.
     let log = include_bytes!("../../fuzz/corpus/log_reader/crash-f67f91de1f68ab599296e7fa7e36c53520080c4d");
     let read = hal::recording::read_log_bytes(Path::new("attachment.mcap"), log.to_vec());
-    assert!(matches!(read, Err(hal::recording::LogError::NoMetadata)), "{read:?}");
+    // Its record after the attachment is zeroed: damage, named, before any metadata.
+    assert!(matches!(&read, Err(e) if e.is_damage()), "{read:?}");
 }
