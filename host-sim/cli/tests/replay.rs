@@ -15,6 +15,7 @@ use hal::recording::{
 };
 
 mod common;
+mod mcap_records;
 
 use common::TempDir;
 
@@ -246,19 +247,6 @@ fn a_corrupted_chunk_is_named_and_the_log_before_it_is_used() {
     }
 }
 
-/// The file's top-level records after the magic: (first byte, opcode, length of the whole
-/// record).
-fn records(bytes: &[u8]) -> Vec<(usize, u8, usize)> {
-    let mut at = 8;
-    let mut all = Vec::new();
-    while at + 9 <= bytes.len() {
-        let len = 9 + u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
-        all.push((at, bytes[at], len));
-        at += len;
-    }
-    all
-}
-
 /// Damage early in a log (its metadata, its first chunk with the config) is named where it
 /// is, not as a missing channel or "not an eyecatch log"; a zeroed chunk is damage, not
 /// skipped; the CRC message is whole; the file is named once (issue 16, defect C).
@@ -266,7 +254,7 @@ fn records(bytes: &[u8]) -> Vec<(usize, u8, usize)> {
 fn damage_is_named_by_its_record_and_byte_and_the_file_once() {
     let dir = TempDir::new("where");
     let clean = fs::read(record(&dir, "throw.mcap", 1, 5)).unwrap();
-    let all = records(&clean);
+    let all = mcap_records::records(&clean);
     let index =
         |opcode: u8, nth: usize| all.iter().enumerate().filter(|(_, r)| r.1 == opcode).nth(nth).unwrap();
     let (meta_k, &(meta, _, meta_len)) = index(0x0c, 0);

@@ -8,6 +8,8 @@
 
 #[path = "../../cli/tests/common/mod.rs"]
 mod common;
+#[path = "../../cli/tests/mcap_records/mod.rs"]
+mod mcap_records;
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -365,18 +367,6 @@ fn recorded(dir: &TempDir, name: &str, index: u64, frames: bool) -> PathBuf {
     path
 }
 
-/// The file's top-level records after the magic: (first byte, opcode, whole length).
-fn records(bytes: &[u8]) -> Vec<(usize, u8, usize)> {
-    let mut at = 8;
-    let mut all = Vec::new();
-    while at + 9 <= bytes.len() {
-        let len = 9 + u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
-        all.push((at, bytes[at], len));
-        at += len;
-    }
-    all
-}
-
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
@@ -391,7 +381,7 @@ fn a_damaged_cut_zeroed_or_pixel_less_log_is_refused_by_name() {
     let clean = std::fs::read(recorded(&dir, "throw.mcap", 0, true)).unwrap();
     let light = recorded(&dir, "light.mcap", 0, false);
     let (k, &(chunk, _, len)) =
-        records(&clean).iter().enumerate().filter(|(_, r)| r.1 == 0x06).nth(2).unwrap();
+        mcap_records::records(&clean).iter().enumerate().filter(|(_, r)| r.1 == 0x06).nth(2).unwrap();
     let mut crc = clean.clone();
     crc[chunk + len / 2..chunk + len / 2 + 64].iter_mut().for_each(|b| *b ^= 0x5a);
     let mut zeroed = clean.clone();
