@@ -34,6 +34,9 @@ pub enum Fault {
     HandStateInvalid,
     /// The command gate refused a command: the joint and the limit it broke.
     Command(Violation),
+    /// The cell's E-stop input was asserted. Last, so that logs written before it still
+    /// decode (postcard numbers the variants).
+    EStop,
 }
 
 /// The safe stop: from the last commanded velocity to rest, the whole vector scaled down

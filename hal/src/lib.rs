@@ -323,6 +323,22 @@ pub trait Clock: ErrorType {
     fn wait_until(&mut self, t_ns: u64) -> Result<(), Self::Error>;
 }
 
+/// The cell's E-stop input (a signal, a file; later a GPIO line or a CAN message): while
+/// it is asserted the firmware's safe stop starts on the tick that reads it. No safety
+/// function: the hardwired stop is the cell's (docs/safety.md).
+pub trait EStop {
+    /// Whether the stop is asserted now. Read once a tick, after the wait, so it must be
+    /// cheap and never block; a source that cannot tell says asserted.
+    fn asserted(&mut self) -> bool;
+}
+
+/// No E-stop input.
+impl EStop for () {
+    fn asserted(&mut self) -> bool {
+        false
+    }
+}
+
 impl<T: Camera + ?Sized> Camera for &mut T {
     #[inline]
     fn poll(&mut self) -> Result<Option<Frame<'_>>, Self::Error> {

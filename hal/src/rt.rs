@@ -2,7 +2,7 @@
 //! affinity, all memory locked, and a monotonic clock whose waits are absolute
 //! (`clock_nanosleep(TIMER_ABSTIME)`), so a late wake-up never shifts the later periods;
 //! and SIGINT / SIGTERM turned into a flag the loop reads, so the operator's stop is a
-//! decision of the loop, never an interrupted tick.
+//! decision of the loop, never an interrupted tick (SIGUSR1, likewise, into the E-stop's).
 
 #![allow(unsafe_code)]
 
@@ -123,15 +123,36 @@ extern "C" fn request_stop(_: libc::c_int) {
     STOP.store(true, Ordering::SeqCst);
 }
 
-/// From now on SIGINT and SIGTERM set the returned flag instead of ending the process.
-pub fn stop_on_signals() -> Result<&'static AtomicBool, RtError> {
-    for signal in [libc::SIGINT, libc::SIGTERM] {
-        // SAFETY: `request_stop` only stores to an atomic; the action is fully initialised.
+/// Set by SIGUSR1 once [`estop_on_sigusr1`] is in force.
+static ESTOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn assert_estop(_: libc::c_int) {
+    // Async-signal-safe: one atomic store.
+    ESTOP.store(true, Ordering::SeqCst);
+}
+
+/// Installs `handler` for `signals`.
+fn handle(signals: &[libc::c_int], handler: extern "C" fn(libc::c_int)) -> Result<(), RtError> {
+    for &signal in signals {
+        // SAFETY: the handlers only store to an atomic; the action is fully initialised.
         let mut action: libc::sigaction = unsafe { core::mem::zeroed() };
-        action.sa_sigaction = request_stop as extern "C" fn(libc::c_int) as libc::sighandler_t;
+        action.sa_sigaction = handler as libc::sighandler_t;
         check("sigaction", unsafe { libc::sigaction(signal, &action, core::ptr::null_mut()) })?;
     }
+    Ok(())
+}
+
+/// From now on SIGINT and SIGTERM set the returned flag instead of ending the process.
+pub fn stop_on_signals() -> Result<&'static AtomicBool, RtError> {
+    handle(&[libc::SIGINT, libc::SIGTERM], request_stop)?;
     Ok(&STOP)
+}
+
+/// From now on SIGUSR1 sets the returned flag (an E-stop input; it stays set, and the
+/// firmware latches the stop anyway) instead of ending the process.
+pub fn estop_on_sigusr1() -> Result<&'static AtomicBool, RtError> {
+    handle(&[libc::SIGUSR1], assert_estop)?;
+    Ok(&ESTOP)
 }
 
 /// CLOCK_MONOTONIC, ns: the controller's clock, which device stamps are mapped to.

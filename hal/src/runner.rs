@@ -6,7 +6,7 @@
 
 use firmware::catcher::{Catcher, Inputs, OracleBall, Outputs, TICK_NS, TaskProbe};
 
-use crate::{Arm, Camera, Clock, Error, ErrorKind, ErrorType, Hand};
+use crate::{Arm, Camera, Clock, EStop, Error, ErrorKind, ErrorType, Hand};
 
 /// Which device failed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -97,8 +97,8 @@ impl<T: TickSink + ?Sized> TickSink for &mut T {
     }
 }
 
-/// The devices, the catcher and the tick counter.
-pub struct Runner<C: ErrorType, A: ErrorType, H: ErrorType, K: ErrorType> {
+/// The devices, the E-stop input (none by default), the catcher and the tick counter.
+pub struct Runner<C: ErrorType, A: ErrorType, H: ErrorType, K: ErrorType, S = ()> {
     /// The camera.
     pub camera: C,
     /// The arm.
@@ -107,6 +107,8 @@ pub struct Runner<C: ErrorType, A: ErrorType, H: ErrorType, K: ErrorType> {
     pub hand: H,
     /// The clock.
     pub clock: K,
+    /// The E-stop input.
+    pub estop: S,
     catcher: Catcher,
     tick: u64,
     /// When the next tick is due.
@@ -120,14 +122,22 @@ pub struct Runner<C: ErrorType, A: ErrorType, H: ErrorType, K: ErrorType> {
 }
 
 impl<C: Camera, A: Arm, H: Hand, K: Clock> Runner<C, A, H, K> {
-    /// A runner whose tick 0 starts now.
-    pub fn new(camera: C, arm: A, hand: H, mut clock: K, catcher: Catcher) -> Self {
+    /// A runner without an E-stop input whose tick 0 starts now.
+    pub fn new(camera: C, arm: A, hand: H, clock: K, catcher: Catcher) -> Self {
+        Self::with_estop(camera, arm, hand, clock, (), catcher)
+    }
+}
+
+impl<C: Camera, A: Arm, H: Hand, K: Clock, S: EStop> Runner<C, A, H, K, S> {
+    /// A runner whose tick 0 starts now, reading `estop` each tick.
+    pub fn with_estop(camera: C, arm: A, hand: H, mut clock: K, estop: S, catcher: Catcher) -> Self {
         let due_ns = clock.now_ns();
         Self {
             camera,
             arm,
             hand,
             clock,
+            estop,
             catcher,
             tick: 0,
             due_ns,
@@ -220,6 +230,8 @@ impl<C: Camera, A: Arm, H: Hand, K: Clock> Runner<C, A, H, K> {
         let overrun = late_periods > 0;
         self.overruns += u64::from(overrun);
         self.due_ns = start.saturating_add((late_periods + 1).saturating_mul(TICK_NS));
+        // Read first after the wait: a stop asserted before this tick stops it.
+        let estop = self.estop.asserted();
         let arm = self.arm.read();
         let arm = self.check(Device::Arm, arm, |e| &mut e.arm).flatten();
         let hand = self.hand.read();
@@ -234,8 +246,18 @@ impl<C: Camera, A: Arm, H: Hand, K: Clock> Runner<C, A, H, K> {
             };
             let device_fault = device_fault_before || camera_error.is_some();
             let oracle = self.oracle.take();
-            let inputs =
-                Inputs { tick, now_ns, arm, hand, frame, frames_dropped, device_fault, overrun, oracle };
+            let inputs = Inputs {
+                tick,
+                now_ns,
+                arm,
+                hand,
+                frame,
+                frames_dropped,
+                device_fault,
+                overrun,
+                estop,
+                oracle,
+            };
             let outputs = self.catcher.tick_probed(&inputs, probe);
             sink.record(&inputs, &outputs);
             (outputs, camera_error)
@@ -353,6 +375,33 @@ mod tests {
         runner.step();
         assert_eq!(runner.timing().due_ns, 1_000 + 6 * TICK_NS);
         assert_eq!((runner.timing().lateness_ns(), runner.overruns(), runner.tick_index()), (0, 1, 5));
+    }
+
+    /// An E-stop input a test asserts.
+    struct Button<'a>(&'a Cell<bool>);
+
+    impl EStop for Button<'_> {
+        fn asserted(&mut self) -> bool {
+            self.0.get()
+        }
+    }
+
+    #[test]
+    fn an_estop_asserted_before_a_tick_stops_the_arm_in_that_tick_and_stays_latched() {
+        let (now, waits, pressed) = (Cell::new(0), Cell::new(0), Cell::new(false));
+        let device = || Quiet { now: &now, waits: &waits, late_at: u32::MAX, late_ns: 0 };
+        let catcher = Catcher::new(&CatcherConfig::default()).unwrap();
+        let mut runner =
+            Runner::with_estop(device(), device(), device(), device(), Button(&pressed), catcher);
+        for _ in 0..3 {
+            assert_eq!(runner.step().fault, None);
+        }
+        pressed.set(true);
+        let out = runner.step();
+        assert_eq!((out.phase, out.fault, runner.tick_index()), (Phase::SafeStop, Some(Fault::EStop), 4));
+        pressed.set(false);
+        assert_eq!(runner.step().fault, Some(Fault::EStop));
+        assert_eq!(runner.failure(), None, "no device failed");
     }
 
     /// A camera and a hand that fail with `kind` from their `from`-th call on (polls and

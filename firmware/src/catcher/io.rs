@@ -80,6 +80,9 @@ pub struct Inputs<'a> {
     /// Set by the runner when this tick started a whole period late (a missed deadline):
     /// the arm goes to a safe stop; the runner does not catch up.
     pub overrun: bool,
+    /// The cell's E-stop input is asserted (hal's `EStop`): the arm goes to a safe stop on
+    /// this tick. It only asks the software; the hardwired stop is the cell's (docs/safety.md).
+    pub estop: bool,
     /// The oracle analysis's true ball ([`OracleBall`]); `None` on a robot.
     pub oracle: Option<OracleBall>,
 }

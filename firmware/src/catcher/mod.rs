@@ -278,6 +278,7 @@ impl Catcher {
     ///         frames_dropped: 0,
     ///         device_fault: false,
     ///         overrun: false,
+    ///         estop: false,
     ///         oracle: None,
     ///     });
     ///     // It waits for a throw, holds the home pose and latches no fault …
@@ -453,6 +454,10 @@ impl Catcher {
             }
             self.arm = Some(ArmState { stamp_ns: stamp, ..a });
             self.history.push(stamp, &self.chain.tool_pose(&a.q));
+        }
+        // After the arm state is recorded: the stop brakes from this tick's state.
+        if inputs.estop {
+            return Some(Fault::EStop);
         }
         match self.arm {
             Some(a) if inputs.now_ns.saturating_sub(a.stamp_ns) > self.config.catch.arm_timeout_ns => {

@@ -17,6 +17,7 @@ fn inputs(tick: u64, arm: Option<ArmState>) -> Inputs<'static> {
         frames_dropped: 0,
         device_fault: false,
         overrun: false,
+        estop: false,
         oracle: None,
     }
 }
@@ -173,6 +174,46 @@ fn a_silent_or_invalid_arm_latches_a_safe_stop_that_brakes() {
     assert_eq!(c.tick(&inputs(0, Some(arm_at(home, 0)))).fault, None);
     let out = c.tick(&Inputs { overrun: true, ..inputs(1, Some(arm_at(home, TICK_NS))) });
     assert_eq!((out.phase, out.fault), (Phase::SafeStop, Some(Fault::Overrun)));
+}
+
+#[test]
+fn the_estop_input_starts_the_safe_stop_on_its_tick_and_the_fault_stays_latched() {
+    let config = CatcherConfig::default();
+    let mut c = Catcher::new(&config).unwrap();
+    let home = config.robot.home();
+    let limits = config.robot.limits();
+    // Ticks before the arm's first state (within the arm timeout): no fault, no command.
+    let k = 3;
+    assert!(config.catch.arm_timeout_ns > k * TICK_NS);
+    for t in 0..k {
+        assert_eq!(c.tick(&inputs(t, None)).fault, None, "tick {t}");
+    }
+    // Tick k: the arm reports moving (joints 1 and 2), and the E-stop is asserted: the safe
+    // stop, named, on this very tick.
+    let v0 = Joints::from_fn(|i, _| [0.0, 0.8, -0.5, 0.0, 0.0, 0.0, 0.0][i]);
+    let moving = ArmState { stamp_ns: k * TICK_NS, q: home, qdot: v0 };
+    let out = c.tick(&Inputs { estop: true, ..inputs(k, Some(moving)) });
+    assert_eq!((out.phase, out.fault), (Phase::SafeStop, Some(Fault::EStop)));
+    // The commands brake along v0 within the acceleration limits to rest, and the stop stays
+    // latched with the E-stop released; the arm follows its commands.
+    let mut last = out.arm.expect("a braking command on the E-stop's tick");
+    assert!(last.qdot.norm() < v0.norm() && (last.qdot.normalize().dot(&v0.normalize()) - 1.0).abs() < 1e-9);
+    let mut previous = v0;
+    for t in k + 1..k + 1000 {
+        for i in 0..JOINTS {
+            assert!((last.qdot[i] - previous[i]).abs() <= limits.acceleration_max[i] * TICK_S * (1.0 + 1e-9));
+            assert!(last.qdot[i].abs() <= previous[i].abs());
+        }
+        if last.qdot == Joints::zeros() {
+            break;
+        }
+        previous = last.qdot;
+        let arm = ArmState { stamp_ns: t * TICK_NS, q: last.q, qdot: last.qdot };
+        let out = c.tick(&inputs(t, Some(arm)));
+        assert_eq!((out.phase, out.fault), (Phase::SafeStop, Some(Fault::EStop)), "tick {t}");
+        last = out.arm.expect("a braking command");
+    }
+    assert_eq!(last.qdot, Joints::zeros(), "at rest");
 }
 
 /// A tick's probe events: a task begun, or `None` for the end.

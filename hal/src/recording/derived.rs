@@ -204,6 +204,7 @@ mod tests {
             device_fault: false,
             overrun: false,
             oracle: None,
+            estop: false,
         };
         let config = CatcherConfig::default();
         let sensor = (config.camera.width_px, config.camera.height_px);

@@ -32,9 +32,13 @@ pub use replay::{
 };
 pub use writer::{ExtraChannel, RecordError, RecordSummary, Recorder, RecorderOptions};
 
-/// The log format; a reader refuses any other. 2: the hand state has `loads`; 3: the tick's
-/// inputs have `oracle` (postcard has no field names, so an older input would not decode).
-pub const LOG_FORMAT_VERSION: u32 = 3;
+/// The log format this build writes. 2: the hand state has `loads`; 3: the tick's inputs
+/// have `oracle` (postcard has no field names, so an older input would not decode); 4: and
+/// `estop`. A reader also reads [`OLDEST_READ_FORMAT`] and later, and refuses any other.
+pub const LOG_FORMAT_VERSION: u32 = 4;
+/// The oldest log format a reader still reads: format 3, whose inputs lack only the last
+/// field, `estop` (never asserted then).
+pub const OLDEST_READ_FORMAT: u32 = 3;
 /// The firmware config, postcard, once at the start.
 pub const CONFIG_TOPIC: &str = "/eyecatch/config";
 /// Every tick's [`TickInput`], postcard.
@@ -160,6 +164,9 @@ pub struct TickInput {
     /// The oracle analysis's true ball, in a simulated world with `oracle = true` (`None`
     /// in a robot's log; new in log format 3).
     pub oracle: Option<OracleBall>,
+    /// The E-stop input was asserted (new in log format 4). Last, so that a format-3
+    /// input decodes with a `false` byte appended ([`TickInput::decode`]).
+    pub estop: bool,
 }
 
 impl TickInput {
@@ -179,7 +186,21 @@ impl TickInput {
             device_fault: inputs.device_fault,
             overrun: inputs.overrun,
             oracle: inputs.oracle,
+            estop: inputs.estop,
         }
+    }
+
+    /// A recorded input of log format `format` (postcard). A format-3 input is this one
+    /// without its last field: postcard writes a struct as its fields' bytes in order, so
+    /// the `false` byte appended is its `estop`.
+    pub fn decode(bytes: &[u8], format: u32) -> Result<Self, postcard::Error> {
+        if format > OLDEST_READ_FORMAT {
+            return postcard::from_bytes(bytes);
+        }
+        let mut padded = Vec::with_capacity(bytes.len() + 1);
+        padded.extend_from_slice(bytes);
+        padded.push(0);
+        postcard::from_bytes(&padded)
     }
 
     /// The firmware's inputs again (frames on a `sensor` image).
@@ -193,6 +214,7 @@ impl TickInput {
             frames_dropped: self.frames_dropped,
             device_fault: self.device_fault,
             overrun: self.overrun,
+            estop: self.estop,
             oracle: self.oracle,
         })
     }

@@ -20,8 +20,9 @@ use mcap::records::Record;
 use mcap::sans_io::{LinearReadEvent, LinearReader as SansIo, LinearReaderOptions};
 
 use super::{
-    CONFIG_SCHEMA, CONFIG_TOPIC, INPUTS_SCHEMA, INPUTS_TOPIC, LOG_FORMAT_VERSION, OUTPUTS_SCHEMA,
-    OUTPUTS_TOPIC, RECORDER_SCHEMA, RECORDER_TOPIC, RUST_SCHEMA, RecorderNotice, TickInput, TickOutput,
+    CONFIG_SCHEMA, CONFIG_TOPIC, INPUTS_SCHEMA, INPUTS_TOPIC, LOG_FORMAT_VERSION, OLDEST_READ_FORMAT,
+    OUTPUTS_SCHEMA, OUTPUTS_TOPIC, RECORDER_SCHEMA, RECORDER_TOPIC, RUST_SCHEMA, RecorderNotice, TickInput,
+    TickOutput,
 };
 
 /// A log, read.
@@ -56,7 +57,7 @@ pub enum LogError {
     Version {
         /// The format found (`?` if unreadable).
         found: String,
-        /// The one this build reads.
+        /// The newest this build reads (it writes it).
         supported: u32,
     },
     /// No `eyecatch` metadata: not an eyecatch log.
@@ -190,7 +191,7 @@ impl fmt::Display for LogError {
             Self::NotMcap => write!(f, "not an MCAP file"),
             Self::Version { found, supported } => write!(
                 f,
-                "log format {found}, but this build reads format {supported} only: replay it with the eyecatch that wrote it"
+                "log format {found}, but this build reads formats {OLDEST_READ_FORMAT} to {supported} only: replay it with the eyecatch that wrote it"
             ),
             Self::NoMetadata => write!(f, "no `eyecatch` metadata: not an eyecatch log"),
             Self::MissingChannel { topic } => write!(f, "no channel {topic}"),
@@ -256,7 +257,8 @@ pub struct LogStream {
     /// Schema id → (name, encoding); channel id → (topic, schema id, message encoding).
     schemas: BTreeMap<u16, (String, String)>,
     channels: BTreeMap<u16, (String, u16, String)>,
-    metadata_seen: bool,
+    /// The `eyecatch` metadata's log format, once read.
+    format: Option<u32>,
     messages: u64,
     finished: bool,
     extras: bool,
@@ -285,7 +287,7 @@ impl LogStream {
             reader: SansIo::new_with_options(options),
             schemas: BTreeMap::new(),
             channels: BTreeMap::new(),
-            metadata_seen: false,
+            format: None,
             messages: 0,
             finished: false,
             extras: true,
@@ -325,7 +327,7 @@ impl LogStream {
     /// What an error of the MCAP reader means for the log.
     fn failed(&self, error: McapError) -> LogError {
         match error {
-            McapError::BadMagic if !self.metadata_seen => LogError::NotMcap,
+            McapError::BadMagic if self.format.is_none() => LogError::NotMcap,
             McapError::UnexpectedEof
             | McapError::UnexpectedEoc
             | McapError::BadChunkLength { .. }
@@ -355,10 +357,12 @@ impl LogStream {
         let (header, data) = match record {
             Record::Metadata(m) if m.name == "eyecatch" => {
                 let found = m.metadata.get("log_format").cloned().unwrap_or_else(|| "?".into());
-                if found != LOG_FORMAT_VERSION.to_string() {
-                    return Err(LogError::Version { found, supported: LOG_FORMAT_VERSION });
+                match found.parse() {
+                    Ok(format) if (OLDEST_READ_FORMAT..=LOG_FORMAT_VERSION).contains(&format) => {
+                        self.format = Some(format);
+                    }
+                    _ => return Err(LogError::Version { found, supported: LOG_FORMAT_VERSION }),
                 }
-                self.metadata_seen = true;
                 return Ok(Some(LogItem::Metadata(m.metadata)));
             }
             Record::Schema { header, .. } => {
@@ -372,7 +376,7 @@ impl LogStream {
             Record::Message { header, data } => (header, data),
             _ => return Ok(None),
         };
-        if !self.metadata_seen {
+        if self.format.is_none() {
             return Err(LogError::NoMetadata);
         }
         let Some((topic, schema_id, encoding)) = self.channels.get(&header.channel_id) else {
@@ -403,9 +407,9 @@ impl LogStream {
             CONFIG_TOPIC => {
                 LogItem::Config(std::boxed::Box::new(postcard::from_bytes(&data).map_err(decode)?))
             }
-            INPUTS_TOPIC => {
-                LogItem::Input(std::boxed::Box::new(postcard::from_bytes(&data).map_err(decode)?))
-            }
+            INPUTS_TOPIC => LogItem::Input(std::boxed::Box::new(
+                TickInput::decode(&data, self.format.unwrap_or(LOG_FORMAT_VERSION)).map_err(decode)?,
+            )),
             OUTPUTS_TOPIC => {
                 LogItem::Output(std::boxed::Box::new(postcard::from_bytes(&data).map_err(decode)?))
             }
@@ -421,7 +425,7 @@ impl Iterator for LogStream {
         // Schemas and channels yield no item: at most one per record of the file.
         while !self.finished {
             let result = match self.record() {
-                None if self.metadata_seen => None,
+                None if self.format.is_some() => None,
                 None => Some(Err(LogError::NoMetadata)),
                 Some(Err(e)) => Some(Err(e)),
                 Some(Ok(record)) => match self.item(record) {

@@ -320,6 +320,17 @@ fn damage_is_named_by_its_record_and_byte_and_the_file_once() {
 /// `from` copied into `to` as another MCAP writer would, every message as it is, with the
 /// `eyecatch` metadata that `edit` makes (the checksums are the new file's own).
 fn with_metadata(from: &Path, to: &Path, edit: impl FnOnce(&mut BTreeMap<String, String>)) {
+    copy_log(from, to, edit, |_| {});
+}
+
+/// Copies the log `from` to `to`, its metadata edited by `edit` and each tick's input
+/// message's bytes by `input`.
+fn copy_log(
+    from: &Path,
+    to: &Path,
+    edit: impl FnOnce(&mut BTreeMap<String, String>),
+    input: impl Fn(&mut Vec<u8>),
+) {
     let bytes = fs::read(from).unwrap();
     let mut metadata = read_log(from).unwrap().metadata;
     edit(&mut metadata);
@@ -327,9 +338,36 @@ fn with_metadata(from: &Path, to: &Path, edit: impl FnOnce(&mut BTreeMap<String,
     let mut w = mcap::WriteOptions::new().compression(Some(mcap::Compression::Zstd)).create(file).unwrap();
     w.write_metadata(&mcap::records::Metadata { name: "eyecatch".into(), metadata }).unwrap();
     for message in mcap::MessageStream::new(&bytes).unwrap() {
-        w.write(&message.unwrap()).unwrap();
+        let mut message = message.unwrap();
+        if message.channel.topic == INPUTS_TOPIC {
+            let mut data = message.data.into_owned();
+            input(&mut data);
+            message.data = data.into();
+        }
+        w.write(&message).unwrap();
     }
     w.finish().unwrap();
+}
+
+/// A log of format 3, written before the tick's inputs had `estop`, still replays bit for
+/// bit: made here from one of today's, each input without its last byte (issue 16).
+#[test]
+fn a_format_3_log_from_before_the_estop_input_still_verifies() {
+    let dir = TempDir::new("format3");
+    let log = record(&dir, "format4.mcap", 1, 0);
+    let old = dir.path("format3.mcap");
+    copy_log(
+        &log,
+        &old,
+        |m| {
+            assert_eq!(m.insert("log_format".into(), "3".into()), Some(LOG_FORMAT_VERSION.to_string()));
+        },
+        |data| assert_eq!(data.pop(), Some(0), "estop, not asserted, is the last byte"),
+    );
+    let run = eyecatch(&["replay", s(&old), "--verify"]);
+    assert_eq!(run.status.code(), Some(0), "{}{}", text(&run.stdout), text(&run.stderr));
+    let (now, then) = (read_log(&log).unwrap(), read_log(&old).unwrap());
+    assert!(then.inputs.len() > 100 && then.inputs == now.inputs);
 }
 
 /// `--verify` checks the metadata it can: `config_toml` must be the config the firmware
@@ -408,11 +446,15 @@ fn wrong_or_missing_schemas_other_versions_and_other_files_are_refused_by_name()
     type Make<'a> = Box<dyn Fn(&Path) + 'a>;
     let cases: [(&str, Make<'_>, &str); 6] = [
         // Format 2: before the tick's inputs had the oracle.
-        ("format2.mcap", Box::new(|p| handmade(p, "2", None)), "log format 2, but this build reads format 3"),
+        (
+            "format2.mcap",
+            Box::new(|p| handmade(p, "2", None)),
+            "log format 2, but this build reads formats 3 to 4",
+        ),
         (
             "version.mcap",
             Box::new(|p| handmade(p, "999", None)),
-            "log format 999, but this build reads format 3",
+            "log format 999, but this build reads formats 3 to 4",
         ),
         (
             "schema.mcap",

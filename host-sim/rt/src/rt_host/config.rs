@@ -29,6 +29,32 @@ pub struct CellConfig {
     pub arm: ArmConfig,
     /// The hand.
     pub hand: HandConfig,
+    /// The E-stop input; none without the table.
+    #[serde(default)]
+    pub estop: EStopConfig,
+}
+
+/// The E-stop input: asserted, it starts the firmware's safe stop on the tick that reads
+/// it. It only asks the software; the cell's hardwired stop is what stops the arm safely
+/// (docs/safety.md).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum EStopConfig {
+    /// SIGUSR1 asserts it.
+    Signal {},
+    /// Asserted while this file exists (relative to the robot file); checked every tick.
+    File {
+        /// The file.
+        path: PathBuf,
+    },
+    /// None.
+    Absent {},
+}
+
+impl Default for EStopConfig {
+    fn default() -> Self {
+        Self::Absent {}
+    }
 }
 
 /// How the tick's thread runs (unless `--no-rt`).
@@ -334,6 +360,9 @@ impl CellConfig {
         let mut config = Self::parse(&text).map_err(error)?;
         let dir = path.parent().unwrap_or(Path::new(""));
         config.firmware = config.firmware.map(|f| dir.join(f));
+        if let EStopConfig::File { path } = &mut config.estop {
+            *path = dir.join(&*path);
+        }
         Ok(config)
     }
 

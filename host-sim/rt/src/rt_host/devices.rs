@@ -4,6 +4,8 @@
 
 use std::convert::Infallible;
 use std::fmt;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use firmware::catcher::{ArmCommand, ArmState};
@@ -13,10 +15,10 @@ use hal::canopen::sim::{SimBus, SimDrive};
 use hal::canopen::socketcan::{SocketCanError, SocketCanTransport};
 use hal::canopen::{CanFrame, CanopenArm, CanopenError, DriveConfig, FrameTransport};
 use hal::dynamixel::{BusOptions, DynamixelError, GripConfig};
-use hal::rt::{MonotonicClock, monotonic_ns};
-use hal::{Arm, Camera, Error, ErrorKind, ErrorType, Hand};
+use hal::rt::{MonotonicClock, RtError, monotonic_ns};
+use hal::{Arm, Camera, EStop, Error, ErrorKind, ErrorType, Hand};
 
-use super::config::{ArmConfig, CameraConfig, DEFAULT_BUSES, HandConfig};
+use super::config::{ArmConfig, CameraConfig, DEFAULT_BUSES, EStopConfig, HandConfig};
 
 /// A device could not be opened: which, and why.
 #[derive(Debug)]
@@ -40,6 +42,8 @@ pub enum OpenError {
     Can(SocketCanError),
     /// The hand.
     Hand(DynamixelError),
+    /// The E-stop's signal handler.
+    EStop(RtError),
     /// The camera does not match the firmware's config.
     Mismatch {
         /// What differs.
@@ -64,6 +68,7 @@ impl fmt::Display for OpenError {
             Self::SimulatedArm(e) => write!(f, "simulated arm: {e}"),
             Self::Can(e) => write!(f, "arm: {e}"),
             Self::Hand(e) => write!(f, "{e}"),
+            Self::EStop(e) => write!(f, "estop: {e}"),
             Self::Mismatch { what, device, firmware } => write!(
                 f,
                 "camera: its {what} is {}×{} but the firmware's config says {}×{} (camera.width_px, \
@@ -505,6 +510,40 @@ impl Hand for RobotHand {
         match self {
             Self::Dynamixel { hand, .. } => hand.send(command).map_err(HandError::Dynamixel),
             Self::Absent => Ok(()),
+        }
+    }
+}
+
+/// The E-stop input of a robot file.
+pub enum RobotEStop {
+    /// SIGUSR1's flag.
+    Signal(&'static AtomicBool),
+    /// Asserted while the file exists.
+    File(PathBuf),
+    /// None.
+    Absent,
+}
+
+impl RobotEStop {
+    /// Installs the signal handler, if the input is a signal.
+    pub fn open(config: &EStopConfig) -> Result<Self, OpenError> {
+        Ok(match config {
+            EStopConfig::Signal {} => Self::Signal(hal::rt::estop_on_sigusr1().map_err(OpenError::EStop)?),
+            EStopConfig::File { path } => Self::File(path.clone()),
+            EStopConfig::Absent {} => Self::Absent,
+        })
+    }
+}
+
+impl EStop for RobotEStop {
+    fn asserted(&mut self) -> bool {
+        match self {
+            Self::Signal(flag) => flag.load(Ordering::Relaxed),
+            // One stat(2) on the tick's thread (std builds a short path's C string on the
+            // stack: no allocation, tests/no_alloc.rs); a file that cannot be checked
+            // (no permission, an I/O error) asserts the stop.
+            Self::File(path) => std::fs::exists(path).unwrap_or(true),
+            Self::Absent => false,
         }
     }
 }

@@ -1,5 +1,6 @@
 //! `eyecatch-rt --config robot.toml`: the catcher on a robot. The robot file
-//! ([`config`]) names the camera, the arm and the hand; they are opened ([`devices`]),
+//! ([`config`]) names the camera, the arm, the hand and the E-stop input; they are opened
+//! ([`devices`]),
 //! the tick's thread enters SCHED_FIFO with its memory locked (unless `--no-rt`), the arm
 //! is brought up, and the [`hal::Runner`] ticks on the absolute 2 ms clock, recording
 //! every tick if asked, until `--ticks` or SIGINT / SIGTERM.
@@ -32,7 +33,7 @@ use hal::{Error, Runner, TickTiming};
 use serde::Serialize;
 
 use config::{CellConfig, CellFileError};
-use devices::{OpenError, RobotArm, RobotCamera, RobotHand};
+use devices::{OpenError, RobotArm, RobotCamera, RobotEStop, RobotHand};
 use hal::timing::{Histogram, Spread, Stopwatch, TASKS};
 use host_sim::files::config_file::{ConfigFileError, load_or_default, toml_or_note};
 use host_sim::files::target::{Existing, TargetError, check_target};
@@ -228,6 +229,7 @@ pub fn run(request: &RunRequest, ready: impl FnOnce(Option<i32>)) -> Result<RunR
     let sensor = (firmware.camera.width_px, firmware.camera.height_px);
     let camera = RobotCamera::open(&robot.camera, sensor).map_err(RunError::Open)?;
     let hand = RobotHand::open(&robot.hand).map_err(RunError::Open)?;
+    let estop = RobotEStop::open(&robot.estop).map_err(RunError::Open)?;
     let mut recorder = match &request.record {
         Some(path) => {
             let metadata = BTreeMap::from([
@@ -251,7 +253,7 @@ pub fn run(request: &RunRequest, ready: impl FnOnce(Option<i32>)) -> Result<RunR
     let home: [f64; 7] = firmware.robot.home().into();
     let arm = RobotArm::open(&robot.arm, &home).map_err(RunError::Open)?;
     ready(fifo);
-    let mut runner = Runner::new(camera, arm, hand, MonotonicClock, catcher);
+    let mut runner = Runner::with_estop(camera, arm, hand, MonotonicClock, estop, catcher);
     let mut timing = RunTiming::default();
     let mut stop_requested: Option<(u64, Ending)> = None;
     let (ending, last) = loop {
