@@ -18,7 +18,7 @@ use ax12_bus::{Event, Fault};
 use common::TempDir;
 use firmware::hand::SERVOS;
 use firmware::robot::HOME;
-use robot_run::{Running, SIMULATED_ARM, assert_outcome, assert_replays, eyecatch_rt, report};
+use robot_run::{Running, SIMULATED_ARM, assert_outcome, assert_replays, device_errors, eyecatch_rt, report};
 
 /// An absent camera and hand, and the simulated drives.
 fn dry_run() -> String {
@@ -84,6 +84,58 @@ fn sigterm_ends_the_run_once_the_arm_is_at_rest() {
     assert_outcome(&out, &r);
     assert_eq!(r["ending"].as_str(), Some("signal"), "{r}");
     assert!(r["ticks"].as_u64().unwrap() > 0);
+}
+
+/// The E-stop input in a dry run, each source: a file created, and SIGUSR1. Every tick that
+/// woke after it was asserted read it, and the first that read it is the safe stop, named
+/// `EStop` (unless a late tick had latched `Overrun` first, which the report says).
+#[test]
+fn an_estop_file_or_sigusr1_starts_the_safe_stop_on_the_first_tick_after_it() {
+    for kind in ["file", "signal"] {
+        let dir = TempDir::new(&format!("estop-{kind}"));
+        let (robot, flag, log) = (dir.path("robot.toml"), dir.path("estop"), dir.path("run.mcap"));
+        let estop = match kind {
+            "file" => "[estop]\nkind = \"file\"\npath = \"estop\"\n",
+            _ => "[estop]\nkind = \"signal\"\n",
+        };
+        std::fs::write(&robot, dry_run() + estop).unwrap();
+        let mut command = eyecatch_rt();
+        // 5 s: the stop is asserted at once, long before the last tick.
+        command.args([
+            "--config",
+            robot.to_str().unwrap(),
+            "--ticks",
+            "2500",
+            "--record",
+            log.to_str().unwrap(),
+        ]);
+        let run = Running::start(command);
+        // Some ticks without it first (how many does not matter).
+        std::thread::sleep(std::time::Duration::from_millis(100));
+        let before = hal::rt::monotonic_ns();
+        match kind {
+            "file" => std::fs::write(&flag, "").unwrap(),
+            _ => run.signal(libc::SIGUSR1),
+        }
+        let after = hal::rt::monotonic_ns();
+        let out = run.finish();
+        let r = report(&out);
+        assert!(device_errors(&r).is_empty() && r["first_failure"].is_null(), "{kind}: {r}");
+        assert_eq!(out.status.code(), Some(1), "{kind}: {r}");
+        let recorded = hal::recording::read_log(&log).unwrap();
+        let first = recorded.inputs.iter().position(|i| i.estop).expect("no tick read the E-stop");
+        assert!(recorded.inputs[first].now_ns >= before, "{kind}: read before it was asserted");
+        for input in recorded.inputs.iter().filter(|i| i.now_ns > after) {
+            assert!(input.estop, "{kind}: tick {} woke after the stop but did not read it", input.tick);
+        }
+        let (stopped, tick) = (&recorded.outputs[first].outputs, recorded.inputs[first].tick);
+        assert_eq!(recorded.outputs[first].tick, tick);
+        let latched = if r["overruns"].as_u64() > Some(0) { r["fault"].as_str() } else { Some("EStop") };
+        assert_eq!(stopped.phase, firmware::catcher::Phase::SafeStop, "{kind}: tick {tick}");
+        assert_eq!(stopped.fault.map(|f| format!("{f:?}")).as_deref(), latched, "{kind}: tick {tick}");
+        assert_eq!(r["fault"].as_str(), latched, "{kind}: {r}");
+        assert_replays(&log, recorded.inputs.len() as u64);
+    }
 }
 
 #[test]
