@@ -200,9 +200,10 @@ fn positive(x: f64) -> bool {
     x.is_finite() && x > 0.0
 }
 
-/// `lo <= x <= hi` (false for NaN): a range a real cell can have, not only finiteness.
-pub(crate) fn within(x: f64, lo: f64, hi: f64) -> bool {
-    lo <= x && x <= hi
+/// `x` finite and in [lo, hi] (false for NaN): a range a real cell can have, not only
+/// finiteness. The host's world checks its files with it too.
+pub fn within(x: f64, lo: f64, hi: f64) -> bool {
+    x.is_finite() && lo <= x && x <= hi
 }
 
 /// `lo < x <= hi` (false for NaN).

@@ -43,10 +43,8 @@ pub(crate) fn require(ok: bool, field: &str, requirement: &'static str) -> Resul
     if ok { Ok(()) } else { Err(FieldError { field: field.to_owned(), requirement }) }
 }
 
-/// `x` finite and in [lo, hi] (false for NaN).
-pub(crate) fn within(x: f64, lo: f64, hi: f64) -> bool {
-    x.is_finite() && (lo..=hi).contains(&x)
-}
+/// `x` finite and in [lo, hi]: the firmware's own range check.
+pub(crate) use firmware::config::within;
 
 /// Every component of `v` finite.
 pub(crate) fn finite3(v: &nalgebra::Vector3<f64>) -> bool {
