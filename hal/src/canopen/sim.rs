@@ -102,6 +102,12 @@ struct Entry {
 const RX_MAPPABLE: [(u16, u8); 3] = [(0x6040, 2), (0x607A, 4), (0x60B1, 4)];
 const TX_MAPPABLE: [(u16, u8); 4] = [(0x6041, 2), (0x6064, 4), (0x606C, 4), (0x6061, 1)];
 
+/// Frames a drive holds between two collections by its bus, and events it keeps (the
+/// newest): reserved at power-up, so that no SYNC or PDO allocates (docs/rt-host.md: the
+/// dry run's tick runs the drives on its own thread).
+const OUT_CAPACITY: usize = 64;
+const LOG_KEPT: usize = 1024;
+
 /// One simulated CiA 402 drive.
 #[derive(Clone, Debug)]
 pub struct SimDrive {
@@ -157,8 +163,8 @@ impl SimDrive {
             drop_tpdos: 0,
             silent: false,
             sdo_failure: None,
-            out: Vec::new(),
-            log: Vec::new(),
+            out: Vec::with_capacity(OUT_CAPACITY),
+            log: Vec::with_capacity(LOG_KEPT),
         };
         d.defaults();
         d.transmit(0x700 + u16::from(d.node), &[0x00]);
@@ -248,7 +254,7 @@ impl SimDrive {
         self.od.get(&(index, sub)).map(|e| e.value)
     }
 
-    /// What it did, with the time (µs of its clock).
+    /// What it did, with the time (µs of its clock): the newest 1024 events.
     pub fn log(&self) -> &[(u64, SimEvent)] {
         &self.log
     }
@@ -352,9 +358,16 @@ impl SimDrive {
         }
     }
 
-    /// The frames it sent since the last call.
-    pub fn take_output(&mut self) -> Vec<CanFrame> {
-        core::mem::take(&mut self.out)
+    /// Moves the frames it sent since the last call to the end of `queue`.
+    fn drain_output(&mut self, queue: &mut VecDeque<CanFrame>) {
+        queue.extend(self.out.drain(..));
+    }
+
+    fn record(&mut self, event: SimEvent) {
+        if self.log.len() == LOG_KEPT {
+            self.log.remove(0);
+        }
+        self.log.push((self.time_us, event));
     }
 
     fn value(&self, index: u16, sub: u8) -> u32 {
@@ -378,7 +391,7 @@ impl SimDrive {
     fn set_state(&mut self, s: SimState) {
         if s != self.state {
             self.state = s;
-            self.log.push((self.time_us, SimEvent::State(s)));
+            self.record(SimEvent::State(s));
         }
         self.store(0x6041, 0, u32::from(s.statusword()));
     }
@@ -391,7 +404,7 @@ impl SimDrive {
         let [c0, c1] = code.to_le_bytes();
         self.transmit(0x080 + u16::from(self.node), &[c0, c1, register, 0, 0, 0, 0, 0]);
         self.store(0x1001, 0, u32::from(register));
-        self.log.push((self.time_us, SimEvent::Emergency(code)));
+        self.record(SimEvent::Emergency(code));
     }
 
     fn fault(&mut self, code: u16) {
@@ -403,7 +416,7 @@ impl SimDrive {
     }
 
     fn abort_connection(&mut self, cause: AbortCause) {
-        self.log.push((self.time_us, SimEvent::ConnectionAbort(cause)));
+        self.record(SimEvent::ConnectionAbort(cause));
         match self.value(0x6007, 0) as u16 as i16 {
             0 => {}
             2 => {
@@ -451,7 +464,7 @@ impl SimDrive {
                 self.heartbeat_seen_us = None;
                 self.rpdo_seen_us = [None; 4];
                 self.nmt = SimNmt::PreOperational;
-                self.log.push((self.time_us, SimEvent::Nmt(SimNmt::PreOperational)));
+                self.record(SimEvent::Nmt(SimNmt::PreOperational));
                 self.set_state(SimState::SwitchOnDisabled);
                 self.transmit(0x700 + u16::from(self.node), &[0x00]);
                 return;
@@ -463,7 +476,7 @@ impl SimDrive {
         }
         if next != self.nmt {
             self.nmt = next;
-            self.log.push((self.time_us, SimEvent::Nmt(next)));
+            self.record(SimEvent::Nmt(next));
         }
     }
 
@@ -591,15 +604,15 @@ impl SimDrive {
         Ok(())
     }
 
-    /// The mapped objects of a mapping record: (index, sub, bytes).
-    fn mapping(&self, index: u16) -> Vec<(u16, u8, usize)> {
-        let count = self.value(index, 0).min(8) as u8;
-        (1..=count)
-            .map(|s| {
-                let e = self.value(index, s);
-                ((e >> 16) as u16, (e >> 8) as u8, usize::from(e as u8 / 8))
-            })
-            .collect()
+    /// The mapped objects of a mapping record: (index, sub, bytes), at most 8.
+    fn mapping(&self, index: u16) -> impl Iterator<Item = (u16, u8, usize)> + use<> {
+        let count = self.value(index, 0).min(8) as usize;
+        let mut entries = [(0u16, 0u8, 0usize); 8];
+        for (s, m) in (1u8..).zip(entries.iter_mut().take(count)) {
+            let e = self.value(index, s);
+            *m = ((e >> 16) as u16, (e >> 8) as u8, usize::from(e as u8 / 8));
+        }
+        entries.into_iter().take(count)
     }
 
     fn on_pdo(&mut self, id: u16, data: &[u8]) {
@@ -611,7 +624,7 @@ impl SimDrive {
             if cob & 0x8000_0000 != 0 || (cob & 0x7FF) as u16 != id {
                 continue;
             }
-            let needed: usize = self.mapping(0x1600 + k).iter().map(|m| m.2).sum();
+            let needed: usize = self.mapping(0x1600 + k).map(|m| m.2).sum();
             if data.len() < needed {
                 // PDO not processed due to length error.
                 self.emergency(0x8210);
@@ -652,12 +665,18 @@ impl SimDrive {
         }
     }
 
-    fn pack(&self, mapping: u16) -> Vec<u8> {
-        let mut out = Vec::new();
+    /// The PDO's bytes and their count (remapping keeps a PDO within 64 bits).
+    fn pack(&self, mapping: u16) -> ([u8; 8], usize) {
+        let mut out = [0u8; 8];
+        let mut at = 0usize;
         for (index, sub, n) in self.mapping(mapping) {
-            out.extend(self.value(index, sub).to_le_bytes().iter().take(n));
+            for (dst, src) in out.iter_mut().skip(at).zip(self.value(index, sub).to_le_bytes().iter().take(n))
+            {
+                *dst = *src;
+                at += 1;
+            }
         }
-        out
+        (out, at)
     }
 
     fn interpolation_period_s(&self) -> f64 {
@@ -699,12 +718,12 @@ impl SimDrive {
             if cob & 0x8000_0000 != 0 || every == 0 || every > 240 || !self.syncs.is_multiple_of(every) {
                 continue;
             }
-            let data = self.pack(0x1A00 + k);
+            let (data, len) = self.pack(0x1A00 + k);
             if self.drop_tpdos > 0 {
                 self.drop_tpdos -= 1;
                 continue;
             }
-            self.transmit((cob & 0x7FF) as u16, &data);
+            self.transmit((cob & 0x7FF) as u16, data.get(..len).unwrap_or(&data));
         }
     }
 
@@ -765,14 +784,15 @@ const SENT_KEPT: usize = 4096;
 impl SimBus {
     /// A bus with these drives (their boot-up messages already queued).
     pub fn new(drives: Vec<SimDrive>) -> Self {
-        let mut bus = Self { drives, inbox: VecDeque::new(), sent: VecDeque::new() };
+        let inbox = VecDeque::with_capacity(OUT_CAPACITY * drives.len().max(1));
+        let mut bus = Self { drives, inbox, sent: VecDeque::with_capacity(SENT_KEPT) };
         bus.collect();
         bus
     }
 
     fn collect(&mut self) {
         for d in &mut self.drives {
-            self.inbox.extend(d.take_output());
+            d.drain_output(&mut self.inbox);
         }
     }
 

@@ -101,8 +101,6 @@ fn allocations(ticks: u64, estop_at: u64) -> (u64, Phase) {
 }
 
 #[test]
-#[ignore = "fails: 6 441 215 allocations in 10^5 ticks, in the simulated drives (hal::canopen::sim, \
-            run on the tick's thread by the in-process bus); docs/rt-host.md"]
 fn no_tick_of_the_dry_runs_runner_allocates_in_100_000_ticks() {
     // Half of them idle, half in the E-stop's safe stop.
     let (n, phase) = allocations(100_000, 50_000);
