@@ -14,6 +14,7 @@ use serde::Serialize;
 
 use crate::files::FileError;
 use crate::files::config_file::ConfigFileErrorKind;
+use crate::files::format::{FileFormat, read_format};
 use crate::files::target::throw_log_path;
 use crate::rig::{CameraCalibration, LogRequest, Recorders, RigError, ThrowReport, run_throw_recorded};
 use crate::world::config::WorldConfig;
@@ -314,6 +315,9 @@ pub fn parse_sweep(text: &str) -> Result<Sweep, SweepParseError> {
 pub const MAX_WORLD_FILE: crate::files::SizeLimit =
     crate::files::SizeLimit { kind: "a world file", bytes: 1 << 20 };
 
+/// The world file's format.
+pub const WORLD_FORMAT: FileFormat = FileFormat { kind: "world", current: 1 };
+
 /// A bad world file: `FILE: problem`.
 pub type WorldFileError = FileError<ConfigFileErrorKind>;
 
@@ -328,7 +332,13 @@ pub fn load_world(path: Option<&Path>) -> Result<WorldConfig, WorldFileError> {
 
 /// Parses world-file text (checked later, before a throw).
 pub fn parse_world(text: &str) -> Result<WorldConfig, ConfigFileErrorKind> {
-    toml::from_str(text).map_err(ConfigFileErrorKind::Parse)
+    let text = read_format(text, WORLD_FORMAT).map_err(ConfigFileErrorKind::Format)?;
+    toml::from_str(&text).map_err(ConfigFileErrorKind::Parse)
+}
+
+/// `world` as a complete world file of the current format.
+pub fn world_to_toml(world: &WorldConfig) -> Result<String, toml::ser::Error> {
+    Ok(WORLD_FORMAT.header() + &toml::to_string(world)?)
 }
 
 /// The world parameters [`set_parameter`] takes by a short name besides the thrower's.

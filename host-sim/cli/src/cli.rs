@@ -352,7 +352,7 @@ pub fn run(cli: Cli, stdout: &mut impl Write) -> Result<(), CliError> {
         }
         Some(Command::Config { print_default: _, world }) => {
             let text = if world {
-                toml::to_string(&host_sim::world::config::WorldConfig::default()).map_err(CliError::Toml)?
+                host_sim::campaign::world_to_toml(&Default::default()).map_err(CliError::Toml)?
             } else {
                 to_toml(&ConfigFile::default()).map_err(CliError::Toml)?
             };

@@ -2,7 +2,7 @@
 //! serde derives: every field is optional and defaults to the firmware's value, unknown
 //! fields are errors (a typo is never silently ignored), and the dotted names that
 //! [`firmware::config::EstimatorConfig::validate`] reports (`estimator.lm.max_iterations`,
-//! ...) are the file's keys.
+//! ...) are the file's keys. A top-level `format` is the file's version ([`FORMAT`]).
 
 use std::fmt;
 use std::path::Path;
@@ -11,10 +11,14 @@ use firmware::camera::Intrinsics;
 use firmware::catcher::CatcherConfig;
 use firmware::config::ConfigError;
 
+use crate::files::format::{FileFormat, FormatError, read_format};
 use crate::files::{ReadError, SizeLimit, read_text_bounded};
 
 /// The largest firmware config file read (the complete default is about 10 KiB).
 pub const MAX_FILE: SizeLimit = SizeLimit { kind: "a config file", bytes: 1 << 20 };
+
+/// The config file's format.
+pub const FORMAT: FileFormat = FileFormat { kind: "config", current: 1 };
 
 /// A whole config file: the firmware's own [`CatcherConfig`], one table per part.
 pub type ConfigFile = CatcherConfig;
@@ -24,6 +28,8 @@ pub type ConfigFile = CatcherConfig;
 pub enum ConfigFileErrorKind {
     /// The file could not be read, or is larger than its kind's limit.
     Read(ReadError),
+    /// A `format` this build does not read.
+    Format(FormatError),
     /// Not TOML, or not our fields and types (the message has line and column).
     Parse(toml::de::Error),
     /// A value out of its valid range.
@@ -37,6 +43,7 @@ impl fmt::Display for ConfigFileErrorKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::Read(e) => write!(f, "{e}"),
+            Self::Format(e) => write!(f, "{e}"),
             // toml's message spans lines and ends with a newline of its own.
             Self::Parse(e) => write!(f, "{}", e.to_string().trim_end()),
             Self::Invalid(e) => write!(f, "{e}"),
@@ -46,7 +53,8 @@ impl fmt::Display for ConfigFileErrorKind {
 
 /// Parses and validates config-file text.
 pub fn parse_config(text: &str) -> Result<ConfigFile, ConfigFileErrorKind> {
-    let file: ConfigFile = toml::from_str(text).map_err(ConfigFileErrorKind::Parse)?;
+    let text = read_format(text, FORMAT).map_err(ConfigFileErrorKind::Format)?;
+    let file: ConfigFile = toml::from_str(&text).map_err(ConfigFileErrorKind::Parse)?;
     file.validate().map_err(ConfigFileErrorKind::Invalid)?;
     Ok(file)
 }
@@ -74,13 +82,14 @@ pub fn load_or_default(path: Option<&Path>) -> Result<ConfigFile, ConfigFileErro
     path.map_or(Ok(ConfigFile::default()), load_config)
 }
 
-/// `config` as a complete TOML file, every field written out.
+/// `config` as a complete TOML file of the current format, every field written out.
 pub fn to_toml(config: &ConfigFile) -> Result<String, toml::ser::Error> {
     let body = toml::to_string(config)?;
     Ok(format!(
-        "# eyecatch configuration. Every field is optional; omitted ones take these defaults.\n\
+        "{}# eyecatch configuration. Every field is optional; omitted ones take these defaults.\n\
          # estimator.lm.robust_loss: \"squared\", {{ huber = {{ scale = S }} }} or\n\
-         # {{ cauchy = {{ scale = S }} }}, S in normalized image units (pixels / focal length).\n\n{body}"
+         # {{ cauchy = {{ scale = S }} }}, S in normalized image units (pixels / focal length).\n\n{body}",
+        FORMAT.header()
     ))
 }
 

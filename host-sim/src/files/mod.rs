@@ -8,7 +8,8 @@
 //! - [`calibration`]: camera intrinsics from ROS and OpenCV calibration files,
 //! - [`image_io`]: PNG images;
 //!
-//! and [`target`] checks where an output goes before the work that fills it.
+//! and [`target`] checks where an output goes before the work that fills it. The TOML
+//! kinds carry a format version ([`format`]).
 //!
 //! Each kind has a largest size ([`SizeLimit`]), far above any real file of its kind: a
 //! file is read through [`std::io::Read::take`] to one byte past it, so `/dev/zero`, a
@@ -21,6 +22,7 @@ use std::path::{Path, PathBuf};
 
 pub mod calibration;
 pub mod config_file;
+pub mod format;
 pub mod image_io;
 pub mod obs_csv;
 pub mod robot_file;

@@ -5,6 +5,7 @@
 //! R = Rz(yaw) Ry(pitch) Rx(roll). A TOML robot file:
 //!
 //! ```toml
+//! format = 1                                    # optional (docs/configuration.md#format-versions)
 //! base = { xyz = [0, 0, 0], rpy = [0, 0, 0] }   # optional, default identity
 //! tool = { xyz = [0, 0, 0.1], rpy = [0, 0, 0] } # optional, default identity
 //! [[joint]]
@@ -25,11 +26,15 @@ use nalgebra::{Isometry3, SVector, Translation3, Unit, UnitQuaternion, Vector3};
 use serde::Deserialize;
 use toml::Spanned;
 
+use crate::files::format::{FileFormat, FormatError, read_format};
 use crate::files::{ReadError, SizeLimit, read_text_bounded};
 
 /// The largest robot file (TOML or URDF) read: a URDF of a whole robot with its visuals
 /// is some hundreds of KiB.
 pub const MAX_FILE: SizeLimit = SizeLimit { kind: "a robot file", bytes: 8 << 20 };
+
+/// The TOML robot file's format (a URDF is not ours to version).
+pub const FORMAT: FileFormat = FileFormat { kind: "robot", current: 1 };
 
 /// The most movable joints a user chain may have (the chain's joint count is a const
 /// generic, so each supported count is compiled in).
@@ -84,6 +89,8 @@ pub fn pose_from_xyz_rpy(xyz: [f64; 3], rpy: [f64; 3]) -> Isometry3<f64> {
 pub enum ChainFileErrorKind {
     /// The file could not be read, or is larger than [`MAX_FILE`].
     Read(ReadError),
+    /// A TOML robot file's `format` this build does not read.
+    Format(FormatError),
     /// Not TOML, or not the robot file's keys and types (toml's message has line and column).
     Toml(toml::de::Error),
     /// Not a URDF urdf-rs can read.
@@ -106,6 +113,7 @@ impl fmt::Display for ChainFileErrorKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::Read(e) => write!(f, "{e}"),
+            Self::Format(e) => write!(f, "{e}"),
             // toml's message spans lines and ends with a newline of its own.
             Self::Toml(e) => write!(f, "{}", e.to_string().trim_end()),
             Self::Urdf(e) => write!(f, "not a readable URDF: {e}"),
@@ -212,6 +220,7 @@ fn pose_toml(text: &str, pose: Option<&PoseToml>, key: &str) -> Result<Isometry3
 
 /// Parses robot-file TOML text.
 pub fn parse_robot_toml(text: &str) -> Result<RobotChain, ChainFileErrorKind> {
+    let text = &*read_format(text, FORMAT).map_err(ChainFileErrorKind::Format)?;
     let file: RobotToml = toml::from_str(text).map_err(ChainFileErrorKind::Toml)?;
     let base = pose_toml(text, file.base.as_ref(), "base")?;
     let tool = pose_toml(text, file.tool.as_ref(), "tool")?;

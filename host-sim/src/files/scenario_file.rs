@@ -1,6 +1,7 @@
 //! Scenario files (TOML): exact throws that users and tests can replay.
 //!
 //! ```toml
+//! format = 1                           # optional (docs/configuration.md#format-versions)
 //! [[throw]]
 //! release_position = [0.1, 1.7, 4.4]   # world frame, m
 //! release_velocity = [-0.1, 4.3, -3.5] # m/s
@@ -17,6 +18,7 @@ use nalgebra::Vector3;
 use serde::Deserialize;
 
 use crate::files::config_file::ConfigFileErrorKind;
+use crate::files::format::{FileFormat, read_format};
 use crate::files::{FileError, SizeLimit, read_text_bounded};
 use crate::world::ball::{Ball, BallState, Spin};
 use crate::world::throw::{NOMINAL_DRAG_COEFFICIENT, Scripted, Throw, Windup};
@@ -29,6 +31,9 @@ pub const MAX_THROWS: usize = 10_000;
 /// The largest scenario file read: [`MAX_THROWS`] throws of about 110 bytes, with room
 /// for comments.
 pub const MAX_FILE: SizeLimit = SizeLimit { kind: "a scenario file", bytes: 2 << 20 };
+
+/// The scenario file's format.
+pub const FORMAT: FileFormat = FileFormat { kind: "scenario", current: 1 };
 
 /// One `[[throw]]`.
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
@@ -101,7 +106,8 @@ impl ScenarioThrow {
 /// What is wrong with a scenario file.
 #[derive(Debug)]
 pub enum ScenarioErrorKind {
-    /// Not readable, or not TOML of these fields (the message has line and column).
+    /// Not readable, of a format not read, or not TOML of these fields (the message has line
+    /// and column).
     Config(ConfigFileErrorKind),
     /// More than [`MAX_THROWS`] throws.
     TooManyThrows,
@@ -146,8 +152,10 @@ pub fn parse_scenarios(text: &str) -> Result<Vec<Scripted>, ScenarioErrorKind> {
     if text.lines().filter(|l| is_throw_header(l)).count() > MAX_THROWS {
         return Err(ScenarioErrorKind::TooManyThrows);
     }
+    let text =
+        read_format(text, FORMAT).map_err(|e| ScenarioErrorKind::Config(ConfigFileErrorKind::Format(e)))?;
     let file: ScenarioFile =
-        toml::from_str(text).map_err(|e| ScenarioErrorKind::Config(ConfigFileErrorKind::Parse(e)))?;
+        toml::from_str(&text).map_err(|e| ScenarioErrorKind::Config(ConfigFileErrorKind::Parse(e)))?;
     // Throws written as one inline array have no headers to count.
     if file.throw.len() > MAX_THROWS {
         return Err(ScenarioErrorKind::TooManyThrows);

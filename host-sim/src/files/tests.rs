@@ -1,10 +1,74 @@
-//! Bounded reads, and each file kind's fixed-length arrays refusing extra and missing
-//! elements (issue 16, defects 7 and 3: serde's own arrays ignored extra ones).
+//! Bounded reads, each TOML kind's format version, and each file kind's fixed-length
+//! arrays refusing extra and missing elements (issue 16, defects 7 and 3: serde's own
+//! arrays ignored extra ones).
 
 use std::path::Path;
 
+use super::format::FileFormat;
 use super::{ReadError, SizeLimit, config_file, read_bounded, read_text_bounded, robot_file, scenario_file};
+use crate::campaign;
 use crate::world::config::WorldConfig;
+
+/// A parser of one TOML kind: what it read (as `Debug`), or its message.
+type Parse = fn(&str) -> Result<String, String>;
+
+/// The format rules of docs/configuration.md for the kind `format` read by `parse`, on
+/// `body`, a valid file of it that starts with a table header.
+fn assert_format_rules(format: FileFormat, body: &str, parse: Parse) {
+    let kind = format.kind;
+    let read = parse(body).unwrap_or_else(|e| panic!("{kind}: {e}"));
+    assert_eq!(parse(&format!("format = 1\n{body}")).as_ref(), Ok(&read), "{kind}");
+    assert_eq!(
+        parse(&format!("format = 2\n{body}")),
+        Err(format!("{kind} file format 2 is newer than this eyecatch reads (newest: 1)"))
+    );
+    for value in ["0", "-1", "\"1\"", "1.5"] {
+        assert_eq!(
+            parse(&format!("format = {value}\n{body}")),
+            Err(format!("key `format`: `{value}` is not a {kind} file format (a whole number, 1 to 1)"))
+        );
+    }
+    // A later line's error, from the kind's parser (an unknown key) or from TOML's, is at
+    // its place in the file: the same as with that line a comment.
+    for (last, column) in [("  bogus = 1\n", 3), ("  [oops\n", 8)] {
+        let text = format!("# one\n  format = 1 # two\n{body}{last}");
+        let e = parse(&text).unwrap_err();
+        assert_eq!(Err(&e), parse(&text.replace("  format = 1", "")).as_ref(), "{kind}");
+        assert!(e.contains(&format!("line {}, column {column}", 3 + body.lines().count())), "{kind}: {e}");
+    }
+    // Inside a table, `format` is a key like any other: unknown.
+    let e = parse(&body.replacen("]\n", "]\nformat = 1\n", 1)).unwrap_err();
+    assert!(e.contains("line 2") && e.contains("unknown field `format`"), "{kind}: {e}");
+}
+
+#[test]
+fn every_toml_kind_reads_format_1_or_none_and_names_the_others() {
+    fn shown<T: std::fmt::Debug, E: std::fmt::Display>(r: Result<T, E>) -> Result<String, String> {
+        r.map(|v| format!("{v:?}")).map_err(|e| e.to_string())
+    }
+    let kinds: [(FileFormat, &str, Parse); 4] = [
+        (config_file::FORMAT, "[servo]\nk_o = 5.0\n", |t| shown(config_file::parse_config(t))),
+        (campaign::WORLD_FORMAT, "[hand]\nclose_time_s = 0.3\n", |t| shown(campaign::parse_world(t))),
+        (
+            scenario_file::FORMAT,
+            "[[throw]]\nrelease_position = [0.1, 1.7, 4.4]\nrelease_velocity = [-0.1, 4.3, -3.5]\n",
+            |t| shown(scenario_file::parse_scenarios(t)),
+        ),
+        (robot_file::FORMAT, "[[joint]]\ntype = \"revolute\"\naxis = [0, 0, 1]\n", |t| {
+            shown(robot_file::parse_robot_toml(t))
+        }),
+    ];
+    for (format, body, parse) in kinds {
+        assert_format_rules(format, body, parse);
+    }
+}
+
+#[test]
+fn the_written_world_file_is_of_the_current_format_and_reads_back() {
+    let world = campaign::world_to_toml(&WorldConfig::default()).unwrap();
+    assert!(world.starts_with("format = 1\n"), "{world}");
+    assert_eq!(campaign::parse_world(&world).unwrap(), WorldConfig::default());
+}
 
 /// Every fixed-length array in the TOML `text`, one at a time, given one element too many
 /// (a string, as in `[.., "junk"]`) and one too few: `parse` must refuse each with

@@ -1,7 +1,8 @@
 //! The robot file of `eyecatch-rt --config robot.toml`: which camera, arm and hand the
 //! real-time host opens, and how its process runs. Every table is checked as it is read:
 //! unknown keys are errors (a typo never silently falls back to a default), and a device
-//! kind this binary was built without is named with the cargo feature that adds it.
+//! kind this binary was built without is named with the cargo feature that adds it. A
+//! top-level `format` is the file's version ([`FORMAT`]).
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -11,6 +12,11 @@ use firmware::vision::{BayerPattern, PixelFormat};
 use serde::{Deserialize, Serialize};
 
 use host_sim::files::FileError;
+use host_sim::files::format::{FileFormat, FormatError, read_format};
+
+/// The robot file's format; messages say "robot cell file", apart from `eyecatch fk`'s
+/// robot files (arms as chains).
+pub const FORMAT: FileFormat = FileFormat { kind: "robot cell", current: 1 };
 
 /// A whole robot file: the cell of camera, arm and hand the host opens.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -320,6 +326,8 @@ fn torque_limit() -> u16 {
 pub enum CellFileErrorKind {
     /// It could not be read.
     Read(std::io::Error),
+    /// A `format` this build does not read.
+    Format(FormatError),
     /// Not TOML, or not these tables and keys (the message has line and column).
     Parse(toml::de::Error),
     /// A value out of range: the key and the rule.
@@ -335,6 +343,7 @@ impl fmt::Display for CellFileErrorKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::Read(e) => write!(f, "cannot read: {e}"),
+            Self::Format(e) => write!(f, "{e}"),
             Self::Parse(e) => write!(f, "{}", e.to_string().trim_end()),
             Self::Invalid { key, rule } => write!(f, "{key}: {rule}"),
         }
@@ -347,7 +356,8 @@ pub type CellFileError = FileError<CellFileErrorKind>;
 impl CellConfig {
     /// Parses and checks robot-file text.
     pub fn parse(text: &str) -> Result<Self, CellFileErrorKind> {
-        let config: Self = toml::from_str(text).map_err(CellFileErrorKind::Parse)?;
+        let text = read_format(text, FORMAT).map_err(CellFileErrorKind::Format)?;
+        let config: Self = toml::from_str(&text).map_err(CellFileErrorKind::Parse)?;
         config.validate()?;
         Ok(config)
     }
@@ -475,6 +485,37 @@ mod tests {
         assert_eq!(message(&one_cycle), "arm: rpdo_deadline_ms: more than one 2 ms cycle");
         let under_heartbeat = DRY_RUN.replace("\"simulated\"", "\"simulated\"\nconsumer_timeout_ms = 10");
         assert!(message(&under_heartbeat).starts_with("arm: consumer_timeout_ms:"));
+    }
+
+    #[test]
+    fn format_1_or_none_is_read_and_any_other_is_named_with_the_file() {
+        let read = |text: &str| CellConfig::parse(text).map_err(|e| e.to_string());
+        let with = |value: &str| read(&format!("format = {value}\n{DRY_RUN}"));
+        assert_eq!(with("1").unwrap(), read(DRY_RUN).unwrap());
+        let newer = "robot cell file format 2 is newer than this eyecatch reads (newest: 1)";
+        assert_eq!(with("2"), Err(newer.to_string()));
+        for value in ["0", "-1", "\"1\"", "1.5"] {
+            let problem =
+                format!("key `format`: `{value}` is not a robot cell file format (a whole number, 1 to 1)");
+            assert_eq!(with(value), Err(problem));
+        }
+        // A later line's error is at its place in the file (the last line); inside a table,
+        // `format` is an unknown key.
+        let e = read(&format!("format = 1\n{DRY_RUN}[rt]\nbogus = 1\n")).unwrap_err();
+        assert!(e.contains("line 9, column 1") && e.contains("unknown field `bogus`"), "{e}");
+        let e = read(&format!("format = 1\n{DRY_RUN}[oops\n")).unwrap_err();
+        assert!(e.contains("line 8, column 6"), "{e}");
+        let e = read(&DRY_RUN.replace("[arm]", "[rt]\nformat = 1\n[arm]")).unwrap_err();
+        assert!(e.contains("line 4") && e.contains("unknown field `format`"), "{e}");
+        let path = std::env::temp_dir().join(format!("eyecatch-cell-format-{}.toml", std::process::id()));
+        std::fs::write(&path, format!("format = 2\n{DRY_RUN}")).unwrap();
+        let e = CellConfig::load(&path).unwrap_err();
+        std::fs::remove_file(&path).unwrap();
+        assert!(matches!(e.kind, CellFileErrorKind::Format(_)), "{e}");
+        assert!(
+            e.to_string().starts_with(&format!("{}: robot cell file format 2 is newer", path.display())),
+            "{e}"
+        );
     }
 
     #[test]

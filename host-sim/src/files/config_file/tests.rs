@@ -8,6 +8,7 @@ use nalgebra::Vector3;
 #[test]
 fn the_printed_defaults_parse_back_to_exactly_the_defaults() {
     let text = to_toml(&ConfigFile::default()).unwrap();
+    assert!(text.starts_with("format = 1\n"), "{text}");
     assert_eq!(parse_config(&text).unwrap(), ConfigFile::default());
     assert_eq!(parse_config("").unwrap(), ConfigFile::default());
     assert_eq!(parse_config("[estimator.lm]\n").unwrap(), ConfigFile::default());
