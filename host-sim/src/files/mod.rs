@@ -9,7 +9,7 @@
 //! - [`image_io`]: PNG images;
 //!
 //! and [`target`] checks where an output goes before the work that fills it. The TOML
-//! kinds carry a format version ([`format`]).
+//! kinds carry a format version ([`format`](mod@format)).
 //!
 //! Each kind has a largest size ([`SizeLimit`]), far above any real file of its kind: a
 //! file is read through [`std::io::Read::take`] to one byte past it, so `/dev/zero`, a
