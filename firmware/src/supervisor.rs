@@ -5,18 +5,42 @@
 use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
 
+use crate::config::ConfigError;
 use crate::robot::JointLimits;
 
+pub mod budget;
 pub mod gate;
 
+pub use budget::{TransientBudget, TransientConfig};
 pub use gate::{CommandGate, Quantity, Violation};
+
+/// `[supervisor]`: what the checks around the tick tolerate. The config's last table, so
+/// that a log of format 4 decodes with it appended (hal's recording).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SupervisorConfig {
+    /// The transient-error budget.
+    pub transient: TransientConfig,
+}
+
+impl SupervisorConfig {
+    /// The supervisor of logs before format 5: every transient error stops.
+    pub const BEFORE_FORMAT_5: Self = Self { transient: TransientConfig::NONE };
+
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.transient.validate()
+    }
+}
 
 /// Why the arm is in a safe stop.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Fault {
-    /// A device reported a failure (disconnected, timed out).
+    /// A device reported a failure (disconnected, timed out), or more transient errors
+    /// than the budget tolerates ([`TransientConfig`]).
     Device,
-    /// A tick missed its deadline: what the arm was told is a period old.
+    /// A tick missed its deadline (what the arm was told is a period old) past the
+    /// transient-error budget.
     Overrun,
     /// No arm state for longer than the arm timeout.
     ArmSilent,

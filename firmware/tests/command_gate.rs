@@ -82,6 +82,7 @@ fn clean_run(config: &CatcherConfig, throw: &Throw) -> Vec<Snapshot> {
             frames_dropped: 0,
             device_fault: false,
             overrun: false,
+            transient_errors: 0,
             estop: false,
             oracle: None,
         };
@@ -216,6 +217,7 @@ fn no_command_outside_the_limits_ever_leaves_the_catcher() {
                 frames_dropped: rng.random_range(0..2),
                 device_fault: rng.random_bool(0.002),
                 overrun: rng.random_bool(0.002),
+                transient_errors: u32::from(rng.random_bool(0.01)),
                 estop: rng.random_bool(0.002),
                 oracle: rng.random_bool(0.02).then(|| random_oracle(&mut rng, now)),
             };

@@ -1,8 +1,9 @@
 //! The runner: one tick of the static schedule around the firmware's pure `tick` — wait
 //! for the period, read every device, tick, write every output. A device error never
-//! stops the loop: it becomes the input's `device_fault`, the firmware brings the arm to
-//! its safe stop, and the first failure is kept, naming the device and the kind of error,
-//! with each device's first error itself.
+//! stops the loop. A transient one ([`ErrorKind::Transient`]) is counted into the next
+//! tick's `transient_errors`, for the firmware's budget; any other becomes the input's
+//! `device_fault`, the firmware brings the arm to its safe stop, and the first failure is
+//! kept, naming the device and the kind of error, with each device's first error itself.
 
 use firmware::catcher::{Catcher, Inputs, OracleBall, Outputs, TICK_NS, TaskProbe};
 
@@ -114,6 +115,9 @@ pub struct Runner<C: ErrorType, A: ErrorType, H: ErrorType, K: ErrorType, S = ()
     /// When the next tick is due.
     due_ns: u64,
     overruns: u64,
+    /// Transient errors not yet handed to a tick, and all handed so far.
+    transient_pending: u32,
+    transient_errors: u64,
     failure: Option<DeviceFailure>,
     errors: DeviceErrors<C, A, H, K>,
     timing: TickTiming,
@@ -142,6 +146,8 @@ impl<C: Camera, A: Arm, H: Hand, K: Clock, S: EStop> Runner<C, A, H, K, S> {
             tick: 0,
             due_ns,
             overruns: 0,
+            transient_pending: 0,
+            transient_errors: 0,
             failure: None,
             errors: DeviceErrors { camera: None, arm: None, hand: None, clock: None },
             timing: TickTiming::default(),
@@ -185,11 +191,27 @@ impl<C: Camera, A: Arm, H: Hand, K: Clock, S: EStop> Runner<C, A, H, K, S> {
         self.overruns
     }
 
-    fn fail(&mut self, device: Device, kind: ErrorKind) {
-        self.failure.get_or_insert(DeviceFailure { device, tick: self.tick, kind });
+    /// Transient device errors handed to the firmware so far.
+    pub fn transient_errors(&self) -> u64 {
+        self.transient_errors
     }
 
-    /// A device call's value; an error fails the device and is kept if it is its first.
+    /// Keeps `e` if it is its device's first; fails the device unless it is transient.
+    fn keep<E: Error>(
+        &mut self,
+        device: Device,
+        e: E,
+        first: impl FnOnce(&mut DeviceErrors<C, A, H, K>) -> &mut Option<E>,
+    ) {
+        let kind = e.kind();
+        if kind != ErrorKind::Transient {
+            self.failure.get_or_insert(DeviceFailure { device, tick: self.tick, kind });
+        }
+        first(&mut self.errors).get_or_insert(e);
+    }
+
+    /// A device call's value; an error is counted for the next tick if transient, else
+    /// fails the device, and is kept if it is its first.
     fn check<T, E: Error>(
         &mut self,
         device: Device,
@@ -199,8 +221,10 @@ impl<C: Camera, A: Arm, H: Hand, K: Clock, S: EStop> Runner<C, A, H, K, S> {
         match result {
             Ok(value) => Some(value),
             Err(e) => {
-                self.fail(device, e.kind());
-                first(&mut self.errors).get_or_insert(e);
+                if e.kind() == ErrorKind::Transient {
+                    self.transient_pending = self.transient_pending.saturating_add(1);
+                }
+                self.keep(device, e, first);
                 None
             }
         }
@@ -244,7 +268,11 @@ impl<C: Camera, A: Arm, H: Hand, K: Clock, S: EStop> Runner<C, A, H, K, S> {
                 Ok(frame) => (frame, None),
                 Err(e) => (None, Some(e)),
             };
-            let device_fault = device_fault_before || camera_error.is_some();
+            let camera_transient = camera_error.as_ref().map(Error::kind) == Some(ErrorKind::Transient);
+            let device_fault = device_fault_before || (camera_error.is_some() && !camera_transient);
+            let transient_errors =
+                core::mem::take(&mut self.transient_pending).saturating_add(u32::from(camera_transient));
+            self.transient_errors = self.transient_errors.saturating_add(u64::from(transient_errors));
             let oracle = self.oracle.take();
             let inputs = Inputs {
                 tick,
@@ -255,6 +283,7 @@ impl<C: Camera, A: Arm, H: Hand, K: Clock, S: EStop> Runner<C, A, H, K, S> {
                 frames_dropped,
                 device_fault,
                 overrun,
+                transient_errors,
                 estop,
                 oracle,
             };
@@ -263,7 +292,10 @@ impl<C: Camera, A: Arm, H: Hand, K: Clock, S: EStop> Runner<C, A, H, K, S> {
             (outputs, camera_error)
         };
         self.timing = TickTiming { due_ns: start, woke_ns: now_ns, done_ns: self.clock.now_ns() };
-        self.check(Device::Camera, camera_error.map_or(Ok(()), Err), |e| &mut e.camera);
+        if let Some(e) = camera_error {
+            // Counted above, into this tick.
+            self.keep(Device::Camera, e, |e| &mut e.camera);
+        }
         if let Some(c) = &outputs.arm {
             let sent = self.arm.send(c);
             self.check(Device::Arm, sent, |e| &mut e.arm);
@@ -358,11 +390,18 @@ mod tests {
         }
     }
 
+    /// The default config but no transient error tolerated.
+    fn intolerant() -> CatcherConfig {
+        let mut config = CatcherConfig::default();
+        config.supervisor.transient = firmware::supervisor::TransientConfig::NONE;
+        config
+    }
+
     #[test]
     fn a_tick_a_period_late_stops_the_arm_and_the_next_one_is_on_the_next_boundary() {
         let (now, waits) = (Cell::new(1_000), Cell::new(0));
         let device = || Quiet { now: &now, waits: &waits, late_at: 3, late_ns: 5_000_000 };
-        let catcher = Catcher::new(&CatcherConfig::default()).unwrap();
+        let catcher = Catcher::new(&intolerant()).unwrap();
         let mut runner = Runner::new(device(), device(), device(), device(), catcher);
         for _ in 0..3 {
             assert_eq!(runner.step().fault, None);
@@ -473,5 +512,23 @@ mod tests {
         assert!(errors.arm.is_none() && errors.clock.is_none());
         drop(runner);
         assert_eq!((camera.calls, hand.calls), (5, 5));
+    }
+
+    /// A transient error fails no device: each is handed to the tick it happened before
+    /// (the camera's poll, in its own tick), and the firmware's budget decides.
+    #[test]
+    fn transient_errors_are_counted_for_the_budget_and_fail_no_device() {
+        let (now, waits) = (Cell::new(0), Cell::new(0));
+        let device = || Quiet { now: &now, waits: &waits, late_at: u32::MAX, late_ns: 0 };
+        for (config, stops_at) in [(CatcherConfig::default(), 4), (intolerant(), 1)] {
+            let mut camera = Failing { calls: 0, from: 1, kind: ErrorKind::Transient };
+            let catcher = Catcher::new(&config).unwrap();
+            let mut runner = Runner::new(&mut camera, device(), device(), device(), catcher);
+            let faults: [Option<Fault>; 6] = core::array::from_fn(|_| runner.step().fault);
+            let stop = faults.iter().position(Option::is_some);
+            assert_eq!((stop, faults[5]), (Some(stops_at), Some(Fault::Device)), "{faults:?}");
+            assert_eq!((runner.failure(), runner.transient_errors()), (None, 5));
+            assert_eq!(runner.errors().camera.as_ref().map(Error::kind), Some(ErrorKind::Transient));
+        }
     }
 }

@@ -197,6 +197,7 @@ fn run(stack: &Stack, at_entry: Painted) -> u8 {
             frames_dropped: 0,
             device_fault: false,
             overrun: false,
+            transient_errors: 0,
             estop: false,
             oracle: None,
         };

@@ -9,6 +9,7 @@ use crate::estimate::{ObservationBuffer, ThrowPrior};
 use crate::hand::HandConfig;
 use crate::plan::InterceptionConfig;
 use crate::robot::RobotConfig;
+use crate::supervisor::SupervisorConfig;
 use crate::vision::VisionConfig;
 
 /// Most reachability steps the planner may take in one tick.
@@ -36,6 +37,8 @@ pub struct CatcherConfig {
     pub prior: ThrowPrior,
     /// `[catch]`: the schedule and the decisions between the parts.
     pub catch: CatchConfig,
+    /// `[supervisor]`: what the checks tolerate. Last: new in log format 5.
+    pub supervisor: SupervisorConfig,
 }
 
 /// The schedule (docs/design.md §3) and the state machine's thresholds.
@@ -212,7 +215,8 @@ impl CatcherConfig {
         self.robot.validate()?;
         self.hand.validate()?;
         self.prior.validate()?;
-        self.catch.validate()
+        self.catch.validate()?;
+        self.supervisor.validate()
     }
 }
 

@@ -78,8 +78,12 @@ pub struct Inputs<'a> {
     /// Set by a device that failed (disconnected, timed out): the arm goes to a safe stop.
     pub device_fault: bool,
     /// Set by the runner when this tick started a whole period late (a missed deadline):
-    /// the arm goes to a safe stop; the runner does not catch up.
+    /// counted against the transient-error budget, past it the safe stop; the runner does
+    /// not catch up.
     pub overrun: bool,
+    /// Transient device errors since the last tick (a corrupted reply that the next
+    /// exchange may not repeat): counted against the budget, past it the safe stop.
+    pub transient_errors: u32,
     /// The cell's E-stop input is asserted (hal's `EStop`): the arm goes to a safe stop on
     /// this tick. It only asks the software; the hardwired stop is the cell's (docs/safety.md).
     pub estop: bool,

@@ -43,7 +43,7 @@ use crate::estimate::{
 use crate::hand::{AX12_MAX, HandCommand, HandConfig, HandState, load_fraction};
 use crate::plan::{InterceptionSearch, Quintic, QuinticPath, SearchStatus, State, baseline, catch_path};
 use crate::robot::{Chain, JointLimits, NullSpaceCost, joint_velocities_within};
-use crate::supervisor::{CommandGate, Fault, Violation, safe_stop};
+use crate::supervisor::{CommandGate, Fault, TransientBudget, Violation, safe_stop};
 use crate::vision::{Detection, Detector, Release};
 
 /// The state machine's phases.
@@ -164,6 +164,7 @@ pub struct Catcher {
     /// The last command that left for the arm (through the gate).
     command: Option<ArmCommand>,
     gate: CommandGate<JOINTS>,
+    transients: TransientBudget,
     path: Option<ActivePath>,
     joint_move: Option<JointMove>,
     commit: Option<Commit>,
@@ -217,6 +218,7 @@ impl Catcher {
             arm: None,
             command: None,
             gate: CommandGate::new(),
+            transients: TransientBudget::new(&config.supervisor.transient, TICK_S),
             path: None,
             joint_move: None,
             commit: None,
@@ -249,6 +251,12 @@ impl Catcher {
         self.gate.clamped()
     }
 
+    /// Transient errors (late ticks, transient device errors) counted so far, tolerated
+    /// or not.
+    pub fn transient_errors(&self) -> u32 {
+        self.transients.counted()
+    }
+
     /// Clears a latched fault: the arm waits at rest for the next throw (it is not moved
     /// home automatically after a fault; the operator decides).
     pub fn reset(&mut self) {
@@ -278,6 +286,7 @@ impl Catcher {
     ///         frames_dropped: 0,
     ///         device_fault: false,
     ///         overrun: false,
+    ///         transient_errors: 0,
     ///         estop: false,
     ///         oracle: None,
     ///     });
@@ -418,8 +427,10 @@ impl Catcher {
         if inputs.device_fault {
             return Some(Fault::Device);
         }
-        if inputs.overrun {
-            return Some(Fault::Overrun);
+        // The budget sees every tick, so that it recovers on the quiet ones.
+        let late = u32::from(inputs.overrun);
+        if !self.transients.tick(late.saturating_add(inputs.transient_errors)) {
+            return Some(if inputs.overrun { Fault::Overrun } else { Fault::Device });
         }
         if inputs.oracle.is_some_and(|o| !o.is_valid()) {
             return Some(Fault::OracleInvalid);

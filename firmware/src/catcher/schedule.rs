@@ -160,6 +160,7 @@ schedule::declare! {
             arm: Servo with [Estimator, Planner],
             command: Servo with [Estimator, Planner],
             gate: Servo,
+            transients: Servo,
             path: Servo with [Estimator, Planner],
             joint_move: Servo with [Estimator],
             first_tick_ns: Servo,

@@ -17,6 +17,7 @@ fn inputs(tick: u64, arm: Option<ArmState>) -> Inputs<'static> {
         frames_dropped: 0,
         device_fault: false,
         overrun: false,
+        transient_errors: 0,
         estop: false,
         oracle: None,
     }
@@ -169,11 +170,33 @@ fn a_silent_or_invalid_arm_latches_a_safe_stop_that_brakes() {
     let mut c = Catcher::new(&config).unwrap();
     let out = c.tick(&Inputs { device_fault: true, ..inputs(0, Some(arm_at(home, 0))) });
     assert_eq!(out.fault, Some(Fault::Device));
-    // A missed deadline.
-    let mut c = Catcher::new(&config).unwrap();
-    assert_eq!(c.tick(&inputs(0, Some(arm_at(home, 0)))).fault, None);
-    let out = c.tick(&Inputs { overrun: true, ..inputs(1, Some(arm_at(home, TICK_NS))) });
-    assert_eq!((out.phase, out.fault), (Phase::SafeStop, Some(Fault::Overrun)));
+}
+
+/// Late ticks and transient device errors are counted against `[supervisor.transient]`:
+/// within it the arm holds its course, the next one past it is the safe stop, named by
+/// the error that broke the budget.
+#[test]
+fn transient_errors_within_the_budget_pass_and_the_next_one_stops() {
+    let home = CatcherConfig::default().robot.home();
+    let at = |tick| inputs(tick, Some(arm_at(home, tick * TICK_NS)));
+    for (late, fault) in [(true, Fault::Overrun), (false, Fault::Device)] {
+        let transient = |tick| Inputs { overrun: late, transient_errors: u32::from(!late), ..at(tick) };
+        let mut config = CatcherConfig::default();
+        config.supervisor.transient = crate::supervisor::TransientConfig { tolerated: 2, recovery_s: 0.1 };
+        let mut c = Catcher::new(&config).unwrap();
+        assert_eq!(c.tick(&at(0)).fault, None);
+        // Two in a row pass; after 50 quiet ticks (0.1 s) one is forgotten, and one more passes.
+        assert!((1..=2).all(|t| c.tick(&transient(t)).fault.is_none()));
+        assert!((3..53).all(|t| c.tick(&at(t)).fault.is_none()));
+        assert_eq!(c.tick(&transient(53)).fault, None);
+        let out = c.tick(&transient(54));
+        assert_eq!((out.phase, out.fault, c.transient_errors()), (Phase::SafeStop, Some(fault), 4));
+        // None tolerated (logs before format 5): the first stops.
+        config.supervisor.transient = crate::supervisor::TransientConfig::NONE;
+        let mut c = Catcher::new(&config).unwrap();
+        assert_eq!(c.tick(&at(0)).fault, None);
+        assert_eq!(c.tick(&transient(1)).fault, Some(fault));
+    }
 }
 
 #[test]

@@ -203,6 +203,7 @@ mod tests {
             frames_dropped: 0,
             device_fault: false,
             overrun: false,
+            transient_errors: 0,
             oracle: None,
             estop: false,
         };

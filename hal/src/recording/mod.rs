@@ -20,8 +20,9 @@ mod writer;
 use std::string::String;
 use std::vec::Vec;
 
-use firmware::catcher::{ArmState, Inputs, OracleBall, Outputs};
+use firmware::catcher::{ArmState, CatcherConfig, Inputs, OracleBall, Outputs};
 use firmware::hand::HandState;
+use firmware::supervisor::SupervisorConfig;
 use firmware::vision::{Frame, FrameError, PixelFormat, Window};
 use serde::{Deserialize, Serialize};
 
@@ -34,10 +35,12 @@ pub use writer::{ExtraChannel, RecordError, RecordSummary, Recorder, RecorderOpt
 
 /// The log format this build writes. 2: the hand state has `loads`; 3: the tick's inputs
 /// have `oracle` (postcard has no field names, so an older input would not decode); 4: and
-/// `estop`. A reader also reads [`OLDEST_READ_FORMAT`] and later, and refuses any other.
-pub const LOG_FORMAT_VERSION: u32 = 4;
-/// The oldest log format a reader still reads: format 3, whose inputs lack only the last
-/// field, `estop` (never asserted then).
+/// `estop`; 5: and `transient_errors`, and the config its `[supervisor]` table. A reader
+/// also reads [`OLDEST_READ_FORMAT`] and later, and refuses any other.
+pub const LOG_FORMAT_VERSION: u32 = 5;
+/// The oldest log format a reader still reads: format 3, whose inputs lack only their last
+/// fields, `estop` and `transient_errors` (never set then), and whose config lacks its last
+/// table, `[supervisor]` (every transient error stopped then).
 pub const OLDEST_READ_FORMAT: u32 = 3;
 /// The firmware config, postcard, once at the start.
 pub const CONFIG_TOPIC: &str = "/eyecatch/config";
@@ -169,9 +172,34 @@ pub struct TickInput {
     /// The oracle analysis's true ball, in a simulated world with `oracle = true` (`None`
     /// in a robot's log; new in log format 3).
     pub oracle: Option<OracleBall>,
-    /// The E-stop input was asserted (new in log format 4). Last, so that a format-3
-    /// input decodes with a `false` byte appended ([`TickInput::decode`]).
+    /// The E-stop input was asserted (new in log format 4). Among the last fields, so that
+    /// an older input decodes with zero bytes appended ([`TickInput::decode`]).
     pub estop: bool,
+    /// Transient device errors handed to this tick (new in log format 5).
+    pub transient_errors: u32,
+}
+
+/// A recorded config of log format `format` (postcard). Before format 5 it lacked its last
+/// table, `[supervisor]`; the one appended is what the firmware did then
+/// ([`SupervisorConfig::BEFORE_FORMAT_5`]: every transient error stopped), so an old log
+/// replays as it ran.
+pub fn decode_config(bytes: &[u8], format: u32) -> Result<CatcherConfig, postcard::Error> {
+    if format >= 5 {
+        return postcard::from_bytes(bytes);
+    }
+    let mut padded = bytes.to_vec();
+    padded.extend(postcard::to_stdvec(&SupervisorConfig::BEFORE_FORMAT_5)?);
+    postcard::from_bytes(&padded)
+}
+
+/// A config read from the text of a log of format `format` (its `config_toml`), with
+/// what [`decode_config`] gives the tables that format had not: the text leaves them out,
+/// and their defaults today are not what the firmware did then.
+pub fn config_of_format(config: CatcherConfig, format: u32) -> CatcherConfig {
+    if format >= 5 {
+        return config;
+    }
+    CatcherConfig { supervisor: SupervisorConfig::BEFORE_FORMAT_5, ..config }
 }
 
 impl TickInput {
@@ -192,19 +220,22 @@ impl TickInput {
             overrun: inputs.overrun,
             oracle: inputs.oracle,
             estop: inputs.estop,
+            transient_errors: inputs.transient_errors,
         }
     }
 
-    /// A recorded input of log format `format` (postcard). A format-3 input is this one
-    /// without its last field: postcard writes a struct as its fields' bytes in order, so
-    /// the `false` byte appended is its `estop`.
+    /// A recorded input of log format `format` (postcard). An older input is this one
+    /// without its last fields: postcard writes a struct as its fields' bytes in order, and
+    /// `false` and `0` are one zero byte each, so the bytes appended are a format-3 input's
+    /// `estop` and `transient_errors`, and a format-4 one's `transient_errors`.
     pub fn decode(bytes: &[u8], format: u32) -> Result<Self, postcard::Error> {
-        if format > OLDEST_READ_FORMAT {
+        let missing = LOG_FORMAT_VERSION.saturating_sub(format.max(OLDEST_READ_FORMAT)) as usize;
+        if missing == 0 {
             return postcard::from_bytes(bytes);
         }
-        let mut padded = Vec::with_capacity(bytes.len() + 1);
+        let mut padded = Vec::with_capacity(bytes.len() + missing);
         padded.extend_from_slice(bytes);
-        padded.push(0);
+        padded.resize(bytes.len() + missing, 0);
         postcard::from_bytes(&padded)
     }
 
@@ -219,6 +250,7 @@ impl TickInput {
             frames_dropped: self.frames_dropped,
             device_fault: self.device_fault,
             overrun: self.overrun,
+            transient_errors: self.transient_errors,
             estop: self.estop,
             oracle: self.oracle,
         })

@@ -437,9 +437,9 @@ impl LogStream {
             error: error.to_string(),
         };
         Ok(Some(match topic.as_str() {
-            CONFIG_TOPIC => {
-                LogItem::Config(std::boxed::Box::new(postcard::from_bytes(&data).map_err(decode)?))
-            }
+            CONFIG_TOPIC => LogItem::Config(std::boxed::Box::new(
+                super::decode_config(&data, self.format.unwrap_or(LOG_FORMAT_VERSION)).map_err(decode)?,
+            )),
             INPUTS_TOPIC => LogItem::Input(std::boxed::Box::new(
                 TickInput::decode(&data, self.format.unwrap_or(LOG_FORMAT_VERSION)).map_err(decode)?,
             )),

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use firmware::catcher::{CatcherConfig, Phase, TICK_S};
 use firmware::estimate::ThrowPrior;
-use hal::recording::{Log, LogError, VerifyError, read_log, verify, what_if};
+use hal::recording::{LOG_FORMAT_VERSION, Log, LogError, VerifyError, read_log, verify, what_if};
 use nalgebra::Vector3;
 use serde::Serialize;
 
@@ -131,7 +131,9 @@ fn check_metadata(
 ) -> Result<(), CliError> {
     let bad = |problem| CliError::Metadata { path: path.to_path_buf(), problem };
     let text = metadata.get("config_toml").ok_or_else(|| bad(MetadataProblem::NoConfigToml))?;
+    let format = metadata.get("log_format").and_then(|f| f.parse().ok()).unwrap_or(LOG_FORMAT_VERSION);
     let written = parse_config(text).map_err(|e| bad(MetadataProblem::ConfigToml(e)))?;
+    let written = hal::recording::config_of_format(written, format);
     let (written, replayed) = (leaves(&written), leaves(config));
     if let Some(key) = written.keys().chain(replayed.keys()).find(|k| written.get(*k) != replayed.get(*k)) {
         let value = |m: &BTreeMap<String, String>| m.get(key).cloned().unwrap_or_else(|| "absent".into());

@@ -8,9 +8,9 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use firmware::catcher::{Outputs, Phase};
+use firmware::catcher::{CatcherConfig, Outputs, Phase};
 use hal::recording::{
-    INPUTS_TOPIC, LOG_FORMAT_VERSION, Log, RUST_SCHEMA, Recorder, RecorderOptions, TickInput,
+    CONFIG_TOPIC, INPUTS_TOPIC, LOG_FORMAT_VERSION, Log, RUST_SCHEMA, Recorder, RecorderOptions, TickInput,
     first_difference, read_log,
 };
 
@@ -308,16 +308,16 @@ fn damage_is_named_by_its_record_and_byte_and_the_file_once() {
 /// `from` copied into `to` as another MCAP writer would, every message as it is, with the
 /// `eyecatch` metadata that `edit` makes (the checksums are the new file's own).
 fn with_metadata(from: &Path, to: &Path, edit: impl FnOnce(&mut BTreeMap<String, String>)) {
-    copy_log(from, to, edit, |_| {});
+    copy_log(from, to, edit, |_, _| {});
 }
 
-/// Copies the log `from` to `to`, its metadata edited by `edit` and each tick's input
-/// message's bytes by `input`.
+/// Copies the log `from` to `to`, its metadata edited by `edit` and the bytes of each
+/// config and tick input message by `message` (given the topic).
 fn copy_log(
     from: &Path,
     to: &Path,
     edit: impl FnOnce(&mut BTreeMap<String, String>),
-    input: impl Fn(&mut Vec<u8>),
+    edit_message: impl Fn(&str, &mut Vec<u8>),
 ) {
     let bytes = fs::read(from).unwrap();
     let mut metadata = read_log(from).unwrap().metadata;
@@ -327,9 +327,9 @@ fn copy_log(
     w.write_metadata(&mcap::records::Metadata { name: "eyecatch".into(), metadata }).unwrap();
     for message in mcap::MessageStream::new(&bytes).unwrap() {
         let mut message = message.unwrap();
-        if message.channel.topic == INPUTS_TOPIC {
+        if [INPUTS_TOPIC, CONFIG_TOPIC].contains(&message.channel.topic.as_str()) {
             let mut data = message.data.into_owned();
-            input(&mut data);
+            edit_message(&message.channel.topic, &mut data);
             message.data = data.into();
         }
         w.write(&message).unwrap();
@@ -337,25 +337,49 @@ fn copy_log(
     w.finish().unwrap();
 }
 
-/// A log of format 3, written before the tick's inputs had `estop`, still replays bit for
-/// bit: made here from one of today's, each input without its last byte (issue 16).
+/// Logs of format 3 (before the tick's inputs had `estop`) and 4 (before `transient_errors`
+/// and the config's `[supervisor]`) still replay bit for bit: made here from one of
+/// today's, each input without its last bytes and the config without its last table
+/// (issue 16).
 #[test]
-fn a_format_3_log_from_before_the_estop_input_still_verifies() {
+fn format_3_and_4_logs_from_before_the_estop_and_the_budget_still_verify() {
     let dir = TempDir::new("format3");
-    let log = record(&dir, "format4.mcap", 1, 0);
-    let old = dir.path("format3.mcap");
-    copy_log(
-        &log,
-        &old,
-        |m| {
-            assert_eq!(m.insert("log_format".into(), "3".into()), Some(LOG_FORMAT_VERSION.to_string()));
-        },
-        |data| assert_eq!(data.pop(), Some(0), "estop, not asserted, is the last byte"),
-    );
-    let run = eyecatch(&["replay", s(&old), "--verify"]);
-    assert_eq!(run.status.code(), Some(0), "{}{}", text(&run.stdout), text(&run.stderr));
-    let (now, then) = (read_log(&log).unwrap(), read_log(&old).unwrap());
-    assert!(then.inputs.len() > 100 && then.inputs == now.inputs);
+    let log = record(&dir, "today.mcap", 1, 0);
+    let now = read_log(&log).unwrap();
+    let supervisor = postcard::to_stdvec(&now.config.supervisor).unwrap();
+    for format in [3u32, 4] {
+        let old = dir.path(&format!("format{format}.mcap"));
+        copy_log(
+            &log,
+            &old,
+            |m| {
+                let was = m.insert("log_format".into(), format.to_string());
+                assert_eq!(was, Some(LOG_FORMAT_VERSION.to_string()));
+                // Its text without the table, which that eyecatch did not have.
+                let text = &m["config_toml"];
+                let cut = text.find("[supervisor").expect("a [supervisor] table");
+                m.insert("config_toml".into(), text[..cut].to_string());
+            },
+            |topic, data| {
+                if topic == CONFIG_TOPIC {
+                    assert!(data.ends_with(&supervisor), "[supervisor] is the config's last table");
+                    data.truncate(data.len() - supervisor.len());
+                    return;
+                }
+                // estop (not asserted) and transient_errors (none): one zero byte each.
+                for _ in format..LOG_FORMAT_VERSION {
+                    assert_eq!(data.pop(), Some(0), "the input's last fields, unset");
+                }
+            },
+        );
+        let run = eyecatch(&["replay", s(&old), "--verify"]);
+        assert_eq!(run.status.code(), Some(0), "{}{}", text(&run.stdout), text(&run.stderr));
+        let then = read_log(&old).unwrap();
+        assert!(then.inputs.len() > 100 && then.inputs == now.inputs);
+        // What the firmware did before the budget: every transient error stopped.
+        assert_eq!(then.config.supervisor, firmware::supervisor::SupervisorConfig::BEFORE_FORMAT_5);
+        assert_eq!(then.config, CatcherConfig { supervisor: then.config.supervisor, ..now.config });
+    }
 }
 
 /// `--verify` checks the metadata it can: `config_toml` must be the config the firmware
@@ -431,19 +455,13 @@ fn handmade(path: &Path, log_format: &str, schema: Option<(&str, &str)>) {
 fn wrong_or_missing_schemas_other_versions_and_other_files_are_refused_by_name() {
     let dir = TempDir::new("bad");
     let current = LOG_FORMAT_VERSION.to_string();
+    let format2 = format!("log format 2, but this build reads formats 3 to {current}");
+    let format999 = format!("log format 999, but this build reads formats 3 to {current}");
     type Make<'a> = Box<dyn Fn(&Path) + 'a>;
     let cases: [(&str, Make<'_>, &str); 6] = [
         // Format 2: before the tick's inputs had the oracle.
-        (
-            "format2.mcap",
-            Box::new(|p| handmade(p, "2", None)),
-            "log format 2, but this build reads formats 3 to 4",
-        ),
-        (
-            "version.mcap",
-            Box::new(|p| handmade(p, "999", None)),
-            "log format 999, but this build reads formats 3 to 4",
-        ),
+        ("format2.mcap", Box::new(|p| handmade(p, "2", None)), &format2),
+        ("version.mcap", Box::new(|p| handmade(p, "999", None)), &format999),
         (
             "schema.mcap",
             Box::new(|p| handmade(p, &current, Some(("other.Type", RUST_SCHEMA)))),

@@ -130,7 +130,10 @@ fn an_estop_file_or_sigusr1_starts_the_safe_stop_on_the_first_tick_after_it() {
         }
         let (stopped, tick) = (&recorded.outputs[first].outputs, recorded.inputs[first].tick);
         assert_eq!(recorded.outputs[first].tick, tick);
-        let latched = if r["overruns"].as_u64() > Some(0) { r["fault"].as_str() } else { Some("EStop") };
+        // Overruns past the budget may have stopped it first.
+        let tolerated = firmware::catcher::CatcherConfig::default().supervisor.transient.tolerated;
+        let overran = r["overruns"].as_u64() > Some(u64::from(tolerated));
+        let latched = if overran && r["fault"] == "Overrun" { Some("Overrun") } else { Some("EStop") };
         assert_eq!(stopped.phase, firmware::catcher::Phase::SafeStop, "{kind}: tick {tick}");
         assert_eq!(stopped.fault.map(|f| format!("{f:?}")).as_deref(), latched, "{kind}: tick {tick}");
         assert_eq!(r["fault"].as_str(), latched, "{kind}: {r}");

@@ -98,8 +98,12 @@ pub fn read_format(text: &str, format: FileFormat) -> Result<Cow<'_, str>, Forma
     }
     // An integer value: the key, `=` and it are alone on their line (TOML ends a pair with
     // a newline), and toml's spans are on `text`'s character boundaries.
+    // Were they not, the line stays and the parser names `format` an unknown field.
     let span = value.span();
-    let line_start = text[..span.start].rfind('\n').map_or(0, |i| i + 1);
+    let (Some(before), true) = (text.get(..span.start), text.is_char_boundary(span.end)) else {
+        return Ok(Cow::Borrowed(text));
+    };
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
     let mut blanked = text.to_string();
     blanked.replace_range(line_start..span.end, &" ".repeat(span.end - line_start));
     Ok(Cow::Owned(blanked))

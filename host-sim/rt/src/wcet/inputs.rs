@@ -158,6 +158,7 @@ impl<'a> Replay<'a> {
             device_fault: input.device_fault,
             overrun: input.overrun,
             oracle: input.oracle,
+            transient_errors: input.transient_errors,
             estop: input.estop,
         }))
     }

@@ -71,14 +71,20 @@ pub fn device_errors(r: &serde_json::Value) -> Vec<&str> {
     r["device_errors"].as_array().unwrap().iter().map(|e| e.as_str().unwrap()).collect()
 }
 
-/// A run where no device could fail: with no tick a whole period late nothing stopped the
-/// arm (exit 0); with one, the firmware's overrun stop did, and only it (exit 1).
+/// A run where no device could fail: with no more ticks a whole period late than the
+/// transient-error budget tolerates in a burst, nothing stopped the arm (exit 0); with more,
+/// either nothing did (they were spread out) or the firmware's overrun stop did, and only
+/// it (exit 1).
 pub fn assert_outcome(out: &Output, r: &serde_json::Value) {
     assert_eq!(r["fifo_priority"].is_number(), real_time(), "{r}");
     assert!(device_errors(r).is_empty() && r["first_failure"].is_null(), "{r}");
-    let overran = r["overruns"].as_u64().unwrap() > 0;
-    let expected = if overran { (Some(1), Some("Overrun")) } else { (Some(0), None) };
-    assert_eq!((out.status.code(), r["fault"].as_str()), expected, "{r}");
+    let tolerated = firmware::catcher::CatcherConfig::default().supervisor.transient.tolerated;
+    let outcome = (out.status.code(), r["fault"].as_str());
+    if r["overruns"].as_u64().unwrap() <= u64::from(tolerated) {
+        assert_eq!(outcome, (Some(0), None), "{r}");
+    } else {
+        assert!([(Some(0), None), (Some(1), Some("Overrun"))].contains(&outcome), "{r}");
+    }
 }
 
 /// An `eyecatch-rt` that has said it is running: its arm enabled, its ticks due.
