@@ -5,31 +5,56 @@
 use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
 
-use crate::config::ConfigError;
+use crate::config::{ConfigError, require, within};
 use crate::robot::JointLimits;
 
 pub mod budget;
 pub mod gate;
+pub mod ramped_stop;
 
 pub use budget::{TransientBudget, TransientConfig};
-pub use gate::{CommandGate, Quantity, Violation};
+pub use gate::{CommandGate, Quantity, Sent, Violation};
+pub use ramped_stop::ramped_stop;
 
-/// `[supervisor]`: what the checks around the tick tolerate. The config's last table, so
-/// that a log of format 4 decodes with it appended (hal's recording).
+/// `[supervisor]`: what the checks around the tick tolerate and hold. The config's last
+/// table, each field added last, so that an older log's config decodes with the missing
+/// fields appended (hal's recording).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SupervisorConfig {
     /// The transient-error budget.
     pub transient: TransientConfig,
+    /// Jerk limits of the track (m/s³) and the joints (rad/s³), held by the command gate;
+    /// the safe stop then ramps its deceleration ([`ramped_stop`]). None by default: the
+    /// Smart-Six's are not published.
+    #[serde(default, deserialize_with = "crate::config::exact::option_array")]
+    pub jerk_max: Option<[f64; 7]>,
 }
 
 impl SupervisorConfig {
-    /// The supervisor of logs before format 5: every transient error stops.
-    pub const BEFORE_FORMAT_5: Self = Self { transient: TransientConfig::NONE };
+    /// What the firmware did before each field existed, for logs that lack them: every
+    /// transient error stopped, no jerk limit.
+    pub const LEGACY: Self = Self { transient: TransientConfig::NONE, jerk_max: None };
+
+    /// `limits` as the plan's braking bound must see them: under a jerk limit the ramped
+    /// stop reaches full deceleration only after a/j, which the bound reserves as more
+    /// response time (the slowest joint's: the bound's response time is one number).
+    pub fn braking_limits(&self, limits: JointLimits<7>) -> JointLimits<7> {
+        let Some(jerk) = self.jerk_max else { return limits };
+        let ramp = (0..7).map(|i| limits.acceleration_max[i] / jerk[i]).fold(0.0, f64::max);
+        JointLimits { response_s: limits.response_s + ramp, ..limits }
+    }
 
     /// Checks every field.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        self.transient.validate()
+        self.transient.validate()?;
+        // From a crawl (an acceleration limit reached in 1 s) to 10⁵ per s³, far past any
+        // drive's: a value outside is a unit mistake.
+        require(
+            self.jerk_max.is_none_or(|j| j.iter().all(|&x| within(x, 0.1, 1e5))),
+            "supervisor.jerk_max",
+            "must be 7 values in [0.1, 1e5] per s³",
+        )
     }
 }
 

@@ -5,7 +5,8 @@
 //! lie outside the limits, are NaN, stale or missing; frames with the ball moved or
 //! dropped; random oracle balls; device faults and overruns. Every command that leaves is
 //! checked by its own backward differences against the limits: a second implementation of
-//! the gate's check. `EYECATCH_GATE_CASES` sets the number of sequences (10⁴ in CI).
+//! the gate's check; its jerk too, under a config's jerk limit. `EYECATCH_GATE_CASES` sets
+//! the number of sequences (10⁴ in CI; a tenth of them under a jerk limit).
 
 #[path = "../nostd-check/src/scene.rs"]
 #[allow(dead_code)]
@@ -98,6 +99,7 @@ fn clean_run(config: &CatcherConfig, throw: &Throw) -> Vec<Snapshot> {
 struct Seen {
     commands: u64,
     accelerations_checked: u64,
+    jerks_checked: u64,
     /// Sequences in which the gate refused a command, by the first violation.
     refused: std::collections::BTreeMap<String, u64>,
     clamped: u64,
@@ -169,17 +171,49 @@ fn check(config: &CatcherConfig, c: &ArmCommand, history: &[ArmCommand], seen: &
                 let bound = l.acceleration_max[i] * (1.0 + SLACK) + 1e-6 / DT;
                 assert!(a.abs() <= bound, "{at}: joint {i} at {a} /s²");
                 seen.accelerations_checked += 1;
+                if let (Some(jerk), [.., p3, _, _]) = (config.supervisor.jerk_max, history) {
+                    let a_before = ((p1.q[i] - p2.q[i]) / DT - (p2.q[i] - p3.q[i]) / DT) / DT;
+                    let j = (a - a_before) / DT;
+                    assert!(
+                        j.abs() <= jerk[i] * (1.0 + SLACK) + 1e-6 / (DT * DT),
+                        "{at}: joint {i} at {j} /s³"
+                    );
+                    seen.jerks_checked += 1;
+                }
             }
         }
     }
 }
 
+/// The number of sequences to run: `EYECATCH_GATE_CASES`, or 10⁴.
+fn cases() -> u64 {
+    std::env::var("EYECATCH_GATE_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(10_000)
+}
+
 #[test]
 fn no_command_outside_the_limits_ever_leaves_the_catcher() {
-    let cases: u64 = std::env::var("EYECATCH_GATE_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(10_000);
-    let config = CatcherConfig::default();
+    let cases = cases();
+    let seen = adversarial_sequences(&CatcherConfig::default(), cases);
+    assert!(seen.moving_snapshots > cases / 4 && seen.fastest_joint_speed > 0.1, "{seen:?}");
+}
+
+/// Under a jerk limit (the servo laws and the plan rate-limited to it), the
+/// jerk of what leaves is held too, the safe stop's ramp included.
+#[test]
+fn no_command_past_a_jerk_limit_ever_leaves_the_catcher() {
+    let mut config = CatcherConfig::default();
+    config.supervisor.jerk_max = Some([30.0, 200.0, 200.0, 250.0, 500.0, 500.0, 800.0]);
+    let cases = cases() / 10;
+    let seen = adversarial_sequences(&config, cases);
+    assert!(seen.jerks_checked > seen.commands / 2, "{seen:?}");
+    assert!(seen.moving_snapshots > cases / 4, "{seen:?}");
+}
+
+/// `cases` random adversarial sequences from snapshots of the clean throw under `config`,
+/// every command checked; what was seen.
+fn adversarial_sequences(config: &CatcherConfig, cases: u64) -> Seen {
     let throw = Throw::paper(&config.estimator, RELEASE_TICK * TICK_NS).unwrap();
-    let snapshots = clean_run(&config, &throw);
+    let snapshots = clean_run(config, &throw);
     let mut seen = Seen::default();
     let mut pixels = [0u8; scene::FRAME_BYTES];
     let home = config.robot.home();
@@ -201,7 +235,7 @@ fn no_command_outside_the_limits_ever_leaves_the_catcher() {
             let frame = if rng.random_bool(0.1) {
                 None
             } else {
-                frame_of(&mut pixels, &config, &throw, &q, roi, k, shift)
+                frame_of(&mut pixels, config, &throw, &q, roi, k, shift)
             };
             let hand = rng.random_bool(0.2).then(|| HandState {
                 stamp_ns: now,
@@ -211,7 +245,7 @@ fn no_command_outside_the_limits_ever_leaves_the_catcher() {
             let inputs = Inputs {
                 tick: k,
                 now_ns: now,
-                arm: adversarial_arm(&mut rng, &config, q, qdot, now),
+                arm: adversarial_arm(&mut rng, config, q, qdot, now),
                 hand,
                 frame,
                 frames_dropped: rng.random_range(0..2),
@@ -230,7 +264,7 @@ fn no_command_outside_the_limits_ever_leaves_the_catcher() {
             }
             match out.arm {
                 Some(c) => {
-                    check(&config, &c, &history, &mut seen, &format!("case {case}, tick {k}"));
+                    check(config, &c, &history, &mut seen, &format!("case {case}, tick {k}"));
                     history.push(c);
                     last = Some(c);
                 }
@@ -244,5 +278,5 @@ fn no_command_outside_the_limits_ever_leaves_the_catcher() {
     // The property must have been exercised: commands checked in motion, differences too.
     assert!(seen.commands > cases * ADVERSARIAL_TICKS / 2, "{seen:?}");
     assert!(seen.accelerations_checked > seen.commands, "{seen:?}");
-    assert!(seen.moving_snapshots > cases / 4 && seen.fastest_joint_speed > 0.1, "{seen:?}");
+    seen
 }

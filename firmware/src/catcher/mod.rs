@@ -43,7 +43,7 @@ use crate::estimate::{
 use crate::hand::{AX12_MAX, HandCommand, HandConfig, HandState, load_fraction};
 use crate::plan::{InterceptionSearch, Quintic, QuinticPath, SearchStatus, State, baseline, catch_path};
 use crate::robot::{Chain, JointLimits, NullSpaceCost, joint_velocities_within};
-use crate::supervisor::{CommandGate, Fault, TransientBudget, Violation, safe_stop};
+use crate::supervisor::{CommandGate, Fault, TransientBudget, Violation, ramped_stop, safe_stop};
 use crate::vision::{Detection, Detector, Release};
 
 /// The state machine's phases.
@@ -194,7 +194,7 @@ impl Catcher {
         Ok(Self {
             config: *config,
             chain: config.robot.chain(),
-            limits: config.robot.limits(),
+            limits: config.supervisor.braking_limits(config.robot.limits()),
             cost: NullSpaceCost {
                 gain: c.null_space_gain,
                 joint_weights: c.joint_weights,
@@ -217,7 +217,7 @@ impl Catcher {
             fault: None,
             arm: None,
             command: None,
-            gate: CommandGate::new(),
+            gate: CommandGate::with_jerk_limit(config.supervisor.jerk_max),
             transients: TransientBudget::new(&config.supervisor.transient, TICK_S),
             path: None,
             joint_move: None,
@@ -414,11 +414,16 @@ impl Catcher {
         }
     }
 
-    /// `command` through the gate: what may leave for the arm.
+    /// `command` through the gate: what may leave for the arm. Under a jerk limit, which
+    /// the servo laws and the plan do not know, rate-limited first (as libfranka does).
     fn gated(&mut self, command: &ArmCommand) -> Result<ArmCommand, Violation> {
         let start = self.arm.map_or((command.q, command.qdot), |a| (a.q, a.qdot));
-        let (q, qdot) =
-            self.gate.pass(&self.limits, (&start.0, &start.1), &command.q, &command.qdot, TICK_S)?;
+        let start = (&start.0, &start.1);
+        let (q, qdot) = match self.config.supervisor.jerk_max {
+            Some(_) => self.gate.limit_rate(&self.limits, start, &command.q, &command.qdot, TICK_S),
+            None => (command.q, command.qdot),
+        };
+        let (q, qdot) = self.gate.pass(&self.limits, start, &q, &qdot, TICK_S)?;
         Ok(ArmCommand { q, qdot })
     }
 
@@ -485,10 +490,19 @@ impl Catcher {
     /// The safe stop's outputs.
     fn stopped(&mut self, work: TickWork, telemetry: Telemetry) -> Outputs {
         self.phase = Phase::SafeStop;
-        let stop = self.command.or(self.arm.map(|a| ArmCommand { q: a.q, qdot: a.qdot })).map(|c| {
-            let (q, qdot) = safe_stop(&self.limits, &c.q, &c.qdot, TICK_S);
-            ArmCommand { q, qdot }
-        });
+        let stop = match self.config.supervisor.jerk_max {
+            // Under a jerk limit: from what was sent, its acceleration included.
+            Some(jerk) => {
+                let sent = self.gate.last_sent().map(|s| (s.q, s.v, s.a));
+                sent.or(self.arm.map(|a| (a.q, a.qdot, Joints::zeros())))
+                    .map(|(q, v, a)| ramped_stop(&self.limits, &jerk, &q, &v, &a, TICK_S))
+            }
+            None => self
+                .command
+                .or(self.arm.map(|a| ArmCommand { q: a.q, qdot: a.qdot }))
+                .map(|c| safe_stop(&self.limits, &c.q, &c.qdot, TICK_S)),
+        }
+        .map(|(q, qdot)| ArmCommand { q, qdot });
         // The safe stop passes the gate too. Should even it be refused, nothing is sent,
         // and the drives' own command timeout stops them (docs/safety.md).
         let command = stop.and_then(|c| self.gated(&c).ok());

@@ -239,6 +239,45 @@ fn the_estop_input_starts_the_safe_stop_on_its_tick_and_the_fault_stays_latched(
     assert_eq!(last.qdot, Joints::zeros(), "at rest");
 }
 
+/// Under a jerk limit the E-stop's stop ramps: the backward differences of what leaves stay
+/// within the jerk, acceleration and speed limits every tick, to rest.
+#[test]
+fn under_a_jerk_limit_the_estops_stop_ramps_its_deceleration_to_rest() {
+    let mut config = CatcherConfig::default();
+    let jerk = [20.0, 150.0, 150.0, 200.0, 400.0, 400.0, 600.0];
+    config.supervisor.jerk_max = Some(jerk);
+    let mut c = Catcher::new(&config).unwrap();
+    let (home, limits) = (config.robot.home(), config.robot.limits());
+    let v0 = Joints::from_fn(|i, _| [0.3, 0.8, -0.5, 0.0, 1.0, 0.0, 0.0][i]);
+    let out = c.tick(&Inputs { estop: true, ..inputs(0, Some(ArmState { stamp_ns: 0, q: home, qdot: v0 })) });
+    assert_eq!(out.fault, Some(Fault::EStop));
+    // From the measured state: q one tick back, at v0, no acceleration.
+    let (mut q, mut v, mut a) = (home, v0, Joints::zeros());
+    let mut last = out.arm.expect("a braking command");
+    let mut ticks = 0;
+    loop {
+        let v1 = (last.q - q) / TICK_S;
+        let a1 = (v1 - v) / TICK_S;
+        for i in 0..JOINTS {
+            let j = (a1[i] - a[i]) / TICK_S;
+            assert!(j.abs() <= jerk[i] * 1.05, "tick {ticks}: joint {i} jerk {j}");
+            assert!(a1[i].abs() <= limits.acceleration_max[i] * 1.05, "tick {ticks}: joint {i}");
+            assert!(v1[i].abs() <= limits.velocity_max[i], "tick {ticks}: joint {i}");
+        }
+        (q, v, a) = (last.q, v1, a1);
+        if last.qdot == Joints::zeros() && v.norm() < 1e-9 {
+            break;
+        }
+        ticks += 1;
+        assert!(ticks < 2000, "no rest");
+        let t = ticks as u64;
+        let out = c.tick(&inputs(t, Some(ArmState { stamp_ns: t * TICK_NS, q: last.q, qdot: last.qdot })));
+        last = out.arm.expect("a braking command");
+    }
+    // Slower than without the limit (joint 2 from 0.8 rad/s at 12 rad/s² takes 34 ticks).
+    assert!(ticks > 40, "{ticks}");
+}
+
 /// A tick's probe events: a task begun, or `None` for the end.
 #[derive(Default)]
 struct Events(heapless::Vec<Option<Task>, 8>);

@@ -25,13 +25,14 @@ where
     deserializer.deserialize_tuple(N, ExactVisitor::<T, N>(PhantomData))
 }
 
-/// `Option<[T; N]>`: absent is `None`, present must have exactly N elements.
+/// `Option<[T; N]>`: absent is `None`, present must have exactly N elements. Through
+/// serde's own `Option`, so that a binary format reads the tag it wrote.
 pub fn option_array<'de, D, T, const N: usize>(deserializer: D) -> Result<Option<[T; N]>, D::Error>
 where
     D: Deserializer<'de>,
     T: Deserialize<'de> + Copy + Default,
 {
-    Ok(Some(array(deserializer)?))
+    Ok(Option::<Exact<T, N>>::deserialize(deserializer)?.map(|e| e.0))
 }
 
 /// `[[T; M]; N]` from N rows of exactly M elements each.

@@ -35,9 +35,10 @@ pub use writer::{ExtraChannel, RecordError, RecordSummary, Recorder, RecorderOpt
 
 /// The log format this build writes. 2: the hand state has `loads`; 3: the tick's inputs
 /// have `oracle` (postcard has no field names, so an older input would not decode); 4: and
-/// `estop`; 5: and `transient_errors`, and the config its `[supervisor]` table. A reader
-/// also reads [`OLDEST_READ_FORMAT`] and later, and refuses any other.
-pub const LOG_FORMAT_VERSION: u32 = 5;
+/// `estop`; 5: and `transient_errors`, and the config its `[supervisor]` table; 6: and
+/// `supervisor.jerk_max`. A reader also reads [`OLDEST_READ_FORMAT`] and later, and refuses
+/// any other.
+pub const LOG_FORMAT_VERSION: u32 = 6;
 /// The oldest log format a reader still reads: format 3, whose inputs lack only their last
 /// fields, `estop` and `transient_errors` (never set then), and whose config lacks its last
 /// table, `[supervisor]` (every transient error stopped then).
@@ -179,27 +180,34 @@ pub struct TickInput {
     pub transient_errors: u32,
 }
 
-/// A recorded config of log format `format` (postcard). Before format 5 it lacked its last
-/// table, `[supervisor]`; the one appended is what the firmware did then
-/// ([`SupervisorConfig::BEFORE_FORMAT_5`]: every transient error stopped), so an old log
-/// replays as it ran.
+/// A recorded config of log format `format` (postcard). An older config lacks the last
+/// fields, those of `[supervisor]` added since (postcard writes a struct as its fields in
+/// order); what is appended is what the firmware did before each
+/// ([`SupervisorConfig::LEGACY`]), so an old log replays as it ran.
 pub fn decode_config(bytes: &[u8], format: u32) -> Result<CatcherConfig, postcard::Error> {
-    if format >= 5 {
-        return postcard::from_bytes(bytes);
-    }
+    let legacy = SupervisorConfig::LEGACY;
     let mut padded = bytes.to_vec();
-    padded.extend(postcard::to_stdvec(&SupervisorConfig::BEFORE_FORMAT_5)?);
+    if format < 5 {
+        padded.extend(postcard::to_stdvec(&legacy.transient)?);
+    }
+    if format < 6 {
+        padded.extend(postcard::to_stdvec(&legacy.jerk_max)?);
+    }
     postcard::from_bytes(&padded)
 }
 
-/// A config read from the text of a log of format `format` (its `config_toml`), with
-/// what [`decode_config`] gives the tables that format had not: the text leaves them out,
-/// and their defaults today are not what the firmware did then.
-pub fn config_of_format(config: CatcherConfig, format: u32) -> CatcherConfig {
-    if format >= 5 {
-        return config;
+/// A config read from the text of a log of format `format` (its `config_toml`), with what
+/// [`decode_config`] gives the fields that format had not: the text leaves them out, and
+/// their defaults today are not what the firmware did then.
+pub fn config_of_format(mut config: CatcherConfig, format: u32) -> CatcherConfig {
+    let legacy = SupervisorConfig::LEGACY;
+    if format < 5 {
+        config.supervisor.transient = legacy.transient;
     }
-    CatcherConfig { supervisor: SupervisorConfig::BEFORE_FORMAT_5, ..config }
+    if format < 6 {
+        config.supervisor.jerk_max = legacy.jerk_max;
+    }
+    config
 }
 
 impl TickInput {
@@ -229,7 +237,11 @@ impl TickInput {
     /// `false` and `0` are one zero byte each, so the bytes appended are a format-3 input's
     /// `estop` and `transient_errors`, and a format-4 one's `transient_errors`.
     pub fn decode(bytes: &[u8], format: u32) -> Result<Self, postcard::Error> {
-        let missing = LOG_FORMAT_VERSION.saturating_sub(format.max(OLDEST_READ_FORMAT)) as usize;
+        let missing = match format {
+            ..=3 => 2,
+            4 => 1,
+            _ => 0,
+        };
         if missing == 0 {
             return postcard::from_bytes(bytes);
         }

@@ -337,17 +337,26 @@ fn copy_log(
     w.finish().unwrap();
 }
 
-/// Logs of format 3 (before the tick's inputs had `estop`) and 4 (before `transient_errors`
-/// and the config's `[supervisor]`) still replay bit for bit: made here from one of
-/// today's, each input without its last bytes and the config without its last table
-/// (issue 16).
+/// Logs of format 3 (before the tick's inputs had `estop`), 4 (before `transient_errors`
+/// and the config's `[supervisor]`) and 5 (before `supervisor.jerk_max`) still replay bit
+/// for bit: made here from one of today's, each input and config without the last fields
+/// that format had not (issue 16).
 #[test]
-fn format_3_and_4_logs_from_before_the_estop_and_the_budget_still_verify() {
+fn logs_of_formats_3_to_5_still_verify_with_the_supervisor_they_ran_with() {
     let dir = TempDir::new("format3");
     let log = record(&dir, "today.mcap", 1, 0);
     let now = read_log(&log).unwrap();
-    let supervisor = postcard::to_stdvec(&now.config.supervisor).unwrap();
-    for format in [3u32, 4] {
+    let sup = now.config.supervisor;
+    let bytes = |fields: &[Vec<u8>]| fields.concat();
+    let (transient, jerk) =
+        (postcard::to_stdvec(&sup.transient).unwrap(), postcard::to_stdvec(&sup.jerk_max).unwrap());
+    // (format, the config's missing tail, the input's missing zero bytes, its text cut at)
+    let cases = [
+        (3u32, bytes(&[transient.clone(), jerk.clone()]), 2, Some("[supervisor")),
+        (4, bytes(&[transient, jerk.clone()]), 1, Some("[supervisor")),
+        (5, jerk, 0, None),
+    ];
+    for (format, tail, input_bytes, cut) in cases {
         let old = dir.path(&format!("format{format}.mcap"));
         copy_log(
             &log,
@@ -355,29 +364,33 @@ fn format_3_and_4_logs_from_before_the_estop_and_the_budget_still_verify() {
             |m| {
                 let was = m.insert("log_format".into(), format.to_string());
                 assert_eq!(was, Some(LOG_FORMAT_VERSION.to_string()));
-                // Its text without the table, which that eyecatch did not have.
-                let text = &m["config_toml"];
-                let cut = text.find("[supervisor").expect("a [supervisor] table");
-                m.insert("config_toml".into(), text[..cut].to_string());
+                // Its text without the table that eyecatch did not have (the default has no
+                // jerk limit, so no `jerk_max` key to cut).
+                let text = m["config_toml"].clone();
+                assert!(!text.contains("jerk_max"));
+                let end = cut.map_or(text.len(), |c| text.find(c).expect("a [supervisor] table"));
+                m.insert("config_toml".into(), text[..end].to_string());
             },
             |topic, data| {
                 if topic == CONFIG_TOPIC {
-                    assert!(data.ends_with(&supervisor), "[supervisor] is the config's last table");
-                    data.truncate(data.len() - supervisor.len());
+                    assert!(data.ends_with(&tail), "the supervisor's fields are the config's last");
+                    data.truncate(data.len() - tail.len());
                     return;
                 }
                 // estop (not asserted) and transient_errors (none): one zero byte each.
-                for _ in format..LOG_FORMAT_VERSION {
+                for _ in 0..input_bytes {
                     assert_eq!(data.pop(), Some(0), "the input's last fields, unset");
                 }
             },
         );
         let run = eyecatch(&["replay", s(&old), "--verify"]);
-        assert_eq!(run.status.code(), Some(0), "{}{}", text(&run.stdout), text(&run.stderr));
+        assert_eq!(run.status.code(), Some(0), "{format}: {}{}", text(&run.stdout), text(&run.stderr));
         let then = read_log(&old).unwrap();
         assert!(then.inputs.len() > 100 && then.inputs == now.inputs);
-        // What the firmware did before the budget: every transient error stopped.
-        assert_eq!(then.config.supervisor, firmware::supervisor::SupervisorConfig::BEFORE_FORMAT_5);
+        // What the firmware did before: every transient error stopped (before format 5).
+        let legacy = firmware::supervisor::SupervisorConfig::LEGACY;
+        let transient = if format < 5 { legacy.transient } else { sup.transient };
+        assert_eq!(then.config.supervisor, firmware::supervisor::SupervisorConfig { transient, ..legacy });
         assert_eq!(then.config, CatcherConfig { supervisor: then.config.supervisor, ..now.config });
     }
 }

@@ -222,3 +222,26 @@ fn servo_and_interception_fields_are_keys_of_the_file() {
     let file = parse_config("[servo]\nk_o = 5.0\n[interception]\ncandidates = 8\n").unwrap();
     assert_eq!((file.servo.k_o, file.interception.candidates), (5.0, 8));
 }
+
+/// `[supervisor]` from a file: the budget and a jerk limit read, survive TOML and postcard
+/// (the log's encoding: an optional array must write and read its tag), and a wrong
+/// length or range is named.
+#[test]
+fn the_supervisor_table_reads_round_trips_and_names_its_errors() {
+    let text = "[supervisor]\njerk_max = [20, 150, 150, 200, 400, 400, 600]\n\
+                [supervisor.transient]\ntolerated = 5\nrecovery_s = 0.5\n";
+    let config = parse_config(text).unwrap();
+    assert_eq!(config.supervisor.jerk_max, Some([20.0, 150.0, 150.0, 200.0, 400.0, 400.0, 600.0]));
+    assert_eq!((config.supervisor.transient.tolerated, config.supervisor.transient.recovery_s), (5, 0.5));
+    assert_eq!(parse_config(&to_toml(&config).unwrap()).unwrap(), config);
+    for c in [config, ConfigFile::default()] {
+        let bytes = postcard::to_stdvec(&c).unwrap();
+        assert_eq!(postcard::from_bytes::<ConfigFile>(&bytes).unwrap(), c);
+    }
+    let short = parse_config("[supervisor]\njerk_max = [20, 150]\n").unwrap_err().to_string();
+    assert!(short.contains("invalid length 2, expected an array of length 7"), "{short}");
+    let zero = parse_config("[supervisor]\njerk_max = [0, 0, 0, 0, 0, 0, 0]\n").unwrap_err().to_string();
+    assert!(zero.contains("supervisor.jerk_max"), "{zero}");
+    let none = parse_config("[supervisor.transient]\ntolerated = 101\n").unwrap_err().to_string();
+    assert!(none.contains("supervisor.transient.tolerated"), "{none}");
+}
