@@ -5,31 +5,57 @@
 use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
 
-use crate::config::ConfigError;
+use crate::config::{ConfigError, require, within};
 use crate::robot::JointLimits;
 
 pub mod budget;
 pub mod gate;
+pub mod keep_out;
 
 pub use budget::{TransientBudget, TransientConfig};
 pub use gate::{CommandGate, Quantity, Violation};
+pub use keep_out::{ArmPoint, KeepOut, KeepOutBox, MAX_KEEP_OUT};
 
-/// `[supervisor]`: what the checks around the tick tolerate. The config's last table, so
-/// that a log of format 4 decodes with it appended (hal's recording).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+/// `[supervisor]`: what the checks around the tick tolerate, and where the arm may not go.
+/// The config's last table, so that a log of format 4 decodes with it appended (hal's
+/// recording); new fields go last in it for the same reason.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SupervisorConfig {
     /// The transient-error budget.
     pub transient: TransientConfig,
+    /// Boxes the hand and the elbow must stay out of (`[[supervisor.keep_out]]`).
+    pub keep_out: KeepOut,
+    /// Radius of the hand's sphere about the palm centre, m.
+    pub hand_radius_m: f64,
 }
 
+/// The open hand's farthest point from the palm centre: the outer corner of a fingertip
+/// (host-sim/urdf/eyecatch_hand.urdf: knuckles 6.6 cm out and 0.5 cm up, phalanges 4 +
+/// 5 + 4.5 + 3.5 cm, brackets 3.2 × 4 cm, the open pose's proximal joints 10° outward) is
+/// 0.209 m away.
+pub const HAND_RADIUS_M: f64 = 0.21;
+
 impl SupervisorConfig {
-    /// The supervisor of logs before format 5: every transient error stops.
-    pub const BEFORE_FORMAT_5: Self = Self { transient: TransientConfig::NONE };
+    /// The supervisor of logs before format 5: every transient error stops, no boxes.
+    pub const BEFORE_FORMAT_5: Self =
+        Self { transient: TransientConfig::NONE, keep_out: KeepOut::NONE, hand_radius_m: HAND_RADIUS_M };
 
     /// Checks every field.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        self.transient.validate()
+        self.transient.validate()?;
+        self.keep_out.validate()?;
+        require(within(self.hand_radius_m, 0.0, 1.0), "supervisor.hand_radius_m", "must be in [0, 1] m")
+    }
+}
+
+impl Default for SupervisorConfig {
+    fn default() -> Self {
+        Self {
+            transient: TransientConfig::default(),
+            keep_out: KeepOut::default(),
+            hand_radius_m: HAND_RADIUS_M,
+        }
     }
 }
 
@@ -58,9 +84,18 @@ pub enum Fault {
     HandStateInvalid,
     /// The command gate refused a command: the joint and the limit it broke.
     Command(Violation),
-    /// The cell's E-stop input was asserted. Last, so that logs written before it still
-    /// decode (postcard numbers the variants).
+    /// The cell's E-stop input was asserted.
     EStop,
+    /// A command, the rest its safe stop would reach from it, or the measured arm state
+    /// put the hand or the elbow inside keep-out box `zone` (its index in
+    /// `[[supervisor.keep_out]]`). Last, so that logs written before it still decode
+    /// (postcard numbers the variants); append new faults after it.
+    KeepOut {
+        /// The box, by its index in the config.
+        zone: u8,
+        /// What entered it.
+        point: ArmPoint,
+    },
 }
 
 /// The safe stop: from the last commanded velocity to rest, the whole vector scaled down
@@ -88,9 +123,57 @@ pub fn safe_stop<const N: usize>(
     (q, v)
 }
 
+/// Where [`safe_stop`] from the command (`q`, `qdot`) comes to rest, in closed form: all
+/// joints stop together after T = max |q̇ᵢ| / aᵢ, each decelerating uniformly, so each
+/// travels q̇ᵢ T / 2 (the ticks' sum is within half a tick's travel of it, short of it).
+/// Non-finite velocities count as 0, as in the stop.
+pub fn safe_stop_rest<const N: usize>(
+    limits: &JointLimits<N>,
+    q: &SVector<f64, N>,
+    qdot: &SVector<f64, N>,
+) -> SVector<f64, N> {
+    let v = SVector::<f64, N>::from_fn(|i, _| if qdot[i].is_finite() { qdot[i] } else { 0.0 });
+    let mut t_stop: f64 = 0.0;
+    for i in 0..N {
+        t_stop = t_stop.max(libm::fabs(v[i]) / limits.acceleration_max[i]);
+    }
+    q + v * (0.5 * t_stop)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The closed form against the stop itself, run tick by tick to rest.
+    #[test]
+    fn the_safe_stop_comes_to_rest_where_its_closed_form_says() {
+        let limits = JointLimits::smart_six_on_track();
+        let dt = 0.002;
+        for v0 in [
+            [0.9, -2.0, 1.5, 0.0, 5.0, -4.0, 1.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -9.0],
+            [-0.3, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ] {
+            let (q0, v0) = (SVector::<f64, 7>::from_element(0.5), SVector::<f64, 7>::from_column_slice(&v0));
+            let (mut q, mut v) = (q0, v0);
+            for _ in 0..10_000 {
+                (q, v) = safe_stop(&limits, &q, &v, dt);
+            }
+            assert_eq!(v, SVector::<f64, 7>::zeros());
+            let rest = safe_stop_rest(&limits, &q0, &v0);
+            for i in 0..7 {
+                // Half a tick's travel beyond the ticks' rest, never short of it.
+                let beyond = (rest[i] - q[i]) * v0[i].signum();
+                assert!(
+                    (0.0..=v0[i].abs() * dt / 2.0 + 1e-12).contains(&beyond) || v0[i] == 0.0,
+                    "{i}: {beyond}"
+                );
+                assert!(v0[i] != 0.0 || rest[i] == q0[i]);
+            }
+        }
+        let nan = SVector::<f64, 7>::from_element(f64::NAN);
+        assert_eq!(safe_stop_rest(&limits, &SVector::zeros(), &nan), SVector::<f64, 7>::zeros());
+    }
 
     #[test]
     fn the_safe_stop_brakes_along_its_direction_within_the_limits_to_rest() {

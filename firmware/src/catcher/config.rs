@@ -223,13 +223,14 @@ impl CatcherConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::supervisor::{KeepOut, KeepOutBox};
 
     /// Values that are finite but no real cell can have (issue 16, defect 6), each refused
     /// with its field named.
     #[test]
     fn implausible_values_are_refused_by_name() {
         type Breaker = fn(&mut CatcherConfig);
-        let cases: [(Breaker, &str); 14] = [
+        let cases: [(Breaker, &str); 17] = [
             (|c| c.camera.fx_px = 1e-300, "camera.fx_px"),
             (|c| c.camera.fx_px = 1e300, "camera.fx_px"),
             (|c| c.camera.fy_px = 4.0 * c.camera.fx_px, "camera.fy_px"),
@@ -245,6 +246,16 @@ mod tests {
             (|c| c.prior.covariance[0][0] = 1e300, "prior.covariance"),
             (|c| c.catch.baseline_length_m = 1e300, "catch.baseline_length_m"),
             (|c| c.catch.arm_timeout_ns = u64::MAX, "catch.arm_timeout_ns"),
+            (|c| c.supervisor.hand_radius_m = f64::NAN, "supervisor.hand_radius_m"),
+            (|c| c.supervisor.hand_radius_m = 2.0, "supervisor.hand_radius_m"),
+            // An inverted box (min above max in y): nothing could be inside it.
+            (
+                |c| {
+                    let floor = KeepOutBox { min: [-1.0, 0.05, -1.0], max: [1.0, 0.0, 1.0] };
+                    c.supervisor.keep_out = KeepOut::from_slice(&[floor]).unwrap();
+                },
+                "supervisor.keep_out",
+            ),
         ];
         assert_eq!(CatcherConfig::default().validate(), Ok(()));
         for (breaker, field) in cases {

@@ -43,7 +43,7 @@ use crate::estimate::{
 use crate::hand::{AX12_MAX, HandCommand, HandConfig, HandState, load_fraction};
 use crate::plan::{InterceptionSearch, Quintic, QuinticPath, SearchStatus, State, baseline, catch_path};
 use crate::robot::{Chain, JointLimits, NullSpaceCost, joint_velocities_within};
-use crate::supervisor::{CommandGate, Fault, TransientBudget, Violation, safe_stop};
+use crate::supervisor::{CommandGate, Fault, TransientBudget, safe_stop, safe_stop_rest};
 use crate::vision::{Detection, Detector, Release};
 
 /// The state machine's phases.
@@ -391,14 +391,13 @@ impl Catcher {
             let roi = self.detector.next_window();
             return Outputs { arm: None, hand: None, roi, phase: self.phase, fault: None, work, telemetry };
         }
-        let command =
-            match self.servo(now, &mut telemetry).and_then(|c| self.gated(&c).map_err(Fault::Command)) {
-                Ok(c) => c,
-                Err(f) => {
-                    self.fault = Some(f);
-                    return self.stopped(work, telemetry);
-                }
-            };
+        let command = match self.servo(now, &mut telemetry).and_then(|c| self.gated(&c, true)) {
+            Ok(c) => c,
+            Err(f) => {
+                self.fault = Some(f);
+                return self.stopped(work, telemetry);
+            }
+        };
         self.command = Some(command);
         let hand = self.hand(now);
         telemetry.planned_position = self.path.map_or(Vector3::zeros(), |p| p.state(now).p);
@@ -414,11 +413,27 @@ impl Catcher {
         }
     }
 
-    /// `command` through the gate: what may leave for the arm.
-    fn gated(&mut self, command: &ArmCommand) -> Result<ArmCommand, Violation> {
+    /// `command` through the gate and, if `keep_out`, the keep-out check: what may leave
+    /// for the arm. The check refuses a command that puts the hand or the elbow inside a
+    /// box, at its joints or where its safe stop would come to rest. The safe stop's own
+    /// commands are not checked: once inside or heading in, braking along the path is the
+    /// best there is. A refused command leaves the gate as it was.
+    fn gated(&mut self, command: &ArmCommand, keep_out: bool) -> Result<ArmCommand, Fault> {
         let start = self.arm.map_or((command.q, command.qdot), |a| (a.q, a.qdot));
-        let (q, qdot) =
-            self.gate.pass(&self.limits, (&start.0, &start.1), &command.q, &command.qdot, TICK_S)?;
+        let mut gate = self.gate;
+        let (q, qdot) = gate
+            .pass(&self.limits, (&start.0, &start.1), &command.q, &command.qdot, TICK_S)
+            .map_err(Fault::Command)?;
+        if keep_out {
+            let s = &self.config.supervisor;
+            let rest = safe_stop_rest(&self.limits, &q, &qdot);
+            if let Some((zone, point)) =
+                [q, rest].iter().find_map(|q| s.keep_out.entered_at(&self.chain, q, s.hand_radius_m))
+            {
+                return Err(Fault::KeepOut { zone, point });
+            }
+        }
+        self.gate = gate;
         Ok(ArmCommand { q, qdot })
     }
 
@@ -445,6 +460,8 @@ impl Catcher {
                 self.hand_readings = [self.hand_readings[1], Some(h)];
             }
         }
+        // The measured arm inside a box (checked until the stop latches).
+        let mut entered = None;
         if let Some(a) = inputs.arm {
             let Some(stamp) = a.stamp_ns.checked_add_signed(self.config.catch.arm_time_offset_ns) else {
                 return Some(Fault::ArmStampInvalid);
@@ -464,11 +481,19 @@ impl Catcher {
                 return Some(Fault::ArmStampInvalid);
             }
             self.arm = Some(ArmState { stamp_ns: stamp, ..a });
-            self.history.push(stamp, &self.chain.tool_pose(&a.q));
+            let frames = self.chain.frames(&a.q);
+            self.history.push(stamp, &frames.1);
+            let s = &self.config.supervisor;
+            if self.fault.is_none() {
+                entered = s.keep_out.entered(&frames, s.hand_radius_m);
+            }
         }
         // After the arm state is recorded: the stop brakes from this tick's state.
         if inputs.estop {
             return Some(Fault::EStop);
+        }
+        if let Some((zone, point)) = entered {
+            return Some(Fault::KeepOut { zone, point });
         }
         match self.arm {
             Some(a) if inputs.now_ns.saturating_sub(a.stamp_ns) > self.config.catch.arm_timeout_ns => {
@@ -491,7 +516,7 @@ impl Catcher {
         });
         // The safe stop passes the gate too. Should even it be refused, nothing is sent,
         // and the drives' own command timeout stops them (docs/safety.md).
-        let command = stop.and_then(|c| self.gated(&c).ok());
+        let command = stop.and_then(|c| self.gated(&c, false).ok());
         self.command = command.or(self.command);
         Outputs {
             arm: command,

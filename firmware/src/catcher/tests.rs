@@ -303,3 +303,80 @@ fn the_budget_and_work_tables_are_the_declarations() {
         }
     );
 }
+
+/// A box 2 cm a side about `p`.
+fn box_about(p: &Vector3<f64>) -> crate::supervisor::KeepOutBox {
+    crate::supervisor::KeepOutBox {
+        min: [p.x - 0.01, p.y - 0.01, p.z - 0.01],
+        max: [p.x + 0.01, p.y + 0.01, p.z + 0.01],
+    }
+}
+
+fn with_boxes(boxes: &[crate::supervisor::KeepOutBox]) -> CatcherConfig {
+    let mut config = CatcherConfig::default();
+    config.supervisor.keep_out = crate::supervisor::KeepOut::from_slice(boxes).unwrap();
+    config
+}
+
+/// The measured arm inside a box stops it on the first tick, naming the box and the point,
+/// and again after a reset while it is still there.
+#[test]
+fn an_arm_state_with_the_hand_or_the_elbow_in_a_box_is_the_safe_stop() {
+    use crate::supervisor::ArmPoint;
+    let home = CatcherConfig::default().robot.home();
+    let (frames, tool) = crate::robot::smart_six_on_track().frames(&home);
+    let (hand, elbow) =
+        (tool.translation.vector, frames[crate::supervisor::keep_out::ELBOW_FRAME].translation.vector);
+    let far = box_about(&Vector3::new(5.0, 5.0, 5.0));
+    for (boxes, fault) in [
+        ([box_about(&hand), far], Fault::KeepOut { zone: 0, point: ArmPoint::Hand }),
+        ([far, box_about(&elbow)], Fault::KeepOut { zone: 1, point: ArmPoint::Elbow }),
+    ] {
+        let mut c = Catcher::new(&with_boxes(&boxes)).unwrap();
+        let out = c.tick(&inputs(0, Some(arm_at(home, 0))));
+        assert_eq!((out.phase, out.fault), (Phase::SafeStop, Some(fault)));
+        assert_eq!(out.arm.map(|a| (a.q, a.qdot)), Some((home, Joints::zeros())), "held at rest");
+        c.reset();
+        assert_eq!(c.tick(&inputs(1, Some(arm_at(home, TICK_NS)))).fault, Some(fault));
+    }
+    // Neither box: the default cell's boxes leave home alone.
+    let mut c = Catcher::new(&with_boxes(&[far])).unwrap();
+    assert_eq!(c.tick(&inputs(0, Some(arm_at(home, 0)))).fault, None);
+    let mut c = Catcher::new(&CatcherConfig::default()).unwrap();
+    assert_eq!(c.tick(&inputs(0, Some(arm_at(home, 0)))).fault, None);
+}
+
+/// A command whose joints are clear but whose safe stop would end inside a box is refused:
+/// the track running at 0.9 m/s stops 0.9² / (2 · 3) = 0.135 m further along x.
+#[test]
+fn a_command_whose_stop_would_end_in_a_box_is_refused_and_the_stop_still_brakes() {
+    let home = CatcherConfig::default().robot.home();
+    let chain = crate::robot::smart_six_on_track();
+    let hand = chain.tool_pose(&home).translation.vector;
+    let v = Joints::from_fn(|i, _| if i == 0 { 0.9 } else { 0.0 });
+    let ahead = box_about(&(hand + Vector3::new(0.135, 0.0, 0.0)));
+    let run = |config: &CatcherConfig| {
+        let mut c = Catcher::new(config).unwrap();
+        // Sent last tick: home at 0.9 m/s on the track; the arm reports it so.
+        let limits = config.robot.limits();
+        c.gate.pass(&limits, (&(home - v * TICK_S), &v), &home, &v, TICK_S).unwrap();
+        c.command = Some(ArmCommand { q: home, qdot: v });
+        c.tick(&inputs(1, Some(ArmState { stamp_ns: TICK_NS, q: home, qdot: v })))
+    };
+    let mut config = with_boxes(&[ahead]);
+    config.supervisor.hand_radius_m = 0.05;
+    // The hand now is 0.125 m from the box's near face.
+    assert!((ahead.distance(&hand) - 0.125).abs() < 1e-9);
+    let out = run(&config);
+    let keep_out = Fault::KeepOut { zone: 0, point: crate::supervisor::ArmPoint::Hand };
+    assert_eq!((out.phase, out.fault), (Phase::SafeStop, Some(keep_out)));
+    // The safe stop's first command leaves: braking along +x, not checked against the box.
+    let stop = out.arm.expect("the safe stop brakes");
+    assert!(stop.qdot[0] > 0.0 && stop.qdot[0] < 0.9, "{stop:?}");
+    // The same tick without the box, or with it behind the hand: the braking hold passes.
+    assert_eq!(run(&CatcherConfig::default()).fault, None);
+    config.supervisor.keep_out =
+        crate::supervisor::KeepOut::from_slice(&[box_about(&(hand - Vector3::new(0.135, 0.0, 0.0)))])
+            .unwrap();
+    assert_eq!(run(&config).fault, None);
+}
