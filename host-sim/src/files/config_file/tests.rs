@@ -222,3 +222,60 @@ fn servo_and_interception_fields_are_keys_of_the_file() {
     let file = parse_config("[servo]\nk_o = 5.0\n[interception]\ncandidates = 8\n").unwrap();
     assert_eq!((file.servo.k_o, file.interception.candidates), (5.0, 8));
 }
+
+const TWO_BOXES: &str = "
+    [supervisor]
+    hand_radius_m = 0.15
+
+    [[supervisor.keep_out]]
+    min = [-2.0, -1.0, -2.0]
+    max = [2.0, 0.1, 2.0]
+
+    [[supervisor.keep_out]]
+    min = [-0.5, 0.0, 3.0]
+    max = [0.5, 2.5, 4.0]
+";
+
+#[test]
+fn keep_out_boxes_are_an_array_of_tables_that_round_trips_through_toml_and_postcard() {
+    use firmware::supervisor::{KeepOut, KeepOutBox};
+    let file = parse_config(TWO_BOXES).unwrap();
+    let boxes = [
+        KeepOutBox { min: [-2.0, -1.0, -2.0], max: [2.0, 0.1, 2.0] },
+        KeepOutBox { min: [-0.5, 0.0, 3.0], max: [0.5, 2.5, 4.0] },
+    ];
+    assert_eq!(file.supervisor.keep_out.boxes(), &boxes);
+    assert_eq!(file.supervisor.hand_radius_m, 0.15);
+    // Given boxes replace the default ones; `keep_out = []` is none.
+    let none = parse_config("[supervisor]\nkeep_out = []\n").unwrap();
+    assert_eq!(none.supervisor.keep_out, KeepOut::NONE);
+    assert_eq!(parse_config("").unwrap().supervisor.keep_out, KeepOut::default());
+    for config in [file, none, ConfigFile::default()] {
+        let text = to_toml(&config).unwrap();
+        assert_eq!(parse_config(&text).unwrap(), config, "{text}");
+        let bytes = postcard::to_stdvec(&config).unwrap();
+        assert_eq!(postcard::from_bytes::<ConfigFile>(&bytes).unwrap(), config);
+    }
+    // Printed, the boxes are `[[supervisor.keep_out]]` tables.
+    assert_eq!(to_toml(&file).unwrap().matches("[[supervisor.keep_out]]").count(), 2);
+}
+
+#[test]
+fn a_ninth_box_a_wrong_corner_length_and_a_bad_box_are_refused_by_name() {
+    let ninth = "[[supervisor.keep_out]]\nmin = [0.0, 0.0, 0.0]\nmax = [1.0, 1.0, 1.0]\n".repeat(9);
+    let message = parse_config(&ninth).unwrap_err().to_string();
+    assert!(message.contains("supervisor.keep_out: more than 8 boxes"), "{message}");
+    assert_eq!(parse_config(&ninth[..ninth.len() / 9 * 8]).unwrap().supervisor.keep_out.boxes().len(), 8);
+    let four = "[[supervisor.keep_out]]\nmin = [0.0, 0.0, 0.0, 0.0]\nmax = [1.0, 1.0, 1.0]\n";
+    let message = parse_config(four).unwrap_err().to_string();
+    assert!(message.contains("invalid length 4, expected an array of length 3"), "{message}");
+    let flat = "[[supervisor.keep_out]]\nmin = [0.0, 1.0, 0.0]\nmax = [1.0, 1.0, 1.0]\n";
+    assert!(matches!(
+        parse_config(flat),
+        Err(ConfigFileErrorKind::Invalid(ConfigError { field: "supervisor.keep_out", .. }))
+    ));
+    assert!(matches!(
+        parse_config("[supervisor]\nhand_radius_m = -0.1\n"),
+        Err(ConfigFileErrorKind::Invalid(ConfigError { field: "supervisor.hand_radius_m", .. }))
+    ));
+}
