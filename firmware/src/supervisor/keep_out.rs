@@ -146,12 +146,12 @@ impl KeepOut {
 
 impl Default for KeepOut {
     /// The simulated cell's fixed obstacles (docs/configuration.md): the floor (world
-    /// y = 0) up to 5 cm above it, and the robot's base, a column 0.70 m square about joint
-    /// 1's axis up to 5 cm below the shoulder (0.45 m), over the track's whole travel (±1 m
-    /// along x). No default throw's catch comes near either.
+    /// y = 0) up to 5 cm above it, and the robot's base, 0.60 m square about joint 1's axis
+    /// up to 0.30 m (the shoulder is at 0.45 m), over the track's whole travel (±1 m along
+    /// x). The lowest default catches follow through 10 cm from it with the hand's sphere.
     fn default() -> Self {
         const FLOOR: KeepOutBox = KeepOutBox { min: [-10.0, -1.0, -10.0], max: [10.0, 0.05, 10.0] };
-        const BASE: KeepOutBox = KeepOutBox { min: [-1.35, -1.0, -0.35], max: [1.35, 0.40, 0.35] };
+        const BASE: KeepOutBox = KeepOutBox { min: [-1.3, -1.0, -0.3], max: [1.3, 0.30, 0.3] };
         let mut boxes = [KeepOutBox::UNUSED; MAX_KEEP_OUT];
         (boxes[0], boxes[1]) = (FLOOR, BASE);
         Self { boxes, len: 2 }
