@@ -348,15 +348,26 @@ fn logs_of_formats_3_to_5_still_verify_with_the_supervisor_they_ran_with() {
     let now = read_log(&log).unwrap();
     let sup = now.config.supervisor;
     let bytes = |fields: &[Vec<u8>]| fields.concat();
-    let (transient, jerk) =
-        (postcard::to_stdvec(&sup.transient).unwrap(), postcard::to_stdvec(&sup.jerk_max).unwrap());
-    // (format, the config's missing tail, the input's missing zero bytes, its text cut at)
-    let cases = [
-        (3u32, bytes(&[transient.clone(), jerk.clone()]), 2, Some("[supervisor")),
-        (4, bytes(&[transient, jerk.clone()]), 1, Some("[supervisor")),
-        (5, jerk, 0, None),
+    let transient = postcard::to_stdvec(&sup.transient).unwrap();
+    let jerk = postcard::to_stdvec(&sup.jerk_max).unwrap();
+    let boxes = postcard::to_stdvec(&(sup.keep_out, sup.hand_radius_m)).unwrap();
+    // The text of an older config: without `[supervisor]` (before format 5), or without
+    // its keep-out keys (5, 6: they are its first key and its last tables). The default has
+    // no jerk limit, so no `jerk_max` key to cut.
+    let no_supervisor = |t: &str| t[..t.find("[supervisor").expect("a [supervisor] table")].to_string();
+    let no_boxes = |t: &str| {
+        let t = t.replacen(&format!("hand_radius_m = {}\n", sup.hand_radius_m), "", 1);
+        t[..t.find("[[supervisor.keep_out]]").expect("keep-out boxes")].to_string()
+    };
+    // (format, the config's missing tail, the input's missing zero bytes, its text)
+    type OldText<'a> = &'a dyn Fn(&str) -> String;
+    let cases: [(u32, Vec<u8>, usize, OldText<'_>); 4] = [
+        (3, bytes(&[transient.clone(), jerk.clone(), boxes.clone()]), 2, &no_supervisor),
+        (4, bytes(&[transient, jerk.clone(), boxes.clone()]), 1, &no_supervisor),
+        (5, bytes(&[jerk, boxes.clone()]), 0, &no_boxes),
+        (6, boxes, 0, &no_boxes),
     ];
-    for (format, tail, input_bytes, cut) in cases {
+    for (format, tail, input_bytes, old_text) in cases {
         let old = dir.path(&format!("format{format}.mcap"));
         copy_log(
             &log,
@@ -364,12 +375,9 @@ fn logs_of_formats_3_to_5_still_verify_with_the_supervisor_they_ran_with() {
             |m| {
                 let was = m.insert("log_format".into(), format.to_string());
                 assert_eq!(was, Some(LOG_FORMAT_VERSION.to_string()));
-                // Its text without the table that eyecatch did not have (the default has no
-                // jerk limit, so no `jerk_max` key to cut).
                 let text = m["config_toml"].clone();
                 assert!(!text.contains("jerk_max"));
-                let end = cut.map_or(text.len(), |c| text.find(c).expect("a [supervisor] table"));
-                m.insert("config_toml".into(), text[..end].to_string());
+                m.insert("config_toml".into(), old_text(&text));
             },
             |topic, data| {
                 if topic == CONFIG_TOPIC {
@@ -387,7 +395,8 @@ fn logs_of_formats_3_to_5_still_verify_with_the_supervisor_they_ran_with() {
         assert_eq!(run.status.code(), Some(0), "{format}: {}{}", text(&run.stdout), text(&run.stderr));
         let then = read_log(&old).unwrap();
         assert!(then.inputs.len() > 100 && then.inputs == now.inputs);
-        // What the firmware did before: every transient error stopped (before format 5).
+        // What the firmware did before: every transient error stopped (before format 5), no
+        // boxes (before 7).
         let legacy = firmware::supervisor::SupervisorConfig::LEGACY;
         let transient = if format < 5 { legacy.transient } else { sup.transient };
         assert_eq!(then.config.supervisor, firmware::supervisor::SupervisorConfig { transient, ..legacy });
