@@ -125,7 +125,8 @@ pub fn safe_stop<const N: usize>(
 
 /// Where [`safe_stop`] from the command (`q`, `qdot`) comes to rest, in closed form: all
 /// joints stop together after T = max |q̇ᵢ| / aᵢ, each decelerating uniformly, so each
-/// travels q̇ᵢ T / 2 (the ticks' sum is within half a tick's travel of it, short of it).
+/// travels q̇ᵢ T / 2 (the ticks' own rest falls short of it by at most half a tick's
+/// travel: a conservative bound).
 /// Non-finite velocities count as 0, as in the stop.
 pub fn safe_stop_rest<const N: usize>(
     limits: &JointLimits<N>,

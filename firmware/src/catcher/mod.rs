@@ -483,8 +483,8 @@ impl Catcher {
             self.arm = Some(ArmState { stamp_ns: stamp, ..a });
             let frames = self.chain.frames(&a.q);
             self.history.push(stamp, &frames.1);
-            let s = &self.config.supervisor;
             if self.fault.is_none() {
+                let s = &self.config.supervisor;
                 entered = s.keep_out.entered(&frames, s.hand_radius_m);
             }
         }
