@@ -135,8 +135,9 @@ fn every_fixed_length_array_of_the_firmware_config_refuses_extra_and_missing_ele
         config_file::parse_config(t).map(|_| ()).map_err(|e| e.to_string())
     });
     // Gravity, 2 catch-region corners, home and 4 joint limits, the hand's open and closed
-    // goals, the prior's mean, its covariance and its 6 rows, 2 redundancy weights.
-    assert_eq!(checked, 20);
+    // goals, the prior's mean, its covariance and its 6 rows, 2 redundancy weights, the
+    // 2 default keep-out boxes' corners.
+    assert_eq!(checked, 24);
 }
 
 #[test]
