@@ -29,7 +29,7 @@ def main(path):
           "source", meta.get("source_hash"))
     stats = summary.statistics
     ticks = counts["/eyecatch/tick/inputs"]
-    assert meta.get("log_format") == "7", meta
+    assert meta.get("log_format") == "8", meta
     assert ticks > 0 and ticks == counts["/eyecatch/tick/outputs"] == counts["/eyecatch/tick"], counts
     assert counts["/eyecatch/config"] == 1, counts
     scene = [c for c in summary.channels.values() if c.topic == "/sim/scene"]

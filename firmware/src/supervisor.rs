@@ -12,11 +12,13 @@ pub mod budget;
 pub mod gate;
 pub mod keep_out;
 pub mod ramped_stop;
+pub mod reduced_speed;
 
 pub use budget::{TransientBudget, TransientConfig};
 pub use gate::{CommandGate, Quantity, Sent, Violation};
 pub use keep_out::{ArmPoint, KeepOut, KeepOutBox, MAX_KEEP_OUT};
 pub use ramped_stop::ramped_stop;
+pub use reduced_speed::cap_speed;
 
 /// `[supervisor]`: what the checks around the tick tolerate and hold, and where the arm
 /// may not go. The config's last table, each field added last, so that an older log's
@@ -35,6 +37,9 @@ pub struct SupervisorConfig {
     pub keep_out: KeepOut,
     /// Radius of the hand's sphere about the palm centre, m.
     pub hand_radius_m: f64,
+    /// The Cartesian speed cap of the hand and the elbow, m/s ([`cap_speed`]): set by
+    /// `--reduced-speed`, none by default.
+    pub cartesian_speed_max_m_s: Option<f64>,
 }
 
 /// The open hand's farthest point from the palm centre: the outer corner of a fingertip
@@ -45,12 +50,13 @@ pub const HAND_RADIUS_M: f64 = 0.21;
 
 impl SupervisorConfig {
     /// What the firmware did before each field existed, for logs that lack them: every
-    /// transient error stopped, no jerk limit, no boxes.
+    /// transient error stopped, no jerk limit, no boxes, no speed cap.
     pub const LEGACY: Self = Self {
         transient: TransientConfig::NONE,
         jerk_max: None,
         keep_out: KeepOut::NONE,
         hand_radius_m: HAND_RADIUS_M,
+        cartesian_speed_max_m_s: None,
     };
 
     /// `limits` as the plan's braking bound must see them: under a jerk limit the ramped
@@ -73,7 +79,12 @@ impl SupervisorConfig {
             "must be 7 values in [0.1, 1e5] per s³",
         )?;
         self.keep_out.validate()?;
-        require(within(self.hand_radius_m, 0.0, 1.0), "supervisor.hand_radius_m", "must be in [0, 1] m")
+        require(within(self.hand_radius_m, 0.0, 1.0), "supervisor.hand_radius_m", "must be in [0, 1] m")?;
+        require(
+            self.cartesian_speed_max_m_s.is_none_or(|v| within(v, 0.01, 10.0)),
+            "supervisor.cartesian_speed_max_m_s",
+            "must be in [0.01, 10] m/s",
+        )
     }
 }
 
@@ -84,6 +95,7 @@ impl Default for SupervisorConfig {
             jerk_max: None,
             keep_out: KeepOut::default(),
             hand_radius_m: HAND_RADIUS_M,
+            cartesian_speed_max_m_s: None,
         }
     }
 }

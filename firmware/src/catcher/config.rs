@@ -204,7 +204,21 @@ impl CatchConfig {
     }
 }
 
+/// `--reduced-speed`: the Cartesian cap of the hand and the elbow, m/s (ISO 10218-1's
+/// reduced speed) …
+pub const REDUCED_SPEED_M_S: f64 = 0.25;
+/// … and the share of each joint's speed limit kept.
+pub const REDUCED_JOINT_SPEED: f64 = 0.25;
+
 impl CatcherConfig {
+    /// This config at commissioning speed: the hand and the elbow capped at
+    /// [`REDUCED_SPEED_M_S`], the joints at [`REDUCED_JOINT_SPEED`] of their speed limits.
+    pub fn at_reduced_speed(mut self) -> Self {
+        self.supervisor.cartesian_speed_max_m_s = Some(REDUCED_SPEED_M_S);
+        self.robot.velocity_max = self.robot.velocity_max.map(|v| v * REDUCED_JOINT_SPEED);
+        self
+    }
+
     /// Checks every table; the first bad field is returned.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.estimator.validate()?;

@@ -43,7 +43,9 @@ use crate::estimate::{
 use crate::hand::{AX12_MAX, HandCommand, HandConfig, HandState, load_fraction};
 use crate::plan::{InterceptionSearch, Quintic, QuinticPath, SearchStatus, State, baseline, catch_path};
 use crate::robot::{Chain, JointLimits, NullSpaceCost, joint_velocities_within};
-use crate::supervisor::{CommandGate, Fault, TransientBudget, ramped_stop, safe_stop, safe_stop_rest};
+use crate::supervisor::{
+    CommandGate, Fault, TransientBudget, cap_speed, ramped_stop, safe_stop, safe_stop_rest,
+};
 use crate::vision::{Detection, Detector, Release};
 
 /// The state machine's phases.
@@ -414,23 +416,30 @@ impl Catcher {
     }
 
     /// `command` through the gate and, if `keep_out`, the keep-out check: what may leave
-    /// for the arm. Under a jerk limit, which the servo laws and the plan do not know, it
-    /// is rate-limited first (as libfranka does). The check refuses a command that puts
-    /// the hand or the elbow inside a box, at its joints or where its safe stop would come
-    /// to rest. The safe stop's own commands are not checked: once inside or heading in,
-    /// braking along the path is the best there is. A refused command leaves the gate as
-    /// it was.
+    /// for the arm. At reduced speed it is shortened to the Cartesian cap first; under a
+    /// jerk limit, which the servo laws and the plan do not know, rate-limited (as
+    /// libfranka does). The check refuses a command that puts the hand or the elbow inside
+    /// a box, at its joints or where its safe stop would come to rest. The safe stop's own
+    /// commands are not checked: once inside or heading in, braking along the path is the
+    /// best there is. A refused command leaves the gate as it was.
     fn gated(&mut self, command: &ArmCommand, keep_out: bool) -> Result<ArmCommand, Fault> {
         let start = self.arm.map_or((command.q, command.qdot), |a| (a.q, a.qdot));
         let start = (&start.0, &start.1);
-        let (q, qdot) = match self.config.supervisor.jerk_max {
-            Some(_) => self.gate.limit_rate(&self.limits, start, &command.q, &command.qdot, TICK_S),
+        let s = &self.config.supervisor;
+        let (q, qdot) = match s.cartesian_speed_max_m_s {
+            Some(cap) => {
+                let last = self.gate.last_sent().map_or(*start.0, |sent| sent.q);
+                cap_speed(&self.chain, &last, &command.q, &command.qdot, cap, s.hand_radius_m, TICK_S)
+            }
             None => (command.q, command.qdot),
+        };
+        let (q, qdot) = match s.jerk_max {
+            Some(_) => self.gate.limit_rate(&self.limits, start, &q, &qdot, TICK_S),
+            None => (q, qdot),
         };
         let mut gate = self.gate;
         let (q, qdot) = gate.pass(&self.limits, start, &q, &qdot, TICK_S).map_err(Fault::Command)?;
         if keep_out {
-            let s = &self.config.supervisor;
             let rest = safe_stop_rest(&self.limits, &q, &qdot);
             if let Some((zone, point)) =
                 [q, rest].iter().find_map(|q| s.keep_out.entered_at(&self.chain, q, s.hand_radius_m))

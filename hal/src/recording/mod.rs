@@ -36,9 +36,10 @@ pub use writer::{ExtraChannel, RecordError, RecordSummary, Recorder, RecorderOpt
 /// The log format this build writes. 2: the hand state has `loads`; 3: the tick's inputs
 /// have `oracle` (postcard has no field names, so an older input would not decode); 4: and
 /// `estop`; 5: and `transient_errors`, and the config its `[supervisor]` table; 6: and
-/// `supervisor.jerk_max`; 7: and `supervisor.keep_out` and `hand_radius_m`. A reader also
-/// reads [`OLDEST_READ_FORMAT`] and later, and refuses any other.
-pub const LOG_FORMAT_VERSION: u32 = 7;
+/// `supervisor.jerk_max`; 7: and `supervisor.keep_out` and `hand_radius_m`; 8: and
+/// `supervisor.cartesian_speed_max_m_s`. A reader also reads [`OLDEST_READ_FORMAT`] and
+/// later, and refuses any other.
+pub const LOG_FORMAT_VERSION: u32 = 8;
 /// The oldest log format a reader still reads: format 3, whose inputs lack only their last
 /// fields, `estop` and `transient_errors` (never set then), and whose config lacks its last
 /// table, `[supervisor]` (every transient error stopped then).
@@ -196,6 +197,9 @@ pub fn decode_config(bytes: &[u8], format: u32) -> Result<CatcherConfig, postcar
     if format < 7 {
         padded.extend(postcard::to_stdvec(&(legacy.keep_out, legacy.hand_radius_m))?);
     }
+    if format < 8 {
+        padded.extend(postcard::to_stdvec(&legacy.cartesian_speed_max_m_s)?);
+    }
     postcard::from_bytes(&padded)
 }
 
@@ -213,6 +217,9 @@ pub fn config_of_format(mut config: CatcherConfig, format: u32) -> CatcherConfig
     if format < 7 {
         (config.supervisor.keep_out, config.supervisor.hand_radius_m) =
             (legacy.keep_out, legacy.hand_radius_m);
+    }
+    if format < 8 {
+        config.supervisor.cartesian_speed_max_m_s = legacy.cartesian_speed_max_m_s;
     }
     config
 }

@@ -173,6 +173,10 @@ pub struct SimArgs {
     /// Scenario file (TOML `[[throw]]` tables): exact throws replacing the drawn ones, by index.
     #[arg(long, value_name = "FILE")]
     pub scenarios: Option<PathBuf>,
+    /// Commissioning speed: the hand and the elbow at most 250 mm/s (ISO 10218-1's reduced
+    /// speed), the joints at a quarter of their speed limits.
+    #[arg(long)]
+    pub reduced_speed: bool,
 }
 
 /// Arguments of `eyecatch throw`.
@@ -202,7 +206,13 @@ pub struct ThrowArgs {
 impl Default for ThrowArgs {
     fn default() -> Self {
         Self {
-            sim: SimArgs { seed: DEFAULT_SEED, config: None, world: None, scenarios: None },
+            sim: SimArgs {
+                seed: DEFAULT_SEED,
+                config: None,
+                world: None,
+                scenarios: None,
+                reduced_speed: false,
+            },
             index: 0,
             out: PathBuf::from(DEFAULT_OUT_DIR),
             record: None,
@@ -412,7 +422,7 @@ fn sim_configs(args: &SimArgs) -> Result<(host_sim::world::config::WorldConfig, 
     if camera.is_some() {
         world.camera.firmware_camera = camera;
     }
-    Ok((world, firmware))
+    Ok((world, if args.reduced_speed { firmware.at_reduced_speed() } else { firmware }))
 }
 
 fn campaign(args: &CampaignArgs, stdout: &mut impl Write) -> Result<(), CliError> {

@@ -338,11 +338,12 @@ fn copy_log(
 }
 
 /// Logs of format 3 (before the tick's inputs had `estop`), 4 (before `transient_errors`
-/// and the config's `[supervisor]`) and 5 (before `supervisor.jerk_max`) still replay bit
-/// for bit: made here from one of today's, each input and config without the last fields
-/// that format had not (issue 16).
+/// and the config's `[supervisor]`), 5 (before `supervisor.jerk_max`), 6 (before its
+/// keep-out boxes) and 7 (before its speed cap) still replay bit for bit: made here from
+/// one of today's, each input and config without the last fields that format had not
+/// (issue 16).
 #[test]
-fn logs_of_formats_3_to_5_still_verify_with_the_supervisor_they_ran_with() {
+fn logs_of_formats_3_to_7_still_verify_with_the_supervisor_they_ran_with() {
     let dir = TempDir::new("format3");
     let log = record(&dir, "today.mcap", 1, 0);
     let now = read_log(&log).unwrap();
@@ -351,9 +352,10 @@ fn logs_of_formats_3_to_5_still_verify_with_the_supervisor_they_ran_with() {
     let transient = postcard::to_stdvec(&sup.transient).unwrap();
     let jerk = postcard::to_stdvec(&sup.jerk_max).unwrap();
     let boxes = postcard::to_stdvec(&(sup.keep_out, sup.hand_radius_m)).unwrap();
+    let cap = postcard::to_stdvec(&sup.cartesian_speed_max_m_s).unwrap();
     // The text of an older config: without `[supervisor]` (before format 5), or without
     // its keep-out keys (5, 6: they are its first key and its last tables). The default has
-    // no jerk limit, so no `jerk_max` key to cut.
+    // no jerk limit and no speed cap, so no `jerk_max` or speed key to cut (7).
     let no_supervisor = |t: &str| t[..t.find("[supervisor").expect("a [supervisor] table")].to_string();
     let no_boxes = |t: &str| {
         let t = t.replacen(&format!("hand_radius_m = {}\n", sup.hand_radius_m), "", 1);
@@ -361,11 +363,13 @@ fn logs_of_formats_3_to_5_still_verify_with_the_supervisor_they_ran_with() {
     };
     // (format, the config's missing tail, the input's missing zero bytes, its text)
     type OldText<'a> = &'a dyn Fn(&str) -> String;
-    let cases: [(u32, Vec<u8>, usize, OldText<'_>); 4] = [
-        (3, bytes(&[transient.clone(), jerk.clone(), boxes.clone()]), 2, &no_supervisor),
-        (4, bytes(&[transient, jerk.clone(), boxes.clone()]), 1, &no_supervisor),
-        (5, bytes(&[jerk, boxes.clone()]), 0, &no_boxes),
-        (6, boxes, 0, &no_boxes),
+    let same = |t: &str| t.to_string();
+    let cases: [(u32, Vec<u8>, usize, OldText<'_>); 5] = [
+        (3, bytes(&[transient.clone(), jerk.clone(), boxes.clone(), cap.clone()]), 2, &no_supervisor),
+        (4, bytes(&[transient, jerk.clone(), boxes.clone(), cap.clone()]), 1, &no_supervisor),
+        (5, bytes(&[jerk, boxes.clone(), cap.clone()]), 0, &no_boxes),
+        (6, bytes(&[boxes, cap.clone()]), 0, &no_boxes),
+        (7, cap, 0, &same),
     ];
     for (format, tail, input_bytes, old_text) in cases {
         let old = dir.path(&format!("format{format}.mcap"));
@@ -399,7 +403,9 @@ fn logs_of_formats_3_to_5_still_verify_with_the_supervisor_they_ran_with() {
         // boxes (before 7).
         let legacy = firmware::supervisor::SupervisorConfig::LEGACY;
         let transient = if format < 5 { legacy.transient } else { sup.transient };
-        assert_eq!(then.config.supervisor, firmware::supervisor::SupervisorConfig { transient, ..legacy });
+        let keep_out = if format < 7 { legacy.keep_out } else { sup.keep_out };
+        let expected = firmware::supervisor::SupervisorConfig { transient, keep_out, ..legacy };
+        assert_eq!(then.config.supervisor, expected);
         assert_eq!(then.config, CatcherConfig { supervisor: then.config.supervisor, ..now.config });
     }
 }
@@ -689,4 +695,23 @@ fn a_caught_throws_log_draws_the_hand_and_the_ball_through_the_contact_phase() {
         let diameter = ball["spheres"][0]["size"]["x"].as_f64().unwrap();
         assert!((diameter - 0.07).abs() < 0.01, "{diameter}");
     }
+}
+
+/// `--reduced-speed` (ISO 10218-1's 250 mm/s): over a whole simulated throw the world's true
+/// palm never moves faster than the cap, though the world's arm follows its commands with
+/// its own lag; the log records the config it ran with.
+#[test]
+fn at_reduced_speed_the_worlds_true_palm_stays_under_250_mm_s() {
+    let dir = TempDir::new("reduced");
+    let (log, out) = (dir.path("slow.mcap"), dir.path("slow.out"));
+    let run = eyecatch(&["throw", "--reduced-speed", "--out", s(&out), "--record", s(&log)]);
+    assert!(run.status.success(), "{}", text(&run.stderr));
+    let log = read_log(&log).unwrap();
+    assert_eq!(log.config.supervisor.cartesian_speed_max_m_s, Some(0.25));
+    let truth = host_sim::sim_log::truth(&log).unwrap().unwrap();
+    let fastest = truth.iter().map(|t| t.palm_v.norm()).fold(0.0, f64::max);
+    eprintln!("fastest true palm speed: {fastest} m/s over {} samples", truth.len());
+    assert!(fastest <= 0.25, "{fastest} m/s");
+    // It did move (the baseline and the reach for the ball).
+    assert!(fastest > 0.1, "{fastest} m/s");
 }

@@ -46,6 +46,10 @@ struct RunArgs {
     /// Run as an ordinary process (a laptop, a dry run): no SCHED_FIFO, no locked memory.
     #[arg(long)]
     no_rt: bool,
+    /// Commissioning speed: the hand and the elbow at most 250 mm/s (ISO 10218-1's reduced
+    /// speed), the joints at a quarter of their speed limits.
+    #[arg(long)]
+    reduced_speed: bool,
 }
 
 #[derive(Debug, Subcommand)]
@@ -123,6 +127,7 @@ fn run(args: RunArgs) -> ExitCode {
         frames: !args.no_frames,
         existing: if args.force { Existing::Replace } else { Existing::RefuseUnlessForced },
         no_rt: args.no_rt,
+        reduced_speed: args.reduced_speed,
     };
     // The operator's (and a test's) sign that the arm is enabled and the ticks run.
     let ready = |fifo: Option<i32>| {

@@ -59,6 +59,8 @@ pub struct RunRequest {
     pub existing: Existing,
     /// An ordinary process (a laptop): no SCHED_FIFO, no locked memory.
     pub no_rt: bool,
+    /// The firmware at commissioning speed ([`firmware::catcher::CatcherConfig::at_reduced_speed`]).
+    pub reduced_speed: bool,
 }
 
 /// Why a run could not start.
@@ -225,6 +227,7 @@ pub fn run(request: &RunRequest, ready: impl FnOnce(Option<i32>)) -> Result<RunR
         hal::rt::check_cpu(cpu).map_err(|error| RunError::Cpu { robot: request.robot.clone(), error })?;
     }
     let firmware = load_or_default(robot.firmware.as_deref()).map_err(RunError::Firmware)?;
+    let firmware = if request.reduced_speed { firmware.at_reduced_speed() } else { firmware };
     let catcher = Catcher::new(&firmware).map_err(RunError::Catcher)?;
     let sensor = (firmware.camera.width_px, firmware.camera.height_px);
     let camera = RobotCamera::open(&robot.camera, sensor).map_err(RunError::Open)?;
