@@ -94,6 +94,12 @@ impl FrameRecord {
     /// detector read) and a margin of `CROP_MARGIN_PX`, on even columns and rows so the
     /// crop keeps YUYV pairs; the whole frame without a window (a frame it refused).
     pub fn of(frame: &Frame<'_>, searched: Option<Window>) -> Self {
+        Self::reusing(frame, searched, Vec::new())
+    }
+
+    /// [`Self::of`], the pixels copied into `pixels`' allocation (a recycled record's): it
+    /// allocates only where that is too small.
+    pub fn reusing(frame: &Frame<'_>, searched: Option<Window>, mut pixels: Vec<u8>) -> Self {
         let (ox, oy) = frame.offset();
         let extent = Window { x: ox, y: oy, width: frame.width(), height: frame.height() };
         let crop = searched.and_then(|w| w.intersect(&extent)).map_or(extent, |w| {
@@ -110,7 +116,8 @@ impl FrameRecord {
         });
         let format = frame.format();
         let (skip, len) = (format.row_bytes(crop.x - ox), format.row_bytes(crop.width));
-        let mut pixels = Vec::with_capacity(len * crop.height as usize);
+        pixels.clear();
+        pixels.reserve(len * crop.height as usize);
         for y in crop.y - oy..crop.y - oy + crop.height {
             pixels.extend_from_slice(frame.row(y).get(skip..skip + len).unwrap_or(&[]));
         }
@@ -226,15 +233,16 @@ pub fn config_of_format(mut config: CatcherConfig, format: u32) -> CatcherConfig
 
 impl TickInput {
     /// `inputs`, owned, with the part of the frame the firmware's detector read
-    /// (`searched`, from its outputs); `None`: the frame without its pixels.
-    pub fn of(inputs: &Inputs<'_>, searched: Option<Option<Window>>) -> Self {
+    /// (`searched`, from its outputs; `None`: the frame without its pixels), copied into
+    /// `pixels`' allocation (a recycled record's, [`FrameRecord::reusing`]).
+    pub fn of(inputs: &Inputs<'_>, searched: Option<Option<Window>>, pixels: Vec<u8>) -> Self {
         Self {
             tick: inputs.tick,
             now_ns: inputs.now_ns,
             arm: inputs.arm,
             hand: inputs.hand,
             frame: inputs.frame.as_ref().map(|f| match searched {
-                Some(window) => FrameRecord::of(f, window),
+                Some(window) => FrameRecord::reusing(f, window, pixels),
                 None => FrameRecord::header(f),
             }),
             frames_dropped: inputs.frames_dropped,

@@ -1,7 +1,10 @@
 //! The recorder: the tick hands it a copy of its inputs and outputs, a bounded queue
 //! carries them to a writer thread, and that thread encodes and writes the MCAP file.
 //! The tick never waits: when the queue is full the tick is dropped, counted, and the
-//! count written into the log with the next tick that fits ([`RecorderNotice`]).
+//! count written into the log with the next tick that fits ([`RecorderNotice`]). Nor does
+//! it allocate: the records travel in boxes made when the recorder is created, which the
+//! writer hands back for the next ticks; a frame's pixels go into the allocation the box's
+//! last frame left (growing only for a larger crop than that box has held).
 
 use std::collections::BTreeMap;
 use std::fmt;
@@ -110,8 +113,11 @@ pub struct RecordSummary {
     pub dropped_ticks: u64,
 }
 
+/// One tick's record, boxed once and recycled.
+type Record = std::boxed::Box<Option<(TickInput, TickOutput)>>;
+
 enum Message {
-    Tick(std::boxed::Box<(TickInput, TickOutput)>),
+    Tick(Record),
     Notice(RecorderNotice, u64),
     Extra { channel: usize, log_time: u64, data: Vec<u8> },
 }
@@ -120,6 +126,9 @@ enum Message {
 pub struct Recorder {
     path: PathBuf,
     queue: Option<SyncSender<Message>>,
+    /// Boxes the writer has written, and the one of a dropped tick.
+    recycled: Receiver<Record>,
+    spare: Option<Record>,
     writer: Option<JoinHandle<Result<u64, RecordError>>>,
     dropped: u64,
     notice_due: bool,
@@ -197,14 +206,22 @@ impl Recorder {
         writer.write_to_known_channel(&header, &bytes).map_err(mcap)?;
         let derived = Derived::add(&mut writer, options.images).map_err(mcap)?;
         let (queue, received) = sync_channel(options.queue_ticks.max(1));
+        // Every box there can be: one per queue place, one being filled, one being written.
+        let boxes = options.queue_ticks.max(1) + 2;
+        let (recycle, recycled) = sync_channel(boxes);
+        for _ in 0..boxes {
+            let _ = recycle.try_send(Record::new(None));
+        }
         let thread_path = path.to_path_buf();
         let handle = std::thread::Builder::new()
             .name("eyecatch-log".into())
-            .spawn(move || write_all(&thread_path, writer, &channels, derived, received))
+            .spawn(move || write_all(&thread_path, writer, &channels, derived, received, &recycle))
             .map_err(io)?;
         Ok(Self {
             path: path.to_path_buf(),
             queue: Some(queue),
+            recycled,
+            spare: None,
             writer: Some(handle),
             dropped: 0,
             notice_due: false,
@@ -215,14 +232,14 @@ impl Recorder {
         })
     }
 
-    fn send(&mut self, message: Message) -> bool {
+    /// Queues `message`; if it could not be, gives it back.
+    fn send(&mut self, message: Message) -> Result<(), Message> {
         match (self.queue.as_ref(), self.wait_when_full) {
-            (Some(q), true) => q.send(message).is_ok(),
-            (Some(q), false) => match q.try_send(message) {
-                Ok(()) => true,
-                Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => false,
-            },
-            (None, _) => false,
+            (Some(q), true) => q.send(message).map_err(|e| e.0),
+            (Some(q), false) => q.try_send(message).map_err(|e| match e {
+                TrySendError::Full(m) | TrySendError::Disconnected(m) => m,
+            }),
+            (None, _) => Err(message),
         }
     }
 
@@ -240,7 +257,7 @@ impl Recorder {
         if channel >= self.extra_channels {
             return false;
         }
-        let sent = self.send(Message::Extra { channel, log_time, data });
+        let sent = self.send(Message::Extra { channel, log_time, data }).is_ok();
         if !sent {
             self.dropped += 1;
             self.notice_due = true;
@@ -273,18 +290,25 @@ impl TickSink for Recorder {
     fn record(&mut self, inputs: &Inputs<'_>, outputs: &Outputs) {
         if self.notice_due {
             let notice = RecorderNotice { dropped_ticks: self.dropped, resumed_at_tick: inputs.tick };
-            if !self.send(Message::Notice(notice, inputs.now_ns)) {
+            if self.send(Message::Notice(notice, inputs.now_ns)).is_err() {
                 self.dropped += 1;
                 return;
             }
             self.notice_due = false;
         }
         self.last_time_ns = inputs.now_ns;
-        let output = TickOutput { tick: inputs.tick, outputs: *outputs };
-        if !self.send(Message::Tick(std::boxed::Box::new((
-            TickInput::of(inputs, self.frames.then_some(outputs.telemetry.searched)),
-            output,
-        )))) {
+        // A box from the pool (a new one only if the writer never handed one back).
+        let mut record = self.spare.take().or_else(|| self.recycled.try_recv().ok()).unwrap_or_default();
+        let pixels = record.take().and_then(|(input, _)| input.frame).map(|f| f.pixels).unwrap_or_default();
+        let searched = self.frames.then_some(outputs.telemetry.searched);
+        *record = Some((
+            TickInput::of(inputs, searched, pixels),
+            TickOutput { tick: inputs.tick, outputs: *outputs },
+        ));
+        if let Err(message) = self.send(Message::Tick(record)) {
+            if let Message::Tick(record) = message {
+                self.spare = Some(record);
+            }
             self.dropped += 1;
             self.notice_due = true;
         }
@@ -308,6 +332,7 @@ fn write_all(
     channels: &Channels,
     mut derived: Derived,
     received: Receiver<Message>,
+    recycle: &SyncSender<Record>,
 ) -> Result<u64, RecordError> {
     let mcap =
         |error: mcap::McapError| RecordError::Mcap { path: path.to_path_buf(), error: error.to_string() };
@@ -319,17 +344,25 @@ fn write_all(
     let mut notice_sequence = 0u32;
     for message in received {
         match message {
-            Message::Tick(tick) => {
-                let (input, output) = *tick;
-                let (time, sequence) = (input.now_ns, input.tick as u32);
-                let header =
-                    |channel_id| MessageHeader { channel_id, sequence, log_time: time, publish_time: time };
-                let bytes = postcard::to_stdvec(&input).map_err(|e| encode("inputs", e))?;
-                writer.write_to_known_channel(&header(channels.inputs), &bytes).map_err(mcap)?;
-                let bytes = postcard::to_stdvec(&output).map_err(|e| encode("outputs", e))?;
-                writer.write_to_known_channel(&header(channels.outputs), &bytes).map_err(mcap)?;
-                derived.write(&mut writer, &input, &output.outputs).map_err(mcap)?;
-                ticks += 1;
+            Message::Tick(record) => {
+                // The tick always fills the box it sends.
+                if let Some((input, output)) = record.as_ref() {
+                    let (time, sequence) = (input.now_ns, input.tick as u32);
+                    let header = |channel_id| MessageHeader {
+                        channel_id,
+                        sequence,
+                        log_time: time,
+                        publish_time: time,
+                    };
+                    let bytes = postcard::to_stdvec(input).map_err(|e| encode("inputs", e))?;
+                    writer.write_to_known_channel(&header(channels.inputs), &bytes).map_err(mcap)?;
+                    let bytes = postcard::to_stdvec(output).map_err(|e| encode("outputs", e))?;
+                    writer.write_to_known_channel(&header(channels.outputs), &bytes).map_err(mcap)?;
+                    derived.write(&mut writer, input, &output.outputs).map_err(mcap)?;
+                    ticks += 1;
+                }
+                // Back to the tick for reuse (the pool holds every box, so it has room).
+                let _ = recycle.try_send(record);
             }
             Message::Notice(notice, time) => {
                 let header = MessageHeader {

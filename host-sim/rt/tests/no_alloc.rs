@@ -1,7 +1,8 @@
 //! No allocation on the tick's path: a counting global allocator counts every allocation
 //! made while a tick runs (`Runner::step_with` with its stopwatch, as `eyecatch-rt` calls
 //! it), on the devices of the dry run (the simulated CiA 402 drives on their in-process
-//! bus, no camera, no hand) with a file E-stop input, after they are opened.
+//! bus, no camera, no hand) with a file E-stop input and the recorder of `--record`, after
+//! they are opened. (The recorder's writer thread allocates; it is not the tick's.)
 //!
 //! On the real clock: the drives' heartbeats and deadlines are real time, so 10⁵ ticks take
 //! 200 s (asleep most of it; ticks without their sleep lose the drives' heartbeats).
@@ -13,6 +14,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use eyecatch_rt::rt_host::config::CellConfig;
 use eyecatch_rt::rt_host::devices::{RobotArm, RobotCamera, RobotEStop, RobotHand};
 use firmware::catcher::{Catcher, CatcherConfig, Phase};
+use hal::recording::{Recorder, RecorderOptions};
 use hal::rt::MonotonicClock;
 use hal::timing::Stopwatch;
 use hal::{EStop, Runner};
@@ -81,6 +83,9 @@ fn allocations(ticks: u64, estop_at: u64) -> (u64, Phase) {
     let arm = RobotArm::open(&robot.arm, &home).unwrap();
     let catcher = Catcher::new(&firmware).unwrap();
     let mut runner = Runner::with_estop(camera, arm, hand, MonotonicClock, estop, catcher);
+    let log = dir.join("run.mcap");
+    let mut recorder =
+        Recorder::create(&log, &firmware, "", &Default::default(), &[], RecorderOptions::default()).unwrap();
     let before = ALLOCATIONS.load(Ordering::Relaxed);
     let mut phase = Phase::WaitForThrow;
     for tick in 0..ticks {
@@ -89,13 +94,16 @@ fn allocations(ticks: u64, estop_at: u64) -> (u64, Phase) {
         }
         let mut watch = Stopwatch::start();
         COUNTING.set(true);
-        let out = runner.step_with(&mut (), &mut watch);
+        let out = runner.step_with(&mut recorder, &mut watch);
         COUNTING.set(false);
         assert!(runner.failure().is_none(), "tick {tick}: {:?}", runner.failure());
         // (A late tick on a loaded machine latches `Overrun` first; the ticks go on.)
         assert!(out.fault.is_some() || tick < estop_at, "tick {tick}: the E-stop not read");
         phase = out.phase;
     }
+    let summary = recorder.finish().unwrap();
+    // Every tick written or, past a full queue, counted as dropped (that path reuses its box).
+    assert_eq!(summary.ticks + summary.dropped_ticks, ticks);
     let _ = std::fs::remove_dir_all(&dir);
     (ALLOCATIONS.load(Ordering::Relaxed) - before, phase)
 }
@@ -104,6 +112,6 @@ fn allocations(ticks: u64, estop_at: u64) -> (u64, Phase) {
 fn no_tick_of_the_dry_runs_runner_allocates_in_100_000_ticks() {
     // Half of them idle, half in the E-stop's safe stop.
     let (n, phase) = allocations(100_000, 50_000);
-    eprintln!("allocations in 100000 ticks: {n}");
+    eprintln!("allocations in 100 000 ticks: {n}");
     assert_eq!((n, phase), (0, Phase::SafeStop));
 }
