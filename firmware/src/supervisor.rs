@@ -29,7 +29,7 @@ pub struct SupervisorConfig {
     /// The transient-error budget.
     pub transient: TransientConfig,
     /// Jerk limits of the track (m/s³) and the joints (rad/s³), held by the command gate;
-    /// the safe stop then ramps its deceleration ([`ramped_stop`]). None by default: the
+    /// the safe stop then ramps its deceleration ([`ramped_stop()`]). None by default: the
     /// Smart-Six's are not published.
     #[serde(default, deserialize_with = "crate::config::exact::option_array")]
     pub jerk_max: Option<[f64; 7]>,

@@ -26,7 +26,9 @@ mod schedule;
 pub use self::schedule::{
     SCHEDULE, TASK_BUDGETS_NS, TICK_BUDGET_NS, TICK_NS, TICK_S, Task, TaskProbe, TickWork, WORK_BOUNDS,
 };
-pub use config::{CatchConfig, CatcherConfig, MAX_REACH_STEPS_PER_TICK};
+pub use config::{
+    CatchConfig, CatcherConfig, MAX_REACH_STEPS_PER_TICK, REDUCED_JOINT_SPEED, REDUCED_SPEED_M_S,
+};
 pub use history::{HISTORY, KinematicHistory, StampedPose};
 pub use io::{ArmCommand, ArmState, Inputs, JOINTS, Joints, OracleBall, Outputs, Telemetry};
 

@@ -153,7 +153,7 @@ impl<const N: usize> CommandGate<N> {
 
     /// libfranka's rate limiter, for laws that know no jerk limit (the servo laws, the
     /// plan): the command moved, joint by joint, into the velocities the next tick may
-    /// reach ([`Self::velocity_box`]), so that [`Self::pass`] takes it. Values that are
+    /// reach (the velocity box below), so that [`Self::pass`] takes it. Values that are
     /// not finite are left for `pass` to refuse.
     pub fn limit_rate(
         &self,
